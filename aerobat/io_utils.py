@@ -1,0 +1,104 @@
+"""Atomic file output: every file aerobat writes appears complete or not at all.
+
+:func:`atomic_write` writes through a temporary file in the destination's own
+directory (so the final step is a same-filesystem rename), flushes and fsyncs
+it, then ``os.replace``-s it over the destination.  If the writer raises (or the
+process is interrupted before the rename), the temporary file is removed and the
+destination is untouched: an existing file keeps its old content, a new file
+does not appear.  The final file gets the usual permissions (``0o666`` minus the
+umask), not the private mode of a temporary file.
+
+Typical uses::
+
+    atomic_write(path, lambda f: np.savez(f, **arrays))                 # NPZ
+    atomic_write(path, lambda f: fig.savefig(f, format="png"))          # PNG
+    atomic_write_json(path, {"format": "aerobat.model/1", ...})         # JSON
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import IO, Any
+
+__all__ = ["atomic_write", "atomic_write_json", "atomic_write_text"]
+
+
+def _default_mode() -> int:
+    # os.umask can only be read by setting it; restore immediately.
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def atomic_write(
+    path: str | os.PathLike,
+    writer: Callable[[IO], Any],
+    *,
+    text: bool = False,
+    encoding: str = "utf-8",
+) -> Path:
+    """Write ``path`` atomically: ``writer(f)`` fills an open temporary file ``f``.
+
+    Args:
+        path: destination file; its directory must exist.
+        writer: called once with the open temporary file (binary, or text with
+            ``newline=""`` and ``encoding`` if ``text``); must not close it.
+        text: open the temporary file in text mode instead of binary.
+        encoding: text encoding when ``text`` is true.
+
+    Returns:
+        The destination as a :class:`pathlib.Path`.
+
+    Raises:
+        Whatever ``writer`` raises (after removing the temporary file), or OSError
+        if the directory does not exist or is not writable.
+    """
+    dest = Path(path)
+    directory = dest.parent if str(dest.parent) else Path(".")
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=directory)
+    tmp = Path(tmp_name)
+    try:
+        mode = "w" if text else "wb"
+        kwargs = {"encoding": encoding, "newline": ""} if text else {}
+        with os.fdopen(fd, mode, **kwargs) as f:
+            writer(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(tmp, _default_mode())
+        os.replace(tmp, dest)
+    except BaseException:
+        try:
+            tmp.unlink()
+        except FileNotFoundError:
+            pass
+        raise
+    try:  # make the rename itself durable where the platform allows it
+        dfd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return dest
+    try:
+        os.fsync(dfd)
+    except OSError:
+        pass
+    finally:
+        os.close(dfd)
+    return dest
+
+
+def atomic_write_text(path: str | os.PathLike, content: str, *, encoding: str = "utf-8") -> Path:
+    """Write the string ``content`` to ``path`` atomically (text, ``encoding``)."""
+    return atomic_write(path, lambda f: f.write(content), text=True, encoding=encoding)
+
+
+def atomic_write_json(path: str | os.PathLike, obj: Any, *, indent: int | None = 2) -> Path:
+    """Write ``obj`` as JSON (no NaN/inf allowed, trailing newline) to ``path`` atomically.
+
+    The object is serialised before the file is opened, so an unserialisable
+    object raises (TypeError/ValueError) without touching the destination.
+    """
+    content = json.dumps(obj, indent=indent, allow_nan=False) + "\n"
+    return atomic_write_text(path, content)
