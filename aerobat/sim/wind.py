@@ -56,6 +56,10 @@ Gusts are discrete 1-cosine gusts added in world NED:
 Randomness: only ``rng`` (a ``numpy.random.Generator``); one call
 ``rng.standard_normal((n_steps, 5))`` per series when any turbulence intensity is
 non-zero, none otherwise.  The same seed gives a bit-identical series.
+
+Two forms: :func:`wind_series` (the whole series at once) and
+:class:`WindStream` (``take(n)`` chunk by chunk, for a world that does not know
+its flight length in advance); the chunks concatenate to exactly the series.
 """
 
 from __future__ import annotations
@@ -75,8 +79,10 @@ __all__ = [
     "TURBULENCE_LEVELS_W20_KT",
     "Gust",
     "WindConfig",
+    "WindStream",
     "dryden_length_scales",
     "dryden_sigmas",
+    "turbulence_series",
     "wind_series",
 ]
 
@@ -394,9 +400,19 @@ def _psd_sqrt(M: np.ndarray) -> np.ndarray:
         return V * np.sqrt(np.clip(w, 0.0, None))[None, :]
 
 
-def _exact_discretisation(A: np.ndarray, B: np.ndarray, dt: float):
-    """Van Loan: (A_d, Q_d) of dx = A x dt + B dW sampled every ``dt`` s."""
+def _exact_discretisation(A: np.ndarray, B: np.ndarray, dt: float, P: np.ndarray):
+    """(A_d, Q_d) of the stable system dx = A x dt + B dW sampled every ``dt`` s.
+
+    Van Loan's block exponential while ``dt`` is at most 10 of the system's time
+    constants (accurate for tiny ``dt``); beyond that ``e^{-A dt}`` overflows, and
+    the equivalent stationary identity ``Q_d = P - A_d P A_dᵀ`` (P the stationary
+    covariance) is used instead, free of cancellation there.
+    """
     n = A.shape[0]
+    if dt * np.max(np.abs(np.linalg.eigvals(A))) > 10.0:
+        Ad = scipy.linalg.expm(A * dt)
+        Qd = P - Ad @ P @ Ad.T
+        return Ad, 0.5 * (Qd + Qd.T)
     M = np.zeros((2 * n, 2 * n))
     M[:n, :n] = -A
     M[:n, n:] = B @ B.T
@@ -408,31 +424,127 @@ def _exact_discretisation(A: np.ndarray, B: np.ndarray, dt: float):
 
 
 @njit(cache=True)
-def _filter_series(Ad, Lq, L0, C, xi, out):
-    """x_0 = L0 ξ_0, x_k = Ad x_{k-1} + Lq ξ_k, out_k = C x_k (scalar loops, no alloc)."""
+def _filter_chunk(Ad, Lq, L0, C, xi, x, start, out):
+    """Continue the filter over one chunk (scalar loops, no allocation in the loop).
+
+    Global sample ``k = start + j`` uses noise row ``xi[j]``: ``x_0 = L0 ξ_0``,
+    ``x_k = Ad x_{k-1} + Lq ξ_k``; ``out[j] = C x_k``.  ``x`` (n,) carries the
+    filter state between chunks (updated in place).
+    """
     n = Ad.shape[0]
     m = C.shape[0]
-    x = np.empty(n)
     xn = np.empty(n)
-    for i in range(n):
-        s = 0.0
-        for j in range(n):
-            s += L0[i, j] * xi[0, j]
-        x[i] = s
-    for k in range(xi.shape[0]):
-        if k > 0:
+    for j in range(xi.shape[0]):
+        if start + j == 0:
             for i in range(n):
                 s = 0.0
-                for j in range(n):
-                    s += Ad[i, j] * x[j] + Lq[i, j] * xi[k, j]
+                for c in range(n):
+                    s += L0[i, c] * xi[j, c]
                 xn[i] = s
+        else:
             for i in range(n):
-                x[i] = xn[i]
+                s = 0.0
+                for c in range(n):
+                    s += Ad[i, c] * x[c] + Lq[i, c] * xi[j, c]
+                xn[i] = s
+        for i in range(n):
+            x[i] = xn[i]
         for r in range(m):
             s = 0.0
-            for j in range(n):
-                s += C[r, j] * x[j]
-            out[k, r] = s
+            for c in range(n):
+                s += C[r, c] * x[c]
+            out[j, r] = s
+
+
+def _check_steps(n_steps: int, dt: float) -> tuple[int, float]:
+    if isinstance(n_steps, bool) or not isinstance(n_steps, int | np.integer) or n_steps < 1:
+        raise ValueError(f"n_steps: {n_steps!r}, expected an integer >= 1")
+    dt = _finite(dt, "dt")
+    if dt <= 0.0:
+        raise ValueError(f"dt: {dt} must be > 0 s")
+    return int(n_steps), dt
+
+
+class WindStream:
+    """The wind of :func:`wind_series`, produced chunk by chunk for online use.
+
+    ``take(n)`` returns the next ``n`` samples (n, 3), m/s world NED; the
+    concatenation of successive chunks is bit-identical to one
+    ``wind_series(config, total, dt, rng, ...)`` call with an identically seeded
+    ``rng`` (the filter state is carried; noise is drawn as
+    ``rng.standard_normal((n, 5))`` per chunk, none if turbulence is off).
+
+    Args:
+        config: the wind configuration.
+        dt: sample period, s (> 0).
+        rng: the only source of randomness.
+        altitude_m: altitude above ground, m; None uses ``config.altitude_m``.
+        airspeed_mps: nominal airspeed, m/s; None uses :meth:`WindConfig.airspeed`.
+    """
+
+    def __init__(
+        self,
+        config: WindConfig,
+        dt: float,
+        rng: np.random.Generator,
+        *,
+        altitude_m: float | None = None,
+        airspeed_mps: float | None = None,
+    ):
+        if not isinstance(config, WindConfig):
+            raise ValueError(f"config: expected a WindConfig, got {type(config).__name__}")
+        _, self.dt = _check_steps(1, dt)
+        self.config = config
+        self._k = 0
+        self._steady = np.asarray(config.steady_mps, dtype=float)
+        self._R = config.turbulence_axes()
+        sig = config.sigmas(altitude_m)
+        self.turbulent = bool(np.any(sig > 0.0))
+        if self.turbulent:
+            if not isinstance(rng, np.random.Generator):
+                raise ValueError(
+                    f"rng: expected numpy.random.Generator, got {type(rng).__name__}"
+                )
+            scales = config.length_scales(altitude_m)
+            v = config.airspeed(airspeed_mps)
+            A, B, self._C, P = _dryden_system(sig, scales, v)
+            self._Ad, Qd = _exact_discretisation(A, B, self.dt, P)
+            self._Lq = _psd_sqrt(Qd)
+            self._L0 = _psd_sqrt(P)
+            self._x = np.zeros(A.shape[0])
+        self._rng = rng
+
+    @property
+    def n_taken(self) -> int:
+        """Number of samples produced so far (the next sample is at ``n_taken * dt`` s)."""
+        return self._k
+
+    def take_turbulence(self, n: int) -> np.ndarray:
+        """Next ``n`` turbulence samples (n, 3), m/s, in the mean-wind axes (u, v, w)."""
+        n, _ = _check_steps(n, self.dt)
+        out = np.zeros((n, 3))
+        if self.turbulent:
+            xi = self._rng.standard_normal((n, 5))
+            _filter_chunk(self._Ad, self._Lq, self._L0, self._C, xi, self._x, self._k, out)
+        self._k += n
+        return out
+
+    def take(self, n: int) -> np.ndarray:
+        """Next ``n`` wind samples (n, 3), m/s, world NED (steady + turbulence + gusts)."""
+        k0 = self._k
+        turb = self.take_turbulence(n)
+        out = np.empty((n, 3))
+        out[:] = self._steady[None, :]
+        if self.turbulent:
+            # element-wise (no BLAS) so the result does not depend on the chunk size
+            R = self._R
+            for i in range(3):
+                out[:, i] += R[i, 0] * turb[:, 0] + R[i, 1] * turb[:, 1] + R[i, 2] * turb[:, 2]
+        if self.config.gusts:
+            t = (k0 + np.arange(n)) * self.dt
+            for g in self.config.gusts:
+                out += g.velocity(t)
+        return out
 
 
 def turbulence_series(
@@ -450,28 +562,8 @@ def turbulence_series(
     consume no random numbers.
     """
     n_steps, dt = _check_steps(n_steps, dt)
-    sig = config.sigmas(altitude_m)
-    out = np.zeros((n_steps, 3))
-    if not np.any(sig > 0.0):
-        return out
-    if not isinstance(rng, np.random.Generator):
-        raise ValueError(f"rng: expected numpy.random.Generator, got {type(rng).__name__}")
-    scales = config.length_scales(altitude_m)
-    v = config.airspeed(airspeed_mps)
-    A, B, C, P = _dryden_system(sig, scales, v)
-    Ad, Qd = _exact_discretisation(A, B, dt)
-    xi = rng.standard_normal((n_steps, 5))
-    _filter_series(Ad, _psd_sqrt(Qd), _psd_sqrt(P), C, xi, out)
-    return out
-
-
-def _check_steps(n_steps: int, dt: float) -> tuple[int, float]:
-    if isinstance(n_steps, bool) or not isinstance(n_steps, int | np.integer) or n_steps < 1:
-        raise ValueError(f"n_steps: {n_steps!r}, expected an integer >= 1")
-    dt = _finite(dt, "dt")
-    if dt <= 0.0:
-        raise ValueError(f"dt: {dt} must be > 0 s")
-    return int(n_steps), dt
+    stream = WindStream(config, dt, rng, altitude_m=altitude_m, airspeed_mps=airspeed_mps)
+    return stream.take_turbulence(n_steps)
 
 
 def wind_series(
@@ -486,7 +578,8 @@ def wind_series(
     """Wind velocity of the air mass (n_steps, 3), m/s, world NED, at ``t_k = k dt``.
 
     ``steady + R · turbulence + Σ gusts``, with ``R`` the mean-wind-axes rotation
-    (:meth:`WindConfig.turbulence_axes`).
+    (:meth:`WindConfig.turbulence_axes`).  For online use, :class:`WindStream`
+    produces the same samples chunk by chunk.
 
     Args:
         config: the wind configuration.
@@ -498,15 +591,5 @@ def wind_series(
         airspeed_mps: nominal airspeed, m/s; None uses :meth:`WindConfig.airspeed`.
     """
     n_steps, dt = _check_steps(n_steps, dt)
-    out = np.empty((n_steps, 3))
-    out[:] = np.asarray(config.steady_mps)[None, :]
-    turb = turbulence_series(
-        config, n_steps, dt, rng, altitude_m=altitude_m, airspeed_mps=airspeed_mps
-    )
-    if np.any(turb != 0.0):
-        out += turb @ config.turbulence_axes().T
-    if config.gusts:
-        t = np.arange(n_steps) * dt
-        for g in config.gusts:
-            out += g.velocity(t)
-    return out
+    stream = WindStream(config, dt, rng, altitude_m=altitude_m, airspeed_mps=airspeed_mps)
+    return stream.take(n_steps)

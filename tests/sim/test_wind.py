@@ -11,6 +11,7 @@ from aerobat.sim.wind import (
     CALM,
     Gust,
     WindConfig,
+    WindStream,
     dryden_length_scales,
     dryden_sigmas,
     turbulence_series,
@@ -221,3 +222,27 @@ def test_config_json_round_trip_and_validation():
         wind_series(CALM, 0, 0.1, np.random.default_rng(0))
     with pytest.raises(ValueError, match="dt"):
         wind_series(CALM, 5, -0.1, np.random.default_rng(0))
+
+
+def test_stream_chunks_concatenate_to_series():
+    g = Gust(start_s=0.05, duration_s=0.3, amplitude_mps=(1.0, 2.0, 3.0))
+    cfg = WindConfig(steady_mps=(3.0, 1.0, 0.0), turbulence="light", gusts=(g,))
+    whole = wind_series(cfg, 100, 0.01, np.random.default_rng(5))
+    s = WindStream(cfg, 0.01, np.random.default_rng(5))
+    parts = [s.take(n) for n in (1, 7, 30, 1, 61)]
+    assert s.n_taken == 100
+    assert np.array_equal(np.concatenate(parts), whole)
+
+
+@pytest.mark.parametrize("dt", [0.015, 0.2])  # dt/T = 1.5 (Van Loan) and 20 (stationary form)
+def test_coarse_sampling_stays_exact(dt):
+    # L = 1 m, V = 100 m/s: T = 0.01 s; the sampled process keeps σ² and ρ(dt) exactly
+    cfg = WindConfig(turbulence=(1.0, 2.0, 0.5), length_scales_m=(1.0, 1.0, 1.0),
+                     airspeed_mps=100.0)
+    n = 40_000
+    w = turbulence_series(cfg, n, dt, np.random.default_rng(3))
+    np.testing.assert_allclose(w.std(axis=0), [1.0, 2.0, 0.5], rtol=0.03)
+    lag = dt * 100.0
+    acf = [sample_acf(w[:, i], [1])[0] for i in range(3)]
+    np.testing.assert_allclose(acf, [math.exp(-lag), rho_w(dt, 1.0, 100.0), rho_w(dt, 1.0, 100.0)],
+                               atol=4 / math.sqrt(n))
