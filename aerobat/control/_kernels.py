@@ -37,6 +37,9 @@ from aerobat.control.systems import builtin_hess as _hess
 from aerobat.control.systems import builtin_jac as _jac
 from aerobat.control.systems import builtin_step as _step
 
+_FM = {"reassoc", "contract", "arcp", "nsz"}
+"""Fast-math flags without nnan/ninf (the non-finite checks must survive)."""
+
 # option vector layout (float64)
 O_MAX_ITER = 0
 O_TOL_DECREMENT = 1
@@ -263,7 +266,7 @@ def _forward(alpha, Kg, kf, xnom, unom, xo, uo, x0, p, tv, xref, uref, wx, wu, w
     return cost
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _core(x0, xs_in, us_in, K_in, p, tv, xref, uref, wx, wu, wdu, u_prev0, lb, ub, opts,
           xs, us, K, k, hist, info):
     """Box-DDP / iLQR solve; see :func:`aerobat.control.ilqr.solve` for the contract.
@@ -363,18 +366,21 @@ def _core(x0, xs_in, us_in, K_in, p, tv, xref, uref, wx, wu, wdu, u_prev0, lb, u
             _ddiff(xref[t], xs[t], p, J)
             for i in range(ndx):
                 We[i] = wx[t, i] * e[i]
+            # lx = Jᵀ W e ; lxx = Jᵀ W J (rows of J are sparse: skip zeros)
             for j in range(ndx):
-                s = 0.0
-                for i in range(ndx):
-                    s += J[i, j] * We[i]
-                lx[t, j] = s
-            for a in range(ndx):
-                for b in range(a, ndx):
-                    s = 0.0
-                    for i in range(ndx):
-                        s += J[i, a] * wx[t, i] * J[i, b]
-                    lxx[t, a, b] = s
-                    lxx[t, b, a] = s
+                lx[t, j] = 0.0
+                for b in range(ndx):
+                    lxx[t, j, b] = 0.0
+            for i in range(ndx):
+                wi = wx[t, i]
+                for a in range(ndx):
+                    ja = J[i, a]
+                    if ja != 0.0:
+                        lx[t, a] += ja * We[i]
+                        c = ja * wi
+                        if c != 0.0:
+                            for b in range(ndx):
+                                lxx[t, a, b] += c * J[i, b]
             if t < T:
                 for i in range(nu):
                     up = u_prev0[i] if t == 0 else us[t - 1, i]
@@ -402,29 +408,35 @@ def _core(x0, xs_in, us_in, K_in, p, tv, xref, uref, wx, wu, wdu, u_prev0, lb, u
             for t in range(T - 1, -1, -1):
                 A = Af[t]
                 B = Bf[t]
-                # P = Vxx_xx A ; G = Bᵀ Vxx_xx + Vpx
+                # W = Aᵀ Vxx (A sparse: skip zeros); G = Bᵀ Vxx + Vpx  (row updates)
                 for i in range(ndx):
                     for j in range(ndx):
                         P[i, j] = 0.0
-                    for m in range(ndx):
-                        v = Vxx[i, m]
-                        if v != 0.0:
-                            for j in range(ndx):
-                                P[i, j] += v * A[m, j]
-                for a in range(nu):
-                    for j in range(ndx):
-                        s = 0.0
-                        for i in range(ndx):
-                            s += B[i, a] * Vxx[i, j]
-                        if use_du:
-                            s += Vxx[ndx + a, j]
-                        G[a, j] = s
-                # Qx, Qu
-                for j in range(ndx):
-                    s = lx[t, j]
+                for m in range(ndx):
                     for i in range(ndx):
-                        s += A[i, j] * Vx[i]
-                    Qx[j] = s
+                        a_mi = A[m, i]
+                        if a_mi != 0.0:
+                            for j in range(ndx):
+                                P[i, j] += a_mi * Vxx[m, j]
+                for a in range(nu):
+                    if use_du:
+                        for j in range(ndx):
+                            G[a, j] = Vxx[ndx + a, j]
+                    else:
+                        for j in range(ndx):
+                            G[a, j] = 0.0
+                    for i in range(ndx):
+                        b_ia = B[i, a]
+                        if b_ia != 0.0:
+                            for j in range(ndx):
+                                G[a, j] += b_ia * Vxx[i, j]
+                # Qx = lx + Aᵀ Vx ; Qu = lu + Bᵀ Vx + Vp
+                for j in range(ndx):
+                    Qx[j] = lx[t, j]
+                for m in range(ndx):
+                    vm = Vx[m]
+                    for j in range(ndx):
+                        Qx[j] += A[m, j] * vm
                 for i in range(na):
                     Qx[ndx + i] = lx[t, ndx + i]
                 for a in range(nu):
@@ -434,26 +446,27 @@ def _core(x0, xs_in, us_in, K_in, p, tv, xref, uref, wx, wu, wdu, u_prev0, lb, u
                     if use_du:
                         s += Vx[ndx + a]
                     Qu[a] = s
-                # Qxx = lxx + Aᵀ P  (aug blocks from the Δu cost only)
+                # Qxx = lxx + (Aᵀ Vxx) A  (aug blocks from the Δu cost only)
                 for i in range(n):
                     for j in range(n):
                         Qxx[i, j] = 0.0
                 for i in range(ndx):
-                    for j in range(i, ndx):
-                        s = lxx[t, i, j]
-                        for m in range(ndx):
-                            s += A[m, i] * P[m, j]
-                        Qxx[i, j] = s
-                        Qxx[j, i] = s
+                    for j in range(ndx):
+                        Qxx[i, j] = lxx[t, i, j]
+                    for m in range(ndx):
+                        w = P[i, m]
+                        for j in range(ndx):
+                            Qxx[i, j] += w * A[m, j]
                 for i in range(na):
                     Qxx[ndx + i, ndx + i] = wdu[t, i]
                 # Qux = G A (state part), -diag(wdu) (aug part)
                 for a in range(nu):
                     for j in range(ndx):
-                        s = 0.0
-                        for m in range(ndx):
-                            s += G[a, m] * A[m, j]
-                        Qux[a, j] = s
+                        Qux[a, j] = 0.0
+                    for m in range(ndx):
+                        g = G[a, m]
+                        for j in range(ndx):
+                            Qux[a, j] += g * A[m, j]
                     for i in range(na):
                         Qux[a, ndx + i] = -wdu[t, a] if i == a else 0.0
                 # Quu = luu + G B + Bᵀ Vxp + Vpp
@@ -550,12 +563,18 @@ def _core(x0, xs_in, us_in, K_in, p, tv, xref, uref, wx, wu, wdu, u_prev0, lb, u
                             s += Quu[a, b] * Kt[b, j]
                         QK[a, j] = s
                 for i in range(n):
-                    for j in range(i, n):
-                        s = Qxx[i, j]
-                        for a in range(nu):
-                            s += Kt[a, i] * QK[a, j] + Qux[a, i] * Kt[a, j]
-                        Vxx[i, j] = s
-                        Vxx[j, i] = s
+                    for j in range(n):
+                        Vxx[i, j] = Qxx[i, j]
+                    for a in range(nu):
+                        ka = Kt[a, i]
+                        qa = Qux[a, i]
+                        for j in range(n):
+                            Vxx[i, j] += ka * QK[a, j] + qa * Kt[a, j]
+                for i in range(n):
+                    for j in range(i + 1, n):
+                        v = 0.5 * (Vxx[i, j] + Vxx[j, i])
+                        Vxx[i, j] = v
+                        Vxx[j, i] = v
             if ok:
                 break
             mu = max(mu_min, mu * mu_inc)

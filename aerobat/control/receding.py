@@ -1,0 +1,264 @@
+"""Receding-horizon DDP controller (§5): re-solve every control period from the estimate.
+
+Every tick (default 20 Hz) the controller
+
+1. reads the current state estimate ``x̂`` (13,);
+2. shifts the previous solution by one step (states, sticks and gains; the new
+   last knot repeats the last stick and steps the model once), which is the warm start;
+3. runs ``iterations_per_tick`` (≥ 1) full iLQR/box-DDP iterations from ``x̂``
+   over the next ``horizon_s`` seconds of the target (padded with its last
+   point past the end), with the previous applied stick as ``u_{−1}`` of the Δu cost;
+4. applies the time-varying feedback ``u = ū_j + K_j [x ⊟ x̄_j; u_prev − ū_{j−1}]``
+   until the next tick (``policy`` may be called at a finer rate than the ticks).
+
+Fallback: when a solve raises, is non-finite, or stops with a failure reason,
+the controller keeps flying the previous plan (its feedback policy, advanced
+in time; the stick box applied) and records an :class:`aerobat.plant.Event`
+(kind ``"fallback"``); with no previous plan it holds the reference sticks.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from aerobat.control import _kernels as kern
+from aerobat.control.cost import TrackingCost
+from aerobat.control.ilqr import REASONS, ILQROptions
+from aerobat.control.problem import Dynamics
+from aerobat.plant import Event, Plant
+
+_FAIL = (kern.R_LINE_SEARCH_FAILED, kern.R_REGULARISATION_LIMIT, kern.R_NONFINITE_INITIAL)
+
+
+@dataclasses.dataclass(frozen=True)
+class RecedingHorizonConfig:
+    """``rate_hz`` re-solve rate (Hz; also the model's step 1/rate), ``horizon_s`` (s),
+    ``iterations_per_tick`` full iterations per tick, ``cold_iterations`` for the first solve."""
+
+    rate_hz: float = 20.0
+    horizon_s: float = 2.0
+    iterations_per_tick: int = 1
+    cold_iterations: int = 50
+    options: ILQROptions = ILQROptions()
+
+    def __post_init__(self) -> None:
+        if not (self.rate_hz > 0 and math.isfinite(self.rate_hz)):
+            raise ValueError(f"rate_hz: must be positive, got {self.rate_hz}")
+        if not self.horizon_s * self.rate_hz >= 1:
+            raise ValueError(f"horizon_s: must cover at least one period, got {self.horizon_s}")
+        if self.iterations_per_tick < 1:
+            raise ValueError("iterations_per_tick: must be >= 1")
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.rate_hz
+
+    @property
+    def steps(self) -> int:
+        """Horizon T in control steps."""
+        return int(round(self.horizon_s * self.rate_hz))
+
+
+@dataclasses.dataclass(frozen=True)
+class TickInfo:
+    """What one tick did: reference index, iterations, cost, stop reason, fallback flag."""
+
+    index: int
+    iterations: int
+    cost: float
+    reason: str
+    fallback: bool
+
+
+class RecedingHorizonController:
+    """Receding-horizon box-DDP tracking a long target (see module docstring).
+
+    ``dynamics``: a built-in :class:`Dynamics` whose step is the control period
+    and whose ``tv`` rows cover the whole target (e.g. β_t); ``x_ref`` (N+1, nx),
+    ``u_ref`` (N, nu), weights ``w_state`` (N+1, ndx), ``w_input``/``w_rate`` (N, nu)
+    over the whole target; ``u_lower``/``u_upper`` (nu,) stick box or None.
+    """
+
+    def __init__(self, dynamics: Dynamics, target: TrackingCost,
+                 config: RecedingHorizonConfig | None = None,
+                 u_lower: np.ndarray | None = None, u_upper: np.ndarray | None = None):
+        if not dynamics.builtin:
+            raise ValueError("dynamics: the receding-horizon loop needs a built-in model")
+        self.cfg = config or RecedingHorizonConfig()
+        self.dyn = dynamics
+        self.target = target
+        T, nu, ndx = self.cfg.steps, dynamics.nu, dynamics.ndx
+        N = target.horizon
+        self.T = T
+        self.use_du = target.uses_rate
+        self.n = ndx + (nu if self.use_du else 0)
+        # pad the target by T steps holding its last point
+        idx_x = np.minimum(np.arange(N + T + 1), N)
+        idx_u = np.minimum(np.arange(N + T), N - 1)
+        self._xr = np.ascontiguousarray(target.x_ref[idx_x])
+        self._ur = np.ascontiguousarray(target.u_ref[idx_u])
+        self._wx = np.ascontiguousarray(target.w_state[idx_x])
+        self._wx[:N] = target.w_state[:N]
+        self._wu = np.ascontiguousarray(target.w_input[idx_u])
+        self._wdu = np.ascontiguousarray(target.w_rate[idx_u])
+        tv = dynamics.tv
+        idx_tv = np.minimum(np.arange(N + T + 1), tv.shape[0] - 1)
+        self._tv = np.ascontiguousarray(tv[idx_tv])
+        lo = -np.inf if u_lower is None else np.asarray(u_lower, float)
+        hi = np.inf if u_upper is None else np.asarray(u_upper, float)
+        self.boxed = u_lower is not None
+        self._lb = np.ascontiguousarray(np.broadcast_to(lo, (T, nu)))
+        self._ub = np.ascontiguousarray(np.broadcast_to(hi, (T, nu)))
+        self._opts_cold = dataclasses.replace(
+            self.cfg.options, max_iter=self.cfg.cold_iterations, min_iter=1
+        ).to_array(self.boxed, self.use_du)
+        self._opts_warm = dataclasses.replace(
+            self.cfg.options, max_iter=self.cfg.iterations_per_tick, min_iter=1
+        ).to_array(self.boxed, self.use_du)
+        nx = dynamics.nx
+        self._buf = {
+            "xs_in": np.empty((T + 1, nx)), "us_in": np.empty((T, nu)),
+            "K_in": np.zeros((T, nu, self.n)),
+            "xs": np.empty((T + 1, nx)), "us": np.empty((T, nu)),
+            "K": np.empty((T, nu, self.n)), "k": np.empty((T, nu)),
+            "hist": np.empty(max(self.cfg.cold_iterations, self.cfg.iterations_per_tick) + 1),
+            "info": np.empty(kern.N_INFO),
+        }
+        self.events: list[Event] = []
+        self.reset()
+
+    # ------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget the plan (next tick is a cold solve)."""
+        self._plan = None  # (xs, us, K, index of knot 0)
+        self.index = 0
+        self.u_prev = self.target.u_prev.copy()
+        self.events = []
+
+    def _shifted_warm_start(self, i: int):
+        b = self._buf
+        xs, us, K, i0 = self._plan
+        s = i - i0
+        T = self.T
+        if s <= 0:
+            b["xs_in"][:] = xs
+            b["us_in"][:] = us
+            b["K_in"][:] = K
+            return
+        s = min(s, T)
+        b["xs_in"][: T + 1 - s] = xs[s:]
+        b["us_in"][: T - s] = us[s:]
+        b["K_in"][: T - s] = K[s:]
+        for j in range(T - s, T):
+            b["us_in"][j] = us[-1]
+            b["K_in"][j] = K[-1]
+        out = np.empty(self.dyn.nx)
+        for j in range(T + 1 - s, T + 1):
+            self._step_model(b["xs_in"][j - 1], b["us_in"][j - 1], i + j - 1, out)
+            b["xs_in"][j] = out
+
+    def _step_model(self, x, u, t_global, out):
+        from aerobat.control.systems import builtin_step
+
+        builtin_step(x, u, t_global - self.index, self.dyn.params, self._tv[self.index:], out)
+
+    def tick(self, x_est: np.ndarray, index: int | None = None, t: float = 0.0) -> TickInfo:
+        """Re-solve from estimate ``x_est`` (nx,) at target index ``index`` (default: next).
+
+        ``t`` (s) is only used to time-stamp events.
+        """
+        i = self.index if index is None else int(index)
+        self.index = i
+        T = self.T
+        b = self._buf
+        x0 = np.ascontiguousarray(x_est, dtype=float)
+        cold = self._plan is None
+        if cold:
+            b["xs_in"][:] = self._xr[i:i + T + 1]
+            b["us_in"][:] = self._ur[i:i + T]
+            b["K_in"][:] = 0.0
+            opts = self._opts_cold
+        else:
+            self._shifted_warm_start(i)
+            opts = self._opts_warm
+        fallback = False
+        reason_code = kern.R_NONFINITE_INITIAL
+        try:
+            if not np.all(np.isfinite(x0)):
+                raise FloatingPointError("state estimate not finite")
+            kern._core(x0, b["xs_in"], b["us_in"], b["K_in"], self.dyn.params, self._tv[i:],
+                       self._xr[i:i + T + 1], self._ur[i:i + T], self._wx[i:i + T + 1],
+                       self._wu[i:i + T], self._wdu[i:i + T], self.u_prev, self._lb, self._ub,
+                       opts, b["xs"], b["us"], b["K"], b["k"], b["hist"], b["info"])
+            reason_code = int(b["info"][kern.I_REASON])
+            finite = (np.isfinite(b["info"][kern.I_COST]) and np.all(np.isfinite(b["us"]))
+                      and np.all(np.isfinite(b["K"])))
+            if reason_code in _FAIL or not finite:
+                raise FloatingPointError(REASONS[reason_code])
+        except (FloatingPointError, ValueError) as exc:
+            fallback = True
+            self.events.append(Event(t, "fallback", f"tick {i}: solve failed ({exc}); "
+                                     "flying the previous plan"))
+        if not fallback:
+            self._plan = (b["xs"].copy(), b["us"].copy(), b["K"].copy(), i)
+        elif self._plan is None:
+            # no plan at all: reference sticks, no feedback
+            self._plan = (self._xr[i:i + T + 1].copy(), self._ur[i:i + T].copy(),
+                          np.zeros((T, self.dyn.nu, self.n)), i)
+        return TickInfo(i, int(b["info"][kern.I_ITERATIONS]), float(b["info"][kern.I_COST]),
+                        REASONS.get(reason_code, "?"), fallback)
+
+    def policy(self, x_est: np.ndarray, index: int | None = None) -> np.ndarray:
+        """Sticks (nu,) for estimate ``x_est`` at target index ``index`` (default: current)."""
+        xs, us, K, i0 = self._plan
+        j = min(max((self.index if index is None else index) - i0, 0), self.T - 1)
+        ndx = self.dyn.ndx
+        dz = np.zeros(self.n)
+        e = np.empty(ndx)
+        from aerobat.control.systems import builtin_diff
+
+        builtin_diff(xs[j], np.ascontiguousarray(x_est, float), self.dyn.params, e)
+        dz[:ndx] = e
+        if self.use_du and j > 0:
+            dz[ndx:] = self.u_prev - us[j - 1]
+        u = us[j] + K[j] @ dz
+        if self.boxed:
+            u = np.clip(u, self._lb[0], self._ub[0])
+        return u
+
+    def apply(self, u: np.ndarray) -> None:
+        """Record the stick actually sent (the next Δu reference) and advance one period."""
+        self.u_prev = np.array(u, dtype=float)
+        self.index += 1
+
+
+def run_closed_loop(controller: RecedingHorizonController, plant: Plant, n_ticks: int,
+                    x0: np.ndarray | None = None, seed: int | None = None, timer=None):
+    """Fly ``n_ticks`` control periods: tick, apply the feedback, advance the plant.
+
+    Returns ``(states (n+1, 13) estimates, sticks (n, 4), infos, tick_seconds (n,))``;
+    ``timer`` is a zero-argument clock (e.g. ``time.perf_counter``) to time the ticks.
+    """
+    plant.reset(x0, seed)
+    controller.reset()
+    dt = controller.cfg.dt
+    xs = [plant.state_estimate()]
+    us, infos, times = [], [], []
+    for _ in range(n_ticks):
+        x = xs[-1]
+        t0 = timer() if timer else 0.0
+        info = controller.tick(x, t=plant.time)
+        times.append((timer() - t0) if timer else 0.0)
+        u = controller.policy(x)
+        res = plant.step(u, dt)
+        controller.apply(u)
+        xs.append(plant.state_estimate())
+        us.append(u)
+        infos.append(info)
+        if not res.ok:
+            controller.events.append(Event(res.t, "plant", f"plant stopped: {res.status.name}"))
+            break
+    return np.array(xs), np.array(us), infos, np.array(times)
