@@ -48,7 +48,13 @@ import numpy as np
 from numba import njit
 
 from aerobat.sim import params as P
-from aerobat.sim.rotor import rotor_profile_power, rotor_thrust, smooth_window, surface_force
+from aerobat.sim.rotor import (
+    rotor_profile_power,
+    rotor_thrust,
+    smooth_step,
+    smooth_window,
+    surface_force,
+)
 from aerobat.sim.state import NX
 
 # ---- indices of the diagnostics vector -----------------------------------
@@ -270,7 +276,7 @@ def _eval(xf, u, wind, p, out, diag, want_diag):
     width = p[P.P_WAKE_SHARPNESS]
     vd_s = v_down if v_down > 0.3 else 0.3
     x_w = -h_mr * ua / vd_s  # aft displacement of the wake at CG depth
-    gate = 0.5 * (1.0 + math.tanh(v_down / 0.3))
+    gate = smooth_step(v_down, 0.3)
     l_ht = p[P.P_HT_ARM]
     k_fus = gate * smooth_window(x_w, -R, R, width)
     k_ht = gate * smooth_window(x_w, -l_ht - R, R - l_ht, width)

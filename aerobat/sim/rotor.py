@@ -104,5 +104,17 @@ def surface_force(u_par, w_norm, half_rho_s, lift_slope, tan_stall, sin_stall,
 
 @njit(cache=True)
 def smooth_window(x, lo, hi, width):
-    """Smooth indicator of ``lo <= x <= hi`` (transition width ``width``), in [0, 1]."""
-    return 0.25 * (1.0 + math.tanh((x - lo) / width)) * (1.0 + math.tanh((hi - x) / width))
+    """Smooth indicator of ``lo <= x <= hi`` (transition width ``width``), in [0, 1].
+
+    Product of two algebraic sigmoids ``(1 + a/sqrt(1 + a²))/2`` (cheaper than tanh).
+    """
+    a = (x - lo) / width
+    b = (hi - x) / width
+    return 0.25 * (1.0 + a / math.sqrt(1.0 + a * a)) * (1.0 + b / math.sqrt(1.0 + b * b))
+
+
+@njit(cache=True)
+def smooth_step(x, width):
+    """Smooth 0 -> 1 step at ``x = 0`` (algebraic sigmoid, transition width ``width``)."""
+    a = x / width
+    return 0.5 * (1.0 + a / math.sqrt(1.0 + a * a))

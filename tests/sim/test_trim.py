@@ -1,0 +1,78 @@
+"""Trim tests: equilibria of the full model, compared with physics and published values."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from aerobat.sim import params as P
+from aerobat.sim.dynamics import derivative
+from aerobat.sim.trim import TrimError, trim_forward, trim_hover, trim_state
+
+
+def _check_equilibrium(tr):
+    d = derivative(tr.x_full, tr.u, np.zeros(3), P.pack())
+    assert np.max(np.abs(d[3:])) < 1e-7  # all but position derivatives vanish
+    return d
+
+
+def test_hover_trim_is_an_equilibrium_with_thrust_near_weight():
+    tr = trim_hover()
+    d = _check_equilibrium(tr)
+    np.testing.assert_allclose(d[:3], 0.0, atol=1e-12)
+    w = P.XCELL60.mass * P.XCELL60.gravity
+    # thrust carries the weight plus a little fuselage/stabiliser download
+    assert 1.0 <= tr.diagnostics.main_thrust / w < 1.04
+    assert 0.0 < tr.u[3] < 1.0
+    # published validation point: hover main-rotor torque 6.3 N m (Gavrilets et al. 2001)
+    assert abs(tr.diagnostics.main_torque - 6.3) < 0.3
+    # rotor on the governor set point, engine power below its limit
+    assert abs(tr.x_full[15] - P.XCELL60.gov_omega) < 1e-12
+    assert tr.diagnostics.engine_power < P.XCELL60.eng_power_max
+
+
+def test_inverted_hover_exists_with_negative_collective():
+    tr = trim_hover(inverted=True)
+    _check_equilibrium(tr)
+    assert tr.u[3] < 0.0 and tr.diagnostics.collective_pitch < 0.0
+    assert tr.diagnostics.main_thrust < 0.0
+    assert abs(abs(tr.euler[0]) - np.pi) < 0.2  # upside down
+    # body z axis points up in the world
+    from aerobat.geometry import quat_to_rotmat
+    assert quat_to_rotmat(tr.x_full[3:7])[2, 2] < -0.95
+
+
+def test_hover_trim_heading_invariance():
+    a = trim_hover(yaw=0.0)
+    b = trim_hover(yaw=1.3)
+    np.testing.assert_allclose(b.euler[:2], a.euler[:2], atol=1e-8)
+    np.testing.assert_allclose(b.u, a.u, atol=1e-8)
+    assert abs(b.euler[2] - 1.3) < 1e-9
+
+
+def test_forward_flight_trim_pitch_near_published():
+    tr = trim_forward(14.5)
+    _check_equilibrium(tr)
+    np.testing.assert_allclose(tr.x_full[7:10], [14.5, 0.0, 0.0])
+    # published: about -10 deg pitch at 14.5 m/s (Gavrilets et al. 2001)
+    assert -12.0 < np.degrees(tr.euler[1]) < -8.0
+    # level flight: the tilted rotor's horizontal force balances the drag (world x)
+    from aerobat.geometry import quat_to_rotmat
+    f_world = quat_to_rotmat(tr.x_full[3:7]) @ tr.diagnostics.main_rotor_force_body
+    assert f_world[0] > 0.0 and f_world[2] < 0.0
+
+
+def test_forward_trim_power_curve_has_a_bucket():
+    p0 = trim_hover().diagnostics.engine_power
+    p10 = trim_forward(10.0).diagnostics.engine_power
+    p20 = trim_forward(20.0).diagnostics.engine_power
+    assert p10 < p0 and p10 < p20
+
+
+def test_no_trim_raises_clear_error():
+    with pytest.raises(TrimError):
+        trim_forward(40.0)  # needs more than the 2 kW engine
+    with pytest.raises(ValueError):
+        trim_forward(-1.0)
+    with pytest.raises(ValueError):
+        trim_state(np.array([np.nan, 0.0, 0.0]))
