@@ -1,0 +1,142 @@
+"""The ``aerobat`` command line.
+
+Thin layer over the library: parse arguments, call one library function, print
+a compact table, write outputs atomically. Every command has ``--help``. Errors
+in user input exit with status 2 and a one-line message naming the problem.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+class UserError(Exception):
+    """Bad input from the user: printed as one line, exit status 2."""
+
+
+def _add_wind_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--wind", type=float, nargs=3, default=(0.0, 0.0, 0.0),
+                   metavar=("N", "E", "D"), help="steady wind, m/s, world NED (default calm)")
+    p.add_argument("--turbulence", type=float, default=0.0,
+                   help="Dryden turbulence intensity sigma, m/s (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+
+
+def _cmd_sim_hover(args: argparse.Namespace) -> int:
+    from aerobat.sim.showcase import fly_hover, print_hover_report
+
+    if args.seconds <= 0:
+        raise UserError(f"--seconds: must be positive, got {args.seconds}")
+    result = fly_hover(seconds=args.seconds, wind=tuple(args.wind),
+                       turbulence=args.turbulence, seed=args.seed,
+                       estimate_noise=not args.perfect_state)
+    print_hover_report(result)
+    if args.log:
+        from aerobat.logs import save
+
+        save(result.log, args.log)
+        print(f"log written to {args.log}")
+    if args.plot:
+        from aerobat.sim.showcase import save_hover_plot
+
+        save_hover_plot(result, args.plot)
+        print(f"figure written to {args.plot}")
+    return 0 if result.held else 1
+
+
+def _cmd_sim_trim(args: argparse.Namespace) -> int:
+    from aerobat.sim.showcase import print_trim_table
+
+    print_trim_table(speeds=args.speeds)
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from aerobat.sim.showcase import run_demo
+
+    return run_demo(out_dir=Path(args.out), seed=args.seed)
+
+
+def _cmd_log_info(args: argparse.Namespace) -> int:
+    from aerobat.logs import load
+
+    log = load(args.file)
+    from aerobat.sim.showcase import print_log_info
+
+    print_log_info(args.file, log)
+    return 0
+
+
+def _cmd_log_csv(args: argparse.Namespace) -> int:
+    from aerobat.logs import load, to_csv
+
+    to_csv(load(args.file), args.out)
+    print(f"CSV written to {args.out}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="aerobat",
+        description="Apprenticeship learning for autonomous helicopter aerobatics "
+        "(Coates, Abbeel & Ng) with its own simulated world.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("demo", help="run the main job on embedded defaults",
+                       description="Run aerobat's main job on its embedded defaults: for now a "
+                       "showcase of the world (trim table, a held hover in turbulence, a figure).")
+    p.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.set_defaults(func=_cmd_demo)
+
+    p_sim = sub.add_parser("sim", help="fly the world simulator",
+                           description="Fly the high-fidelity world simulator.")
+    sim_sub = p_sim.add_subparsers(dest="sim_command", required=True, metavar="SIMCOMMAND")
+    p = sim_sub.add_parser("hover", help="fly a trimmed hover with a stabilising feedback",
+                           description="Trim the world for hover and hold it with a simple "
+                           "LQR feedback on the state estimate; report how well it held.")
+    p.add_argument("--seconds", type=float, default=10.0, help="flight time, s (default 10)")
+    _add_wind_args(p)
+    p.add_argument("--perfect-state", action="store_true",
+                   help="feed the controller the true state instead of the noisy estimate")
+    p.add_argument("--plot", metavar="PNG", help="save a figure of the flight")
+    p.add_argument("--log", metavar="NPZ", help="save the flight log")
+    p.set_defaults(func=_cmd_sim_hover)
+    p = sim_sub.add_parser("trim", help="print hover, inverted and forward-flight trims",
+                           description="Solve the full world model for trim and print a table "
+                           "beside the published X-Cell .60 values.")
+    p.add_argument("--speeds", type=float, nargs="*", default=[5.0, 10.0, 14.5],
+                   help="forward speeds to trim, m/s (default 5 10 14.5)")
+    p.set_defaults(func=_cmd_sim_trim)
+
+    p_log = sub.add_parser("log", help="inspect and convert flight logs",
+                           description="Inspect and convert aerobat flight logs (.npz).")
+    log_sub = p_log.add_subparsers(dest="log_command", required=True, metavar="LOGCOMMAND")
+    p = log_sub.add_parser("info", help="summarise a flight log",
+                           description="Validate a flight log and print a summary.")
+    p.add_argument("file", help="flight log (.npz)")
+    p.set_defaults(func=_cmd_log_info)
+    p = log_sub.add_parser("csv", help="export a flight log to CSV",
+                           description="Export a flight log to CSV (atomic write).")
+    p.add_argument("file", help="flight log (.npz)")
+    p.add_argument("out", help="CSV file to write")
+    p.set_defaults(func=_cmd_log_csv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (UserError, ValueError, FileNotFoundError) as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"aerobat: error: {msg}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,46 @@
+"""The command line: help everywhere, the hover showcase, bad input exits 2."""
+
+import subprocess
+import sys
+
+import pytest
+
+from aerobat.cli import build_parser, main
+
+COMMANDS = [[], ["demo"], ["sim"], ["sim", "hover"], ["sim", "trim"], ["log"],
+            ["log", "info"], ["log", "csv"]]
+
+
+@pytest.mark.parametrize("cmd", COMMANDS)
+def test_help_everywhere(cmd, capsys):
+    with pytest.raises(SystemExit) as exc:
+        build_parser().parse_args([*cmd, "--help"])
+    assert exc.value.code == 0
+    assert "usage:" in capsys.readouterr().out
+
+
+def test_console_script_help():
+    res = subprocess.run([sys.executable, "-m", "aerobat.cli", "--help"],
+                         capture_output=True, text=True)
+    assert res.returncode == 0 and "sim" in res.stdout
+
+
+def test_sim_hover_log_plot_and_log_commands(tmp_path, capsys):
+    log, png, csv = tmp_path / "h.npz", tmp_path / "h.png", tmp_path / "h.csv"
+    rc = main(["sim", "hover", "--seconds", "2", "--turbulence", "0.5",
+               "--log", str(log), "--plot", str(png)])
+    assert rc == 0
+    assert log.stat().st_size > 0 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["log", "info", str(log)]) == 0
+    assert main(["log", "csv", str(log), str(csv)]) == 0
+    assert csv.read_text().splitlines()[0].startswith("t,")
+
+
+def test_bad_input_exits_2_with_one_line(tmp_path, capsys):
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a zip file")
+    assert main(["log", "info", str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("aerobat: error:") and "bad.npz" in err and "\n" not in err
+    assert main(["sim", "hover", "--seconds", "-1"]) == 2
+    assert main(["log", "info", str(tmp_path / "missing.npz")]) == 2
