@@ -6,6 +6,7 @@ designed on the world's own linearisation). The learning side never imports it.
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,11 +27,17 @@ CONTROL_HZ = 20.0
 HELD_RADIUS_M = 2.0  # a hover "held" if it never strays further than this
 
 
+def make_console() -> Console:
+    """A rich console; 110 columns when not writing to a terminal (logs, CI, pipes)."""
+    return Console() if sys.stdout.isatty() else Console(width=110)
+
+
 @dataclass(frozen=True)
 class HoverResult:
     """A hover-hold flight: its log and how well it held (true state, m and deg)."""
 
     log: FlightLog
+    target: np.ndarray  # (13,) the hover target
     status: ExitStatus
     rms_position_m: float
     max_position_m: float
@@ -60,7 +67,7 @@ def fly_hover(seconds: float = 10.0, wind=(0.0, 0.0, 0.0), turbulence: float = 0
     eul = np.degrees(euler_batch(np.ascontiguousarray(x_true[:, 3:7])))
     datt = eul[:, :2] - np.degrees(world.hover_trim.euler[:2])
     return HoverResult(
-        log=log, status=world.status,
+        log=log, target=target, status=world.status,
         rms_position_m=float(np.sqrt(np.mean(dpos**2))),
         max_position_m=float(dpos.max()),
         rms_attitude_deg=float(np.sqrt(np.mean(np.sum(datt**2, axis=1)))),
@@ -79,11 +86,11 @@ def hover_summary(r: HoverResult) -> dict:
 
 
 def print_hover_report(r: HoverResult, console: Console | None = None) -> None:
-    console = console or Console()
+    console = console or make_console()
     table = Table(title="hover hold (true state vs target)")
     for col in ("status", "held", "time [s]", "RMS pos [m]", "max pos [m]",
-                "RMS roll/pitch [deg]"):
-        table.add_column(col)
+                "RMS roll/pitch°"):
+        table.add_column(col, no_wrap=True)
     table.add_row(r.status.name, "yes" if r.held else "NO", f"{r.log.t[-1]:.2f}",
                   f"{r.rms_position_m:.3f}", f"{r.max_position_m:.3f}",
                   f"{r.rms_attitude_deg:.2f}")
@@ -94,7 +101,7 @@ def save_hover_plot(r: HoverResult, path) -> None:
     from aerobat.viz.flight import plot_flight
 
     log = r.log
-    fig = plot_flight(log.t, log.x, log.u, x_true=log.extras["x_true"],
+    fig = plot_flight(log.t, log.x, log.u, x_true=log.extras["x_true"], origin=r.target[:3],
                       title=f"hover hold: RMS position {r.rms_position_m:.2f} m "
                       f"({r.status.name})")
     atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=110))
@@ -108,8 +115,8 @@ def trim_rows(speeds=(5.0, 10.0, 14.5)) -> list[dict]:
     from aerobat.sim.trim import trim_forward, trim_hover
 
     rows = []
-    cases = [("hover", trim_hover()), ("inverted hover", trim_hover(inverted=True))]
-    cases += [(f"forward {v:g} m/s", trim_forward(v)) for v in speeds]
+    cases = [("hover", trim_hover()), ("inverted", trim_hover(inverted=True))]
+    cases += [(f"fwd {v:g} m/s", trim_forward(v)) for v in speeds]
     for name, tr in cases:
         d = tr.diagnostics
         rows.append({
@@ -126,23 +133,22 @@ def trim_rows(speeds=(5.0, 10.0, 14.5)) -> list[dict]:
 
 
 def print_trim_table(speeds=(5.0, 10.0, 14.5), console: Console | None = None) -> list[dict]:
-    console = console or Console()
+    console = console or make_console()
     rows = trim_rows(speeds)
-    table = Table(title="trim of the full world model (published X-Cell .60: hover torque "
-                  "≈ 6.3 N·m, pitch ≈ −10° at 14.5 m/s)")
-    for col in ("case", "roll [deg]", "pitch [deg]", "u1", "u2", "u3", "u4",
-                "thrust [N]", "torque [N·m]", "power [W]"):
-        table.add_column(col, justify="right")
+    table = Table(title="trim of the world model (X-Cell .60 published: hover torque "
+                  "≈ 6.3 N·m; pitch ≈ −10° at 14.5 m/s)")
+    for col in ("case", "roll°", "pitch°", "sticks u1 u2 u3 u4", "T [N]", "Q [N·m]", "P [W]"):
+        table.add_column(col, justify="right", no_wrap=True)
     for r in rows:
-        table.add_row(r["case"], f"{r['roll_deg']:.2f}", f"{r['pitch_deg']:.2f}",
-                      *(f"{v:+.3f}" for v in r["u"]), f"{r['thrust_N']:.1f}",
+        table.add_row(r["case"], f"{r['roll_deg']:.1f}", f"{r['pitch_deg']:.1f}",
+                      " ".join(f"{v:+.2f}" for v in r["u"]), f"{r['thrust_N']:.1f}",
                       f"{r['torque_Nm']:.2f}", f"{r['power_W']:.0f}")
     console.print(table)
     return rows
 
 
 def print_log_info(path, log: FlightLog, console: Console | None = None) -> None:
-    console = console or Console()
+    console = console or make_console()
     table = Table(title=str(path))
     table.add_column("field")
     table.add_column("value")
@@ -158,7 +164,7 @@ def print_log_info(path, log: FlightLog, console: Console | None = None) -> None
 
 def run_demo(out_dir: Path, seed: int = 0, seconds: float = 10.0) -> int:
     """The world showcase: trim table, hover in calm air and in turbulence, figure, report."""
-    console = Console()
+    console = make_console()
     console.rule("aerobat demo: the world")
     rows = print_trim_table(console=console)
     results = {}

@@ -19,13 +19,14 @@ from aerobat.geometry import euler_batch  # noqa: E402
 STICK_NAMES = ("u1 lateral cyclic", "u2 longitudinal cyclic", "u3 tail (yaw rate)", "u4 collective")
 
 
-def plot_flight(t, x, u, *, reference=None, title: str = "", x_true=None):
+def plot_flight(t, x, u, *, reference=None, title: str = "", x_true=None, origin=None):
     """Four stacked panels of a flight; returns the Figure.
 
     ``t`` (T,) s; ``x`` (T, 13) states (what the controller saw); ``u`` (T, 4)
     sticks; ``reference`` optional (T, 13) target drawn dashed; ``x_true``
     optional (T, 13) ground truth drawn thin (e.g. to show estimate noise).
-    Position is shown as NED with altitude ``-z`` so up is up.
+    Position is shown as NED with altitude ``-z`` so up is up, relative to
+    ``origin`` (3,) m if given (e.g. a hover target, so small deviations show).
     """
     t = np.asarray(t, dtype=float)
     x = np.asarray(x, dtype=float)
@@ -34,13 +35,14 @@ def plot_flight(t, x, u, *, reference=None, title: str = "", x_true=None):
     colors = ("tab:blue", "tab:orange", "tab:green", "tab:red")
 
     ax = axes[0]
+    o = np.zeros(3) if origin is None else np.asarray(origin, dtype=float)
     for i, (name, sign) in enumerate((("north x", 1), ("east y", 1), ("altitude −z", -1))):
-        ax.plot(t, sign * x[:, i], color=colors[i], label=name)
+        ax.plot(t, sign * (x[:, i] - o[i]), color=colors[i], label=name)
         if reference is not None:
-            ax.plot(t, sign * np.asarray(reference)[:, i], "--", color=colors[i], lw=1)
+            ax.plot(t, sign * (np.asarray(reference)[:, i] - o[i]), "--", color=colors[i], lw=1)
         if x_true is not None:
-            ax.plot(t, sign * np.asarray(x_true)[:, i], color="k", lw=0.5, alpha=0.5)
-    ax.set_ylabel("position [m]")
+            ax.plot(t, sign * (np.asarray(x_true)[:, i] - o[i]), color="k", lw=0.5, alpha=0.5)
+    ax.set_ylabel("position [m]" if origin is None else "position − target [m]")
     ax.legend(loc="upper right", ncol=3, fontsize=8)
 
     ax = axes[1]
