@@ -85,7 +85,7 @@ D_FUS_WAKE = 29      # fuselage in-wake factor [0, 1]
 ND = 30
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _clip1(x):
     # NaN-preserving clip to [-1, 1]
     if x > 1.0:
@@ -95,7 +95,7 @@ def _clip1(x):
     return x
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _servo_rate(cmd, s, tau, rate):
     d = (cmd - s) / tau
     if d > rate:
@@ -105,7 +105,7 @@ def _servo_rate(cmd, s, tau, rate):
     return d
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _eval(xf, u, wind, p, out, diag, want_diag):
     """Write dxf/dt into ``out`` (NX,); if ``want_diag`` also fill ``diag`` (ND,)."""
     # ---- unpack state ------------------------------------------------------
@@ -386,13 +386,13 @@ def _eval(xf, u, wind, p, out, diag, want_diag):
         diag[D_FUS_WAKE] = k_fus
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def derivative_into(xf, u, wind_w, p, out):
     """Allocation-free :func:`derivative`: writes dxf/dt into ``out`` (NX,)."""
     _eval(xf, u, wind_w, p, out, out, False)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def derivative(xf, u, wind_w, p):
     """Time derivative of the full world state.
 
@@ -407,7 +407,7 @@ def derivative(xf, u, wind_w, p):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _derivative_diag(xf, u, wind_w, p):
     out = np.empty(NX)
     diag = np.empty(ND)

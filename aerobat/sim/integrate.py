@@ -30,7 +30,7 @@ from aerobat.sim.dynamics import derivative_into
 from aerobat.sim.state import NX
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def project_state(x):
     """In place: unit quaternion, servo travel limits, rotor speed >= 0."""
     n = math.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6])
@@ -49,7 +49,7 @@ def project_state(x):
         x[15] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rk4_step_into(xf, u, wind, p, dt, out, k1, k2, k3, k4, tmp):
     """Allocation-free RK4 step: writes the next state into ``out`` (NX,).
 
@@ -73,7 +73,7 @@ def rk4_step_into(xf, u, wind, p, dt, out, k1, k2, k3, k4, tmp):
     project_state(out)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rk4_step(xf, u, wind, p, dt):
     """One RK4 step of length ``dt`` (s) with ``u`` (4,) and ``wind`` (3,) m/s world held.
 

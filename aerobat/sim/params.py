@@ -10,6 +10,8 @@ and its source. Sources:
   ``design/NOTES.md`` §1 (not re-checked against the PDF here).
 * **G2003** — V. Gavrilets, "Autonomous aerobatic maneuvering of miniature
   helicopters", PhD thesis, MIT 2003 (same model and airframe).
+* **recalled** — a parameter of Gavrilets' model whose value is not in NOTES.md;
+  we give the value as we recall it and mark it unverified.
 * **aerobat choice** — a value we chose ourselves where the sources above are
   silent or where we tuned it to reproduce a published validation point; the
   reason is stated in the field's metadata.
@@ -31,6 +33,7 @@ from aerobat.geometry import GRAVITY
 
 G2001 = "Gavrilets et al. 2001 (via NOTES.md)"
 G2003 = "Gavrilets 2003 thesis"
+G2001_RECALLED = "value as we recall it from Gavrilets et al. 2001; not in NOTES.md, unverified"
 
 
 def _f(default: float, unit: str, source: str):
@@ -64,15 +67,15 @@ class Airframe:
     mr_hub_height: float = _f(0.235, "m", G2001 + ": hub above CG")
     mr_wake_eta: float = _f(
         1.0, "-",
-        "aerobat choice: momentum-theory wake efficiency (G2001 uses a non-ideal "
-        "wake coefficient ~0.9); 1.0 reproduces the published hover torque 6.3 N m")
+        "aerobat choice (tuned): momentum-theory wake efficiency; the ideal wake 1.0 "
+        "reproduces the published hover torque 6.3 N m (0.9 would give 6.47 N m)")
     mr_flybar_lock: float = _f(
         0.96, "-",
         "aerobat choice: stabiliser-bar Lock number gamma_fb in tau = 16/(gamma_fb Omega); "
         "0.96 gives tau = 0.100 s at 167 rad/s (G2001: tau about 0.1 s)")
-    mr_a_lon: float = _f(4.2, "rad/rad", G2001 + ": lon. cyclic to flapping gain A_lon")
-    mr_b_lat: float = _f(4.2, "rad/rad", G2001 + ": lat. cyclic to flapping gain B_lat")
-    mr_k_mu: float = _f(0.2, "-", G2001 + ": scaling of flapping response to speed (K_mu)")
+    mr_a_lon: float = _f(4.2, "rad/rad", "lon. cyclic to flapping gain A_lon; " + G2001_RECALLED)
+    mr_b_lat: float = _f(4.2, "rad/rad", "lat. cyclic to flapping gain B_lat; " + G2001_RECALLED)
+    mr_k_mu: float = _f(0.2, "-", "scaling of flapping response to speed K_mu; " + G2001_RECALLED)
     rotor_inertia: float = _f(
         0.085, "kg m^2",
         "aerobat choice: blades+flybar+hub (~0.06) plus engine/clutch reflected "
@@ -121,14 +124,15 @@ class Airframe:
     ht_area: float = _f(0.01, "m^2", G2001 + ": horizontal stabiliser area")
     ht_arm: float = _f(0.71, "m", G2001 + ": horizontal stabiliser aft of CG")
     ht_lift_slope: float = _f(
-        3.0, "1/rad", "aerobat choice: low-aspect-ratio plate (G2001 lists ~3)")
+        3.0, "1/rad", "aerobat choice: typical low-aspect-ratio plate")
     vf_area: float = _f(0.012, "m^2", G2001 + ": vertical fin area")
     vf_arm: float = _f(0.95, "m", "aerobat choice: fin just aft of the tail rotor hub")
     vf_height: float = _f(0.21, "m", "aerobat choice: fin centre of pressure above CG")
     vf_lift_slope: float = _f(
-        2.0, "1/rad", "aerobat choice: low-aspect-ratio fin (G2001 lists ~2)")
+        2.0, "1/rad", "aerobat choice: typical low-aspect-ratio fin")
     vf_tr_blockage: float = _f(
-        0.2, "-", G2001 + ": fraction of fin in the tail-rotor wake (eps_vf^tr)")
+        0.2, "-", "fraction of fin area in the tail-rotor wake (G2001's eps_vf^tr); "
+        + G2001_RECALLED)
     surf_stall: float = _f(
         math.radians(20.0), "rad", "aerobat choice: stall angle of stabiliser and fin")
     surf_cn90: float = _f(

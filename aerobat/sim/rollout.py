@@ -18,7 +18,8 @@ Checks run in that order, also on the initial state.  Output arrays always
 have ``T + 1`` rows: ``XF[0..end_step]`` are valid, the rest are NaN.  For
 ``CRASHED``/``OUT_OF_BOUNDS`` row ``end_step`` is the first state outside the
 envelope; for ``NON_FINITE`` row ``end_step`` is the last finite state (the
-offending step is not stored).  ``status == OK`` means ``end_step == T``.
+offending step is not stored; a non-finite ``xf0`` gives all-NaN rows).
+``status == OK`` means ``end_step == T``.
 """
 
 from __future__ import annotations
@@ -103,7 +104,7 @@ def pack_envelope(env: Envelope = DEFAULT_ENVELOPE) -> np.ndarray:
     return e
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def check_state(x, env):
     """:class:`ExitStatus` value (int) of full state ``x`` (NX,) against packed ``env``."""
     for i in range(x.shape[0]):
@@ -128,7 +129,7 @@ def check_state(x, env):
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _finite_row(a):
     for i in range(a.shape[0]):
         if not math.isfinite(a[i]):
@@ -136,9 +137,8 @@ def _finite_row(a):
     return True
 
 
-@njit(cache=True)
-def _rollout_into(xf0, U, W, p, dt, substeps, env, XF):
-    """Simulate into ``XF`` (T+1, NX) (pre-filled with NaN); returns (status, end_step)."""
+@njit(cache=True, error_model="numpy")
+def _simulate(xf0, U, W, p, dt, substeps, env, XF):
     T = U.shape[0]
     n = xf0.shape[0]
     x = xf0.copy()
@@ -150,29 +150,42 @@ def _rollout_into(xf0, U, W, p, dt, substeps, env, XF):
     tmp = np.empty(n)
     st = check_state(x, env)
     if st == 3:
-        return 3, 0
+        return 3, 0, 0
     XF[0, :] = x
     if st != 0:
-        return st, 0
+        return st, 0, 1
     h = dt / substeps
     for t in range(T):
         u = U[t]
         w = W[t]
         if not (_finite_row(u) and _finite_row(w)):
-            return 3, t
+            return 3, t, t + 1
         for _ in range(substeps):
             rk4_step_into(x, u, w, p, h, xn, k1, k2, k3, k4, tmp)
             x, xn = xn, x
         st = check_state(x, env)
         if st == 3:
-            return 3, t
+            return 3, t, t + 1
         XF[t + 1, :] = x
         if st != 0:
-            return st, t + 1
-    return 0, T
+            return st, t + 1, t + 2
+    return 0, T, T + 1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
+def _rollout_into(xf0, U, W, p, dt, substeps, env, XF):
+    """Simulate into ``XF`` (T+1, NX) (any content); rows after the end are set to NaN.
+
+    Returns ``(status, end_step)``.
+    """
+    st, end, first_unused = _simulate(xf0, U, W, p, dt, substeps, env, XF)
+    for i in range(first_unused, XF.shape[0]):
+        for j in range(XF.shape[1]):
+            XF[i, j] = np.nan
+    return st, end
+
+
+@njit(cache=True, error_model="numpy")
 def rollout_kernel(xf0, U, W, p, dt, substeps, env):
     """Compiled rollout: ``xf0`` (NX,), ``U`` (T, 4), ``W`` (T, 3) m/s world, ``p`` (NP,),
     ``dt`` s, ``substeps`` int, ``env`` (NE,) -> ``(XF (T+1, NX), status, end_step)``.
@@ -180,17 +193,17 @@ def rollout_kernel(xf0, U, W, p, dt, substeps, env):
     Rows after ``end_step`` are NaN (see module docstring).
     """
     T = U.shape[0]
-    XF = np.full((T + 1, xf0.shape[0]), np.nan)
+    XF = np.empty((T + 1, xf0.shape[0]))
     st, end = _rollout_into(xf0, U, W, p, dt, substeps, env, XF)
     return XF, st, end
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def batch_rollout_kernel(XF0, U, W, p, dt, substeps, env, XF, status, end):
     """Parallel (prange over helicopters) rollouts into preallocated outputs.
 
     ``XF0`` (N, NX), ``U`` (N, T, 4), ``W`` (N, T, 3); writes ``XF`` (N, T+1, NX)
-    (must be NaN-filled), ``status`` (N,) int64, ``end`` (N,) int64.
+    (any initial content), ``status`` (N,) int64, ``end`` (N,) int64.
     """
     N = XF0.shape[0]
     for i in prange(N):
@@ -284,7 +297,7 @@ def batch_rollout(XF0, U, W=None, airframe=P.XCELL60, dt: float = 0.01, substeps
     if W.shape != (N, T, 3):
         raise ValueError(f"W: expected shape ({N}, {T}, 3), got {W.shape}")
     env = _check_common(dt, substeps, envelope)
-    XF = np.full((N, T + 1, NX), np.nan)
+    XF = np.empty((N, T + 1, NX))
     status = np.zeros(N, dtype=np.int64)
     end = np.zeros(N, dtype=np.int64)
     batch_rollout_kernel(XF0, U, W, _params(airframe), float(dt), int(substeps), env,

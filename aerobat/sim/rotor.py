@@ -22,7 +22,7 @@ N_NEWTON = 3
 """Newton iterations for the induced velocity after the closed-form start."""
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rotor_thrust(theta0, v_tip, v_climb, v_inplane2, a_sigma, eta):
     """Thrust per ``rho * A`` (m²/s²) and induced velocity (m/s) of a rotor.
 
@@ -71,13 +71,13 @@ def rotor_thrust(theta0, v_tip, v_climb, v_inplane2, a_sigma, eta):
     return k1 - k2 * vi, vi
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rotor_profile_power(v_tip, v_inplane2, sigma, cd0):
     """Profile power per ``rho * A`` (m³/s³): ``sigma Cd0/8 (Vt³ + 7/3 Vt Vh²)``."""
     return 0.125 * sigma * cd0 * v_tip * (v_tip * v_tip + (7.0 / 3.0) * v_inplane2)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def surface_force(u_par, w_norm, half_rho_s, lift_slope, tan_stall, sin_stall,
                   sincos_stall, cn90):
     """Normal force (N) on a flat lifting surface, along its normal axis.
@@ -102,7 +102,7 @@ def surface_force(u_par, w_norm, half_rho_s, lift_slope, tan_stall, sin_stall,
     return half_rho_s * v2 * cn
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def smooth_window(x, lo, hi, width):
     """Smooth indicator of ``lo <= x <= hi`` (transition width ``width``), in [0, 1].
 
@@ -113,7 +113,7 @@ def smooth_window(x, lo, hi, width):
     return 0.25 * (1.0 + a / math.sqrt(1.0 + a * a)) * (1.0 + b / math.sqrt(1.0 + b * b))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def smooth_step(x, width):
     """Smooth 0 -> 1 step at ``x = 0`` (algebraic sigmoid, transition width ``width``)."""
     a = x / width

@@ -11,7 +11,8 @@ integrator, ``u3 = 0`` commands zero yaw rate) and the governor integrator.
 Yaw (heading) and the velocity are given; the rotor speed is the governor
 set point.  Equations: v̇ (3), ω̇ (3), ȧ1, ḃ1, Ω̇ — a square system of 9.
 
-``python -m aerobat.sim.trim`` prints the validation table of docs/world.md.
+``python -m aerobat.sim.trim`` prints the validation table of docs/world.md;
+``python -m aerobat.sim.trim --params`` prints its parameter table.
 """
 
 from __future__ import annotations
@@ -260,7 +261,17 @@ def _fmt(v):
 
 
 def main(argv=None) -> int:
-    """Print the validation table as Markdown (and the rows as JSON on the last line)."""
+    """Print the validation table as Markdown (and the rows as JSON on the last line).
+
+    ``--params`` prints the parameter table (name, value, unit, source) instead.
+    """
+    argv = [] if argv is None else list(argv)
+    if "--params" in argv:
+        print("| parameter | value | unit | source |")
+        print("|---|---|---|---|")
+        for name, value, unit, source in P.parameter_table():
+            print(f"| `{name}` | {value:.6g} | {unit} | {source} |")
+        return 0
     rows = validation_table()
     print("| quantity | aerobat | published | unit | source |")
     print("|---|---|---|---|---|")
