@@ -130,15 +130,13 @@ def check_state(x, env):
 
 
 @njit(cache=True, error_model="numpy")
-def _finite_row(a):
-    for i in range(a.shape[0]):
-        if not math.isfinite(a[i]):
-            return False
-    return True
-
-
-@njit(cache=True, error_model="numpy")
 def _simulate(xf0, U, W, p, dt, substeps, env, XF):
+    # Inner loop works on thread-local buffers only: no array views of the
+    # shared inputs/outputs are created per step (view creation touches the
+    # parent's reference count, which serialises parallel threads); the
+    # parameter vectors are copied for the same reason (calls pass them on).
+    p = p.copy()
+    env = env.copy()
     T = U.shape[0]
     n = xf0.shape[0]
     x = xf0.copy()
@@ -148,17 +146,25 @@ def _simulate(xf0, U, W, p, dt, substeps, env, XF):
     k3 = np.empty(n)
     k4 = np.empty(n)
     tmp = np.empty(n)
+    u = np.empty(4)
+    w = np.empty(3)
     st = check_state(x, env)
     if st == 3:
         return 3, 0, 0
-    XF[0, :] = x
+    for j in range(n):
+        XF[0, j] = x[j]
     if st != 0:
         return st, 0, 1
     h = dt / substeps
     for t in range(T):
-        u = U[t]
-        w = W[t]
-        if not (_finite_row(u) and _finite_row(w)):
+        ok = True
+        for j in range(4):
+            u[j] = U[t, j]
+            ok = ok and math.isfinite(u[j])
+        for j in range(3):
+            w[j] = W[t, j]
+            ok = ok and math.isfinite(w[j])
+        if not ok:
             return 3, t, t + 1
         for _ in range(substeps):
             rk4_step_into(x, u, w, p, h, xn, k1, k2, k3, k4, tmp)
@@ -166,7 +172,8 @@ def _simulate(xf0, U, W, p, dt, substeps, env, XF):
         st = check_state(x, env)
         if st == 3:
             return 3, t, t + 1
-        XF[t + 1, :] = x
+        for j in range(n):
+            XF[t + 1, j] = x[j]
         if st != 0:
             return st, t + 1, t + 2
     return 0, T, T + 1
