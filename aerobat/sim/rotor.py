@@ -94,6 +94,8 @@ def surface_force(u_par, w_norm, half_rho_s, lift_slope, tan_stall, sin_stall,
     if aw <= tan_stall * au:
         return -half_rho_s * lift_slope * au * w_norm
     v2 = au * au + aw * aw
+    if v2 < 1e-12:
+        return 0.0  # negligible dynamic pressure (also avoids 0/0 on underflow)
     sa = aw / math.sqrt(v2)
     cns = lift_slope * sincos_stall
     cn = cns + (cn90 - cns) * (sa - sin_stall) / (1.0 - sin_stall)

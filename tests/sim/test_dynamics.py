@@ -203,3 +203,45 @@ def test_hub_moments_thrust_tilt_and_spring(hover):
     my = a.mr_k_beta * x[I_A1] - a.mr_hub_height * d.main_rotor_force_body[0]
     assert abs(d.main_rotor_force_body[0] + T * np.sin(0.05) * np.cos(-0.03)) < 1e-9
     np.testing.assert_allclose(d.moment_body[:2], [mx, my], atol=1e-6)
+
+
+# ---- invariants over random states (hypothesis) ----------------------------
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_P0 = P.pack()
+_f = st.floats
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    att=st.tuples(_f(-np.pi, np.pi), _f(-1.5, 1.5), _f(-np.pi, np.pi)),
+    vel=st.tuples(_f(-40, 40), _f(-40, 40), _f(-40, 40)),
+    rates=st.tuples(_f(-10, 10), _f(-10, 10), _f(-10, 10)),
+    flap=st.tuples(_f(-0.5, 0.5), _f(-0.5, 0.5)),
+    omega=_f(0.0, 220.0),
+    servos=st.tuples(_f(-1, 1), _f(-1, 1), _f(-1, 1), _f(-1, 1)),
+    integ=st.tuples(_f(-5, 5), _f(-20, 20)),
+    u=st.tuples(_f(-1.5, 1.5), _f(-1.5, 1.5), _f(-1.5, 1.5), _f(-1.5, 1.5)),
+    wind=st.tuples(_f(-15, 15), _f(-15, 15), _f(-5, 5)),
+)
+def test_derivative_finite_and_step_keeps_invariants(att, vel, rates, flap, omega, servos,
+                                                    integ, u, wind):
+    x = np.zeros(NX)
+    x[3:7] = quat_from_euler(*att)
+    x[7:10] = vel
+    x[10:13] = rates
+    x[I_A1], x[I_B1] = flap
+    x[I_OMEGA_R] = omega
+    x[SERVO] = servos
+    x[20], x[21] = integ
+    u = np.array(u)
+    w = np.array(wind)
+    d = derivative(x, u, w, _P0)
+    assert np.all(np.isfinite(d))
+    x1 = rk4_step(x, u, w, _P0, 0.01)
+    assert np.all(np.isfinite(x1))
+    assert abs(np.linalg.norm(x1[3:7]) - 1.0) < 1e-12
+    assert np.all(np.abs(x1[SERVO]) <= 1.0) and x1[I_OMEGA_R] >= 0.0
+    # the servo equations never push a servo outside its travel
+    assert np.all(np.abs(x[SERVO] + 1e-3 * d[SERVO]) <= 1.0 + 1e-12)
