@@ -245,3 +245,30 @@ def test_derivative_finite_and_step_keeps_invariants(att, vel, rates, flap, omeg
     assert np.all(np.abs(x1[SERVO]) <= 1.0) and x1[I_OMEGA_R] >= 0.0
     # the servo equations never push a servo outside its travel
     assert np.all(np.abs(x[SERVO] + 1e-3 * d[SERVO]) <= 1.0 + 1e-12)
+
+
+def test_jacobian_flap_body_coupling_matches_closed_form(hover):
+    """Central finite differences of the derivative at hover vs the closed-form
+    hub-moment and flapping derivatives: d(qdot)/d(a1) = (K_beta + T h)/Iyy,
+    d(pdot)/d(b1) = (K_beta + T h)/Ixx, d(a1dot)/dq = -1, d(a1dot)/d(a1) = -1/tau."""
+    a = P.XCELL60
+    p = P.pack(a)
+    x0 = hover.x_full
+    T = hover.diagnostics.main_thrust
+    w = np.zeros(3)
+
+    def dfd(i, j, h=1e-6):
+        xp = x0.copy()
+        xm = x0.copy()
+        xp[j] += h
+        xm[j] -= h
+        return (derivative(xp, hover.u, w, p)[i] - derivative(xm, hover.u, w, p)[i]) / (2 * h)
+
+    kb = a.mr_k_beta + T * a.mr_hub_height
+    assert abs(dfd(11, I_A1) - kb / a.iyy) < 0.01 * kb / a.iyy
+    assert abs(dfd(10, I_B1) - kb / a.ixx) < 0.01 * kb / a.ixx
+    assert abs(dfd(I_A1, 11) - (-1.0)) < 0.02
+    tau = 16.0 / (a.mr_flybar_lock * a.gov_omega)
+    assert abs(dfd(I_A1, I_A1) + 1.0 / tau) < 0.01 / tau
+    # the step sizes agree (the model is smooth at the trim)
+    assert abs(dfd(11, I_A1, 1e-4) - dfd(11, I_A1, 1e-7)) < 1e-3 * kb / a.iyy
