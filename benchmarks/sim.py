@@ -8,7 +8,9 @@ JSON object with
 * ``us_per_step`` — the same as microseconds per RK4 control step;
 * ``derivative_ns`` — one derivative evaluation inside a compiled loop;
 * ``batch_steps_per_s`` — helicopter-steps per second, 1000 helicopters x 500
-  steps with ``batch_rollout`` on all cores (prange), median of repeats.
+  steps with ``batch_rollout`` on all cores (prange), median of repeats
+  (``batch_steps_per_s_best``: the fastest repeat; the machine is shared, so
+  the median drops when other jobs hold a core).
 """
 
 from __future__ import annotations
@@ -79,18 +81,20 @@ def main(argv) -> int:
     Ub = np.clip(tr.u + rng.normal(0.0, 0.05, (N, Tb, 4)), -1.0, 1.0)
     batch_rollout(XF0[:2], Ub[:2])  # compile / load cache
     times = []
-    for _ in range(3):
+    for _ in range(3 if quick else 5):
         t0 = time.perf_counter()
         b = batch_rollout(XF0, Ub)
         times.append(time.perf_counter() - t0)
     bt = float(np.median(times))
     bsps = N * Tb / bt
+    bsps_best = N * Tb / float(np.min(times))
     print(f"batch: {N} x {Tb} steps in {bt:.3f} s ({bsps:.0f} helicopter-steps/s, "
           f"{numba.get_num_threads()} threads, ok {int(np.sum(b.status == 0))}/{N})")
     print(json.dumps({
         "benchmark": "sim", "quick": quick,
         "realtime_factor": rtf, "us_per_step": single / T * 1e6, "derivative_ns": d_ns,
-        "batch_steps_per_s": bsps, "batch_helicopters": N, "batch_steps": Tb,
+        "batch_steps_per_s": bsps, "batch_steps_per_s_best": bsps_best,
+        "batch_helicopters": N, "batch_steps": Tb,
         "threads": numba.get_num_threads(),
     }))
     return 0

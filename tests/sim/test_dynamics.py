@@ -272,3 +272,19 @@ def test_jacobian_flap_body_coupling_matches_closed_form(hover):
     assert abs(dfd(I_A1, I_A1) + 1.0 / tau) < 0.01 / tau
     # the step sizes agree (the model is smooth at the trim)
     assert abs(dfd(11, I_A1, 1e-4) - dfd(11, I_A1, 1e-7)) < 1e-3 * kb / a.iyy
+
+
+def test_translational_lift_and_rotor_speed_sensitivity(hover):
+    """Nonlinear rotor behaviour the crude linear model lacks: at fixed collective,
+    thrust grows with forward speed (translational lift, momentum theory) and
+    roughly with Omega^2 (blade element)."""
+    p = P.pack()
+    x = hover.x_full.copy()
+    t0 = diagnostics(x, hover.u, None, p).main_thrust
+    x[7] = 8.0
+    t8 = diagnostics(x, hover.u, None, p).main_thrust
+    assert t8 > 1.1 * t0
+    x = hover.x_full.copy()
+    x[I_OMEGA_R] *= 0.9
+    t_low = diagnostics(x, hover.u, None, p).main_thrust
+    assert 0.75 * t0 < t_low < 0.9 * t0

@@ -76,3 +76,19 @@ def test_no_trim_raises_clear_error():
         trim_forward(-1.0)
     with pytest.raises(ValueError):
         trim_state(np.array([np.nan, 0.0, 0.0]))
+
+
+def test_hover_in_headwind_equals_forward_flight_in_calm_air():
+    # Galilean invariance: hovering over the ground in a 5 m/s headwind needs the
+    # same attitude and sticks as flying 5 m/s through still air
+    a = trim_state(np.zeros(3), wind=np.array([-5.0, 0.0, 0.0]))
+    b = trim_forward(5.0)
+    np.testing.assert_allclose(a.euler, b.euler, atol=1e-7)
+    np.testing.assert_allclose(a.u, b.u, atol=1e-7)
+
+
+def test_forward_trim_along_any_heading():
+    a = trim_forward(10.0)
+    b = trim_forward(10.0, yaw=2.0)
+    np.testing.assert_allclose(b.euler[:2], a.euler[:2], atol=1e-7)
+    np.testing.assert_allclose(b.x_full[7:10], 10.0 * np.array([np.cos(2.0), np.sin(2.0), 0.0]))
