@@ -23,11 +23,13 @@ import dataclasses
 import math
 
 import numpy as np
+from numba import njit
 
 from aerobat.control import _kernels as kern
 from aerobat.control.cost import TrackingCost
 from aerobat.control.ilqr import REASONS, ILQROptions
 from aerobat.control.problem import Dynamics
+from aerobat.control.systems import builtin_diff, builtin_step
 from aerobat.plant import Event, Plant
 
 _FAIL = (kern.R_LINE_SEARCH_FAILED, kern.R_REGULARISATION_LIMIT, kern.R_NONFINITE_INITIAL)
@@ -122,11 +124,13 @@ class RecedingHorizonController:
         self._buf = {
             "xs_in": np.empty((T + 1, nx)), "us_in": np.empty((T, nu)),
             "K_in": np.zeros((T, nu, self.n)),
-            "xs": np.empty((T + 1, nx)), "us": np.empty((T, nu)),
-            "K": np.empty((T, nu, self.n)), "k": np.empty((T, nu)),
+            "k": np.empty((T, nu)),
             "hist": np.empty(max(self.cfg.cold_iterations, self.cfg.iterations_per_tick) + 1),
             "info": np.empty(kern.N_INFO),
         }
+        self._outs = [{"xs": np.empty((T + 1, nx)), "us": np.empty((T, nu)),
+                       "K": np.empty((T, nu, self.n))} for _ in range(2)]
+        self._cur = 0
         self.events: list[Event] = []
         self.reset()
 
@@ -141,29 +145,8 @@ class RecedingHorizonController:
     def _shifted_warm_start(self, i: int):
         b = self._buf
         xs, us, K, i0 = self._plan
-        s = i - i0
-        T = self.T
-        if s <= 0:
-            b["xs_in"][:] = xs
-            b["us_in"][:] = us
-            b["K_in"][:] = K
-            return
-        s = min(s, T)
-        b["xs_in"][: T + 1 - s] = xs[s:]
-        b["us_in"][: T - s] = us[s:]
-        b["K_in"][: T - s] = K[s:]
-        for j in range(T - s, T):
-            b["us_in"][j] = us[-1]
-            b["K_in"][j] = K[-1]
-        out = np.empty(self.dyn.nx)
-        for j in range(T + 1 - s, T + 1):
-            self._step_model(b["xs_in"][j - 1], b["us_in"][j - 1], i + j - 1, out)
-            b["xs_in"][j] = out
-
-    def _step_model(self, x, u, t_global, out):
-        from aerobat.control.systems import builtin_step
-
-        builtin_step(x, u, t_global - self.index, self.dyn.params, self._tv[self.index:], out)
+        _shift_into(xs, us, K, i - i0, self.dyn.params, self._tv[i:], b["xs_in"], b["us_in"],
+                    b["K_in"])
 
     def tick(self, x_est: np.ndarray, index: int | None = None, t: float = 0.0) -> TickInfo:
         """Re-solve from estimate ``x_est`` (nx,) at target index ``index`` (default: next).
@@ -171,9 +154,12 @@ class RecedingHorizonController:
         ``t`` (s) is only used to time-stamp events.
         """
         i = self.index if index is None else int(index)
+        if not 0 <= i <= self.target.horizon:
+            raise ValueError(f"index: must be in [0, {self.target.horizon}], got {i}")
         self.index = i
         T = self.T
         b = self._buf
+        out = self._outs[1 - self._cur]
         x0 = np.ascontiguousarray(x_est, dtype=float)
         cold = self._plan is None
         if cold:
@@ -192,10 +178,9 @@ class RecedingHorizonController:
             kern._core(x0, b["xs_in"], b["us_in"], b["K_in"], self.dyn.params, self._tv[i:],
                        self._xr[i:i + T + 1], self._ur[i:i + T], self._wx[i:i + T + 1],
                        self._wu[i:i + T], self._wdu[i:i + T], self.u_prev, self._lb, self._ub,
-                       opts, b["xs"], b["us"], b["K"], b["k"], b["hist"], b["info"])
+                       opts, out["xs"], out["us"], out["K"], b["k"], b["hist"], b["info"])
             reason_code = int(b["info"][kern.I_REASON])
-            finite = (np.isfinite(b["info"][kern.I_COST]) and np.all(np.isfinite(b["us"]))
-                      and np.all(np.isfinite(b["K"])))
+            finite = _all_finite(b["info"][kern.I_COST], out["us"], out["K"])
             if reason_code in _FAIL or not finite:
                 raise FloatingPointError(REASONS[reason_code])
         except (FloatingPointError, ValueError) as exc:
@@ -203,13 +188,17 @@ class RecedingHorizonController:
             self.events.append(Event(t, "fallback", f"tick {i}: solve failed ({exc}); "
                                      "flying the previous plan"))
         if not fallback:
-            self._plan = (b["xs"].copy(), b["us"].copy(), b["K"].copy(), i)
+            # the plan takes the solver's output buffers; the other set is next tick's output
+            self._plan = (out["xs"], out["us"], out["K"], i)
+            self._cur = 1 - self._cur
         elif self._plan is None:
             # no plan at all: reference sticks, no feedback
             self._plan = (self._xr[i:i + T + 1].copy(), self._ur[i:i + T].copy(),
                           np.zeros((T, self.dyn.nu, self.n)), i)
+        if fallback:
+            return TickInfo(i, 0, math.nan, REASONS.get(reason_code, "?"), True)
         return TickInfo(i, int(b["info"][kern.I_ITERATIONS]), float(b["info"][kern.I_COST]),
-                        REASONS.get(reason_code, "?"), fallback)
+                        REASONS[reason_code], False)
 
     def policy(self, x_est: np.ndarray, index: int | None = None) -> np.ndarray:
         """Sticks (nu,) for estimate ``x_est`` at target index ``index`` (default: current)."""
@@ -218,8 +207,6 @@ class RecedingHorizonController:
         ndx = self.dyn.ndx
         dz = np.zeros(self.n)
         e = np.empty(ndx)
-        from aerobat.control.systems import builtin_diff
-
         builtin_diff(xs[j], np.ascontiguousarray(x_est, float), self.dyn.params, e)
         dz[:ndx] = e
         if self.use_du and j > 0:
@@ -233,6 +220,39 @@ class RecedingHorizonController:
         """Record the stick actually sent (the next Δu reference) and advance one period."""
         self.u_prev = np.array(u, dtype=float)
         self.index += 1
+
+
+@njit(cache=True)
+def _shift_into(xs, us, K, s, p, tv, xs_in, us_in, K_in):
+    """Warm start shifted by ``s`` steps; appended knots repeat the last stick and gain."""
+    T = us.shape[0]
+    if s < 0:
+        s = 0
+    if s > T:
+        s = T
+    for j in range(T + 1 - s):
+        xs_in[j, :] = xs[j + s]
+    for j in range(T - s):
+        us_in[j, :] = us[j + s]
+        K_in[j] = K[j + s]
+    for j in range(T - s, T):
+        us_in[j, :] = us[T - 1]
+        K_in[j] = K[T - 1]
+    for j in range(T + 1 - s, T + 1):
+        builtin_step(xs_in[j - 1], us_in[j - 1], j - 1, p, tv, xs_in[j])
+
+
+@njit(cache=True)
+def _all_finite(c, us, K):
+    if not np.isfinite(c):
+        return False
+    for v in us.ravel():
+        if not np.isfinite(v):
+            return False
+    for v in K.ravel():
+        if not np.isfinite(v):
+            return False
+    return True
 
 
 def run_closed_loop(controller: RecedingHorizonController, plant: Plant, n_ticks: int,

@@ -1,0 +1,204 @@
+"""DDP benchmark: aerobat's compiled box-DDP vs Crocoddyl, same problem, same process.
+
+Problem: the 13-state crude §3 helicopter (4 sticks in [-1, 1]) tracking in-place
+back flips (hand-coded target, :func:`aerobat.control.examples.flip_reference`)
+with the 20-feature tracking cost (Δu via the augmented previous input).
+Horizon 2 s at T = 40 (20 Hz) and T = 200 (100 Hz).
+
+Measured for both solvers:
+
+* ``same_optimum``: one cold solve of the first horizon, both to tight tolerance
+  from the same initial guess; relative cost difference (goal ≤ 1e-6);
+* cold solve time and iterations (default tolerances; Crocoddyl ``th_stop=1e-9``),
+  per-iteration time = cold time / iterations;
+* warm receding-horizon ticks in a closed loop (≥ 200 ticks) against the crude model
+  with a different parameter set and bias as the plant: each tick reads the
+  state, shifts the previous solution, runs exactly ONE full iteration
+  (derivatives, backward pass, line-searched forward pass; Crocoddyl:
+  ``solve(maxiter=1)``), then applies the first stick; median and p99 of the tick time.
+
+Crocoddyl here runs its C++ box-DDP with the model and cost as Python callbacks
+(:mod:`aerobat.control.crocoddyl_bridge`, calling the same compiled functions).
+
+Run:  python benchmarks/ddp.py            (JSON object on the last line)
+      python benchmarks/ddp.py --quick    (fewer ticks, for smoke tests)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+from aerobat.control.examples import flip_reference, heli_tracking_cost
+from aerobat.control.ilqr import ILQROptions, solve
+from aerobat.control.problem import Problem, crude_helicopter
+from aerobat.control.receding import RecedingHorizonConfig, RecedingHorizonController
+from aerobat.model.crude_dynamics import CrudeModelParams, crude_step
+
+LO, HI = -np.ones(4), np.ones(4)
+PLANT_PARAMS = CrudeModelParams(A_x=-0.35, A_z=-0.9, C_2=28.0, C_4=-33.0)
+PLANT_BIAS = np.array([0.2, -0.1, 0.4, 0.05, 0.3, -0.05])
+
+
+def _target(T, dt, n_ticks):
+    duration = (n_ticks + T + 5) * dt
+    n_flips = max(1, int(duration // 3.0))
+    xr, ur = flip_reference(duration, dt, flip_start_s=0.5, flip_duration_s=1.5,
+                            n_flips=n_flips, period_s=3.0)
+    return heli_tracking_cost(xr, ur)
+
+
+def _plant_step(x, u, dt, sub=4):
+    for _ in range(sub):
+        x = crude_step(x, u, PLANT_PARAMS, dt / sub, PLANT_BIAS)
+    return x
+
+
+def _pct(a):
+    a = np.asarray(a) * 1e3
+    return float(np.median(a)), float(np.percentile(a, 99))
+
+
+def bench_aerobat(T, dt, n_ticks, target):
+    dyn = crude_helicopter(dt=dt, horizon=target.horizon)
+    window = heli_tracking_cost(target.x_ref[: T + 1], target.u_ref[:T])
+    prob = Problem(dyn, window, LO, HI)
+    x0 = target.x_ref[0].copy()
+    x0[0] += 0.3
+    tight = solve(prob, x0, window.u_ref, options=ILQROptions(tol_decrement=1e-14, tol_cost=0))
+    solve(prob, x0, window.u_ref)  # warm-up (compiled code is cached on disk anyway)
+    ts = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        cold = solve(prob, x0, window.u_ref)
+        ts.append(time.perf_counter() - t0)
+    cold_ms = 1e3 * float(np.median(ts))
+    cfg = RecedingHorizonConfig(rate_hz=1.0 / dt, horizon_s=T * dt, iterations_per_tick=1)
+    ctl = RecedingHorizonController(dyn, target, cfg, LO, HI)
+    x = target.x_ref[0].copy()
+    ticks, errs, iters = [], [], []
+    for i in range(n_ticks):
+        t0 = time.perf_counter()
+        info = ctl.tick(x, i)
+        ticks.append(time.perf_counter() - t0)
+        u = ctl.policy(x)
+        ctl.apply(u)
+        iters.append(info.iterations)
+        x = _plant_step(x, u, dt)
+        errs.append(np.linalg.norm(x[:3] - target.x_ref[i + 1, :3]))
+    med, p99 = _pct(ticks[1:])
+    return {
+        "tight_cost": tight.cost, "cold_ms": cold_ms, "cold_iterations": cold.iterations,
+        "per_iteration_ms": cold_ms / max(cold.iterations, 1),
+        "tick_ms": med, "tick_p99_ms": p99, "tick_iterations": float(np.mean(iters[1:])),
+        "closed_loop_max_pos_err_m": float(np.max(errs)),
+        "fallbacks": sum(e.kind == "fallback" for e in ctl.events),
+    }, (dyn, window, x0)
+
+
+def bench_crocoddyl(T, dt, n_ticks, target, dyn, window, x0):
+    import crocoddyl
+
+    from aerobat.control import crocoddyl_bridge as cb
+
+    def rollout_aug(x0_, us, up):
+        xs = dyn.rollout(x0_, us)
+        return [np.concatenate([x, u]) for x, u in zip(xs, np.vstack([up, us]), strict=True)]
+
+    prob, win = cb.build_problem(T, dyn.params, dyn.tv, window.x_ref, window.u_ref,
+                                 window.w_state, window.w_input, window.w_rate, x0,
+                                 window.u_prev, LO, HI)
+    s = crocoddyl.SolverBoxDDP(prob)
+    s.th_stop = 1e-14
+    s.solve(rollout_aug(x0, window.u_ref, window.u_prev), list(window.u_ref), 500, False)
+    tight = s.cost
+    ts, its = [], []
+    for _ in range(3):
+        s = crocoddyl.SolverBoxDDP(prob)
+        s.th_stop = 1e-9
+        xs0 = rollout_aug(x0, window.u_ref, window.u_prev)
+        t0 = time.perf_counter()
+        s.solve(xs0, list(window.u_ref), 500, False)
+        ts.append(time.perf_counter() - t0)
+        its.append(s.iter)
+    cold_ms = 1e3 * float(np.median(ts))
+    # closed loop over the long target
+    N = target.horizon
+    idx_x = np.minimum(np.arange(N + T + 1), N)
+    idx_u = np.minimum(np.arange(N + T), N - 1)
+    xr, ur = target.x_ref[idx_x], target.u_ref[idx_u]
+    wx, wu, wdu = target.w_state[idx_x], target.w_input[idx_u], target.w_rate[idx_u]
+    tv = dyn.tv[np.minimum(np.arange(N + T + 1), dyn.tv.shape[0] - 1)]
+    x = target.x_ref[0].copy()
+    u_prev = target.u_prev.copy()
+    prob, win = cb.build_problem(T, dyn.params, tv, xr, ur, wx, wu, wdu, x, u_prev, LO, HI)
+    s = crocoddyl.SolverBoxDDP(prob)
+    s.th_stop = 1e-9
+    s.solve(rollout_aug(x, ur[:T], u_prev), list(ur[:T]), 50, False)
+    ticks, errs = [], []
+    for i in range(n_ticks):
+        t0 = time.perf_counter()
+        win.offset = i
+        xa = np.concatenate([x, u_prev])
+        prob.x0 = xa
+        xs_prev, us_prev = list(s.xs), list(s.us)
+        if i > 0:
+            xs_init = xs_prev[1:] + [xs_prev[-1]]
+            us_init = us_prev[1:] + [us_prev[-1]]
+        else:
+            xs_init, us_init = xs_prev, us_prev
+        xs_init[0] = xa
+        s.solve(xs_init, us_init, 1, False)
+        u = np.clip(np.array(s.us[0]), LO, HI)
+        ticks.append(time.perf_counter() - t0)
+        x = _plant_step(x, u, dt)
+        u_prev = u
+        errs.append(np.linalg.norm(x[:3] - target.x_ref[i + 1, :3]))
+    med, p99 = _pct(ticks[1:])
+    return {
+        "tight_cost": tight, "cold_ms": cold_ms, "cold_iterations": int(np.median(its)),
+        "per_iteration_ms": cold_ms / max(int(np.median(its)), 1),
+        "tick_ms": med, "tick_p99_ms": p99, "tick_iterations": 1.0,
+        "closed_loop_max_pos_err_m": float(np.max(errs)),
+    }
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="30 ticks instead of 220")
+    ap.add_argument("--no-crocoddyl", action="store_true", help="skip the Crocoddyl side")
+    args = ap.parse_args(argv)
+    n_ticks = 30 if args.quick else 220
+    out = {"n_ticks": n_ticks}
+    try:
+        import crocoddyl  # noqa: F401
+
+        have_croc = not args.no_crocoddyl
+    except ImportError:
+        have_croc = False
+    out["crocoddyl_available"] = have_croc
+    for T, dt in ((40, 0.05), (200, 0.01)):
+        target = _target(T, dt, n_ticks)
+        a, setup = bench_aerobat(T, dt, n_ticks, target)
+        for k, v in a.items():
+            out[f"{k}_T{T}"] = v
+        print(f"T={T}: aerobat tick {a['tick_ms']:.3f} ms (p99 {a['tick_p99_ms']:.3f}), cold "
+              f"{a['cold_ms']:.2f} ms / {a['cold_iterations']} it, "
+              f"{a['per_iteration_ms']:.3f} ms/it")
+        if have_croc:
+            c = bench_crocoddyl(T, dt, n_ticks, target, *setup)
+            for k, v in c.items():
+                out[f"crocoddyl_{k}_T{T}"] = v
+            rel = abs(c["tight_cost"] - a["tight_cost"]) / abs(a["tight_cost"])
+            out[f"same_optimum_rel_diff_T{T}"] = rel
+            print(f"T={T}: crocoddyl tick {c['tick_ms']:.3f} ms (p99 {c['tick_p99_ms']:.3f}), "
+                  f"cold {c['cold_ms']:.2f} ms / {c['cold_iterations']} it; "
+                  f"optimum rel diff {rel:.2e}")
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
