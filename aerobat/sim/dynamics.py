@@ -50,7 +50,7 @@ from numba import njit
 from aerobat.sim import params as P
 from aerobat.sim.rotor import (
     rotor_profile_power,
-    rotor_thrust,
+    rotor_thrust_pair,
     smooth_step,
     smooth_window,
     surface_force,
@@ -199,8 +199,21 @@ def _eval(xf, u, wind, p, out, diag, want_diag):
         v_in2 = 0.0
     sigma = p[P.P_MR_SIGMA]
     area = p[P.P_MR_AREA]
-    t_ra, vi = rotor_thrust(th_coll, vt, v_climb, v_in2,
-                            p[P.P_MR_LIFT_SLOPE] * sigma, p[P.P_MR_WAKE_ETA])
+    # tail-rotor kinematics (hub at (-l_tr, 0, -h_tr)); both inflows solved together
+    l_tr = p[P.P_TR_ARM]
+    h_tr = p[P.P_TR_HEIGHT]
+    om_tr = p[P.P_TR_GEAR] * om_a
+    vt_tr = om_tr * p[P.P_TR_RADIUS]
+    ut = ua - qr * h_tr
+    vtl = va - rr * l_tr + pr * h_tr
+    wt = wa + qr * l_tr
+    vc_tr = -vtl
+    vin2_tr = ut * ut + wt * wt
+    sig_tr = p[P.P_TR_SIGMA]
+    area_tr = p[P.P_TR_AREA]
+    t_ra, vi, tt_ra, vi_tr = rotor_thrust_pair(
+        th_coll, vt, v_climb, v_in2, p[P.P_MR_LIFT_SLOPE] * sigma, p[P.P_MR_WAKE_ETA],
+        th_tr, vt_tr, vc_tr, vin2_tr, p[P.P_TR_LIFT_SLOPE] * sig_tr, p[P.P_TR_WAKE_ETA])
     thrust = rho * area * t_ra
     p_mr = rho * area * (t_ra * (v_climb + vi)
                          + rotor_profile_power(vt, v_in2, sigma, p[P.P_MR_CD0]))
@@ -249,19 +262,6 @@ def _eval(xf, u, wind, p, out, diag, want_diag):
     mz -= q_eng  # drive-train reaction on the fuselage (CW rotor -> nose left)
 
     # ---- tail rotor -----------------------------------------------------------
-    l_tr = p[P.P_TR_ARM]
-    h_tr = p[P.P_TR_HEIGHT]
-    om_tr = p[P.P_TR_GEAR] * om_a
-    vt_tr = om_tr * p[P.P_TR_RADIUS]
-    ut = ua - qr * h_tr
-    vtl = va - rr * l_tr + pr * h_tr
-    wt = wa + qr * l_tr
-    vc_tr = -vtl
-    vin2_tr = ut * ut + wt * wt
-    sig_tr = p[P.P_TR_SIGMA]
-    area_tr = p[P.P_TR_AREA]
-    tt_ra, vi_tr = rotor_thrust(th_tr, vt_tr, vc_tr, vin2_tr,
-                                p[P.P_TR_LIFT_SLOPE] * sig_tr, p[P.P_TR_WAKE_ETA])
     thrust_tr = rho * area_tr * tt_ra
     p_tr = rho * area_tr * (tt_ra * (vc_tr + vi_tr)
                             + rotor_profile_power(vt_tr, vin2_tr, sig_tr, p[P.P_TR_CD0]))

@@ -47,6 +47,29 @@ def rotor_thrust(theta0, v_tip, v_climb, v_inplane2, a_sigma, eta):
     value at that ``v_i``; it is odd in ``(theta0, v_climb)`` so negative
     pitch gives negative thrust.
     """
+    k1, k2, m, vi = _inflow_start(theta0, v_tip, v_climb, v_inplane2, a_sigma, eta)
+    for _ in range(N_NEWTON):
+        vi = _inflow_newton(k1, k2, m, vi, v_climb, v_inplane2)
+    return k1 - k2 * vi, vi
+
+
+@njit(cache=True, error_model="numpy")
+def rotor_thrust_pair(th_a, vt_a, vc_a, vh2_a, as_a, eta_a, th_b, vt_b, vc_b, vh2_b, as_b, eta_b):
+    """:func:`rotor_thrust` for two rotors at once (main and tail), bit-identical.
+
+    The two independent Newton iterations are interleaved so the CPU overlaps
+    their latency chains.  Returns ``(T_a/(rho A_a), v_i,a, T_b/(rho A_b), v_i,b)``.
+    """
+    k1a, k2a, ma, va = _inflow_start(th_a, vt_a, vc_a, vh2_a, as_a, eta_a)
+    k1b, k2b, mb, vb = _inflow_start(th_b, vt_b, vc_b, vh2_b, as_b, eta_b)
+    for _ in range(N_NEWTON):
+        va = _inflow_newton(k1a, k2a, ma, va, vc_a, vh2_a)
+        vb = _inflow_newton(k1b, k2b, mb, vb, vc_b, vh2_b)
+    return k1a - k2a * va, va, k1b - k2b * vb, vb
+
+
+@njit(cache=True, error_model="numpy")
+def _inflow_start(theta0, v_tip, v_climb, v_inplane2, a_sigma, eta):
     k1 = 0.5 * a_sigma * (theta0 * (v_tip * v_tip / 3.0 + 0.5 * v_inplane2)
                           - 0.5 * v_tip * v_climb)
     k2 = 0.25 * a_sigma * v_tip
@@ -59,16 +82,19 @@ def rotor_thrust(theta0, v_tip, v_climb, v_inplane2, a_sigma, eta):
     # fixed-point pass accounts for the in-plane speed (forward flight)
     lam = v_climb + vi
     w = math.sqrt(v_inplane2 + lam * lam + 1e-6)
-    vi = k1 / (k2 + m * w + 1e-6)
-    for _ in range(N_NEWTON):
-        lam = v_climb + vi
-        w = math.sqrt(v_inplane2 + lam * lam + 1e-6)
-        f = k1 - k2 * vi - m * vi * w
-        gp = w + vi * lam / w
-        if gp < 0.25 * w:
-            gp = 0.25 * w
-        vi += f / (k2 + m * gp + 1e-6)
-    return k1 - k2 * vi, vi
+    return k1, k2, m, k1 / (k2 + m * w + 1e-6)
+
+
+@njit(cache=True, error_model="numpy")
+def _inflow_newton(k1, k2, m, vi, v_climb, v_inplane2):
+    # one safeguarded Newton step on f(v) = k1 - k2 v - m v sqrt(Vh² + (Vc + v)²)
+    lam = v_climb + vi
+    w = math.sqrt(v_inplane2 + lam * lam + 1e-6)
+    f = k1 - k2 * vi - m * vi * w
+    gp = w + vi * lam / w
+    if gp < 0.25 * w:
+        gp = 0.25 * w
+    return vi + f / (k2 + m * gp + 1e-6)
 
 
 @njit(cache=True, error_model="numpy")

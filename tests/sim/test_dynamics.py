@@ -12,7 +12,7 @@ from aerobat.sim import params as P
 from aerobat.sim.dynamics import derivative, diagnostics
 from aerobat.sim.integrate import rk4_step
 from aerobat.sim.rollout import Envelope, ExitStatus, rollout
-from aerobat.sim.rotor import rotor_thrust
+from aerobat.sim.rotor import rotor_thrust, rotor_thrust_pair
 from aerobat.sim.state import I_A1, I_B1, I_OMEGA_R, NX, SERVO, full_state
 from aerobat.sim.trim import flapping_step_response, trim_hover
 
@@ -84,6 +84,11 @@ def test_induced_velocity_solves_momentum_and_blade_element(theta0, v_climb, v_i
     ref = brentq(f, -40.0, 40.0, xtol=1e-14)
     assert abs(vi - ref) < 1e-6 * max(1.0, abs(ref))
     assert np.sign(t_ra) == np.sign(theta0)  # negative pitch -> negative thrust
+    # the interleaved two-rotor solver used by the derivative gives identical bits
+    pair = rotor_thrust_pair(theta0, vt, v_climb, v_in2, a_sigma, eta,
+                             0.2, 100.0, -v_climb, v_in2, 0.7, 1.0)
+    assert pair[0] == t_ra and pair[1] == vi
+    assert pair[2:] == rotor_thrust(0.2, 100.0, -v_climb, v_in2, 0.7, 1.0)
 
 
 def test_galilean_invariance_wind_vs_ground_speed(hover):
