@@ -27,12 +27,14 @@ from aerobat.maneuvers.core import (
     Phase,
     Plan,
     Segment,
+    SequenceParams,
     Sketch,
     StickGuess,
     Tolerance,
     nominal_sticks,
     sample_times,
     sequence,
+    sequence_plan,
     sketch_plan,
 )
 from aerobat.maneuvers.hand_coded import HAND_CODED, hand_coded_target
@@ -58,5 +60,6 @@ __all__ = [
     "InPlace", "Inverted", "MANEUVERS", "Maneuver", "ManeuverParams", "PATH", "Phase", "Plan",
     "Prior", "Segment", "Sketch", "StickGuess", "TRANSITION", "Tolerance", "Upright",
     "VerticalPlane", "airshow_parts", "annotate", "get", "hand_coded_target", "list_lines",
-    "nominal_sticks", "params_table", "sample_times", "sequence", "sketch_plan",
+    "nominal_sticks", "params_table", "sample_times", "sequence",
+    "sequence_plan", "SequenceParams", "sketch_plan",
 ]

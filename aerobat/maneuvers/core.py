@@ -24,6 +24,7 @@ are planned from it (iLQR on the world model with the sketch as the cost).
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -42,6 +43,7 @@ from aerobat.maneuvers._rot import (
     yaw_quat,
 )
 from aerobat.maneuvers.priors import Annotation
+from aerobat.maneuvers.profiles import smoothstep, smoothstep_d
 
 AXIS = {"x": E_X, "y": E_Y, "z": E_Z}
 
@@ -483,7 +485,6 @@ def transition_plan(v0, v1, dz: float, min_duration: float, max_accel: float,
 
     def vel(t):
         tau = np.asarray(t, float) / D
-        from aerobat.maneuvers.profiles import smoothstep, smoothstep_d
         v = v0[None, :] + (v1 - v0)[None, :] * smoothstep(tau)[:, None]
         v[:, 2] += dz / D * smoothstep_d(tau)
         return v
@@ -497,10 +498,10 @@ def transition_plan(v0, v1, dz: float, min_duration: float, max_accel: float,
     return Plan(name, float(D), att, vel, (Phase(name, 0.0, float(D), TRANSITION),), ())
 
 
-def sequence(parts: Sequence[Maneuver], name: str = "sequence", gap_s: float = 1.0,
-             max_accel: float = 4.0, max_climb: float = 4.0,
-             keep_above_start: bool = True) -> Plan:
-    """Chain maneuvers into one continuous local-frame :class:`Plan`.
+def sequence_plan(parts: Sequence[Maneuver], name: str = "sequence", gap_s: float = 1.0,
+                  max_accel: float = 4.0, max_climb: float = 4.0,
+                  keep_above_start: bool = True) -> Plan:
+    """Chain maneuvers into one continuous local-frame :class:`Plan` (see :func:`sequence`).
 
     Each maneuver starts where the previous one ended (position, heading), with
     a :func:`transition_plan` of at least ``gap_s`` s in between that matches the
@@ -513,6 +514,8 @@ def sequence(parts: Sequence[Maneuver], name: str = "sequence", gap_s: float = 1
     """
     if not parts:
         raise ValueError("sequence: need at least one maneuver")
+    if not all(isinstance(m, Maneuver) for m in parts):
+        raise ValueError("sequence: parts must be Maneuver objects (see aerobat.maneuvers.get)")
     pieces = []  # (plan, t0, position, yaw, sign, label)
     st = {"t0": 0.0, "pos": np.zeros(3), "yaw": 0.0, "v": np.zeros(3),
           "q": np.array([1.0, 0.0, 0.0, 0.0])}
@@ -593,3 +596,56 @@ def _compose(name: str, pieces, total: float) -> Plan:
 def annotations_valid(annotations: Sequence[Annotation], duration: float) -> bool:
     """True when every window lies inside [0, duration] (a consistency check)."""
     return all(-1e-9 <= a.t_start <= a.t_end <= duration + 1e-9 for a in annotations)
+
+
+@dataclasses.dataclass(frozen=True)
+class SequenceParams:
+    """Parameters of a :func:`sequence`: ``parts`` (tuple of :class:`Maneuver`),
+    ``gap_s`` s (minimum transition time), ``max_accel`` m/s² and ``max_climb`` m/s
+    (transition limits), ``keep_above_start`` (re-level before each part so its lowest
+    point is at the sequence's start altitude)."""
+
+    parts: tuple
+    gap_s: float = 1.0
+    max_accel: float = 4.0
+    max_climb: float = 4.0
+    keep_above_start: bool = True
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "parts", tuple(self.parts))
+        if not self.parts or not all(isinstance(m, Maneuver) for m in self.parts):
+            raise ValueError("SequenceParams.parts: need a non-empty sequence of Maneuver")
+        for f, lo in (("gap_s", 0.0), ("max_accel", 0.0), ("max_climb", 0.0)):
+            v = getattr(self, f)
+            if not (np.isfinite(v) and v > lo):
+                raise ValueError(f"SequenceParams.{f}: must be positive, got {v!r}")
+
+
+def _build_sequence(p: SequenceParams, name: str) -> Plan:
+    return sequence_plan(p.parts, name, p.gap_s, p.max_accel, p.max_climb, p.keep_above_start)
+
+
+def sequence(parts: Sequence[Maneuver], name: str = "sequence", description: str = "",
+             gap_s: float = 1.0, max_accel: float = 4.0, max_climb: float = 4.0,
+             keep_above_start: bool = True) -> Maneuver:
+    """The :class:`Maneuver` flying ``parts`` one after the other, continuously.
+
+    Each part starts where the previous one ended (position, heading), with a
+    level transition of at least ``gap_s`` s in between that matches the
+    velocities (smoothstep, within ``max_accel`` m/s² and ``max_climb`` m/s)
+    and, with ``keep_above_start``, re-levels so that the next part's lowest
+    point is at the start altitude.  Position, attitude (quaternion sign
+    included) and velocity are continuous at every join.  Each part's priors
+    and phases are moved to its time window and place (labels ``"3:loop/…"``);
+    ``Sketch.segments`` names the parts and transitions.  Every part must end
+    upright and level (all library maneuvers do).
+    """
+    params = SequenceParams(tuple(parts), gap_s, max_accel, max_climb, keep_above_start)
+    desc = description or "sequence: " + ", ".join(m.name for m in params.parts)
+    return Maneuver(name=name, description=desc, params=params,
+                    build=functools.partial(_cached_sequence, name=name), family="sequence")
+
+
+@functools.lru_cache(maxsize=16)
+def _cached_sequence(p: SequenceParams, name: str) -> Plan:
+    return _build_sequence(p, name)

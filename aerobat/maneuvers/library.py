@@ -27,7 +27,7 @@ from aerobat.maneuvers.core import (
     chain,
     hold_still,
     nose_first,
-    sequence,
+    sequence_plan,
 )
 from aerobat.maneuvers.priors import (
     AltitudeBand,
@@ -381,7 +381,7 @@ def airshow_parts(p: P.AirshowParams | None = None) -> list[Maneuver]:
 
 @functools.lru_cache(maxsize=8)
 def _airshow(p: P.AirshowParams) -> Plan:
-    return sequence(airshow_parts(p), name="airshow", gap_s=p.gap_s, max_accel=p.max_accel,
+    return sequence_plan(airshow_parts(p), name="airshow", gap_s=p.gap_s, max_accel=p.max_accel,
                     max_climb=p.max_climb)
 
 

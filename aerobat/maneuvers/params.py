@@ -172,7 +172,7 @@ class SnapRollParams(ManeuverParams):
 @dataclasses.dataclass(frozen=True)
 class StallTurnParams(ManeuverParams):
     speed: float = P(12.0, "m/s", "entry/exit forward speed", 4.0, 30.0)
-    pull_s: float = P(1.0, "s", "pull-up to vertical (and pull-out) time", 0.3, 5.0)
+    pull_s: float = P(1.6, "s", "pull-up to vertical (and pull-out) time", 0.3, 5.0)
     climb_s: float = P(2.5, "s", "vertical climb decelerating to 0 (and dive accelerating)",
                        0.5, 10.0)
     pivot_rate: float = P(3.5, "rad/s", "pivot (yaw about the rotor axis) rate at the top",
