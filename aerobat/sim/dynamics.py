@@ -421,7 +421,10 @@ class Diagnostics(NamedTuple):
     Thrusts are signed: main thrust along the disc normal "up" (−z body for
     the undeflected disc; negative when inverted), tail thrust along −y body.
     ``force_body`` / ``moment_body`` (3,) are the total aerodynamic + rotor
-    force (N, without gravity) and moment about the CG (N m) in body axes.
+    force (N, without gravity) and moment about the CG (N m) in body axes;
+    ``main_rotor_force_body`` (3,) N is the rotor's part (thrust + H-force);
+    the ``*_in_wake`` factors in [0, 1] say how much rotor downwash reaches the
+    stabiliser and the fuselage; ``dxf`` (NX,) is the state derivative.
     """
 
     main_thrust: float

@@ -1,20 +1,21 @@
 """Fixed-step RK4 integration of the world dynamics (Numba kernels).
 
-Step size.  The default control/integration step is ``dt = 0.01 s`` (100 Hz).
+Step size. The default control/integration step is ``dt = 0.01 s`` (100 Hz).
 The fastest modes of the model (eigenvalues of the finite-difference Jacobian
-at the hover trim; similar inverted and at 14.5 m/s) are −36.6 rad/s (tail
-servo / yaw gyro), −28.6 rad/s (the three swash-plate servos, 1/0.035 s),
-−5.0 ± 19.6j (coupled flapping/roll: s² + s/τ + (K_β + T h)/I_xx), −15.2 and
-−5.1 ± 13.8j rad/s (flapping/pitch); the governor and flight-dynamic modes
-are slower.  So ``|λ| dt <= 0.37``, far inside classical RK4's stability
-bound on the negative real axis (2.785), with local errors ~ (λ dt)^5 / 120
-≈ 6e-5 relative per step on the fastest (strongly damped) mode and far less
-on the flight-dynamic modes; the tests check a 1 s manoeuvre against DOP853
-at 1e-12 tolerance (relative error < 1e-5).  The induced-velocity solve is
-algebraic (inside the derivative), so it adds no stiffness.  Servo rate limits and saturations make
-the right-hand side only piecewise smooth; RK4 handles that with first-order
-local error at the switching instants, which is acceptable for a simulator.
-Use ``substeps > 1`` in :mod:`aerobat.sim.rollout` for extra accuracy.
+at the hover trim; similar inverted and at 14.5 m/s) are −36.6 and −15.2 rad/s
+(coupled yaw gyro / tail servo / rotor speed), −28.6 rad/s (the three swash-
+plate servos, 1/0.035 s), −5.0 ± 19.6j (flapping/roll: s² + s/τ + (K_β + T
+h)/I_xx) and −5.1 ± 13.8j rad/s (flapping/pitch); the governor and flight-
+dynamic modes are slower. So ``|λ| dt <= 0.37``, far inside classical RK4's
+stability bound on the negative real axis (2.785), with local errors ~ (λ
+dt)^5 / 120 ≈ 6e-5 relative per step on the fastest (strongly damped) mode and
+far less on the flight-dynamic modes; the tests check a 1 s manoeuvre against
+DOP853 at 1e-12 tolerance (relative error < 1e-5). The induced-velocity solve
+is algebraic (inside the derivative), so it adds no stiffness. Servo rate
+limits and saturations make the right-hand side only piecewise smooth; RK4
+handles that with first-order local error at the switching instants, which is
+acceptable for a simulator. Use ``substeps > 1`` in :mod:`aerobat.sim.rollout`
+for extra accuracy.
 
 Inputs are held constant over a step (zero-order hold of ``u`` and ``wind``).
 After each step the quaternion is renormalised, servo positions are clipped
