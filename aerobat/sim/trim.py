@@ -223,7 +223,7 @@ def validation_table(airframe: P.Airframe = P.XCELL60) -> list[dict]:
     tau_lat = _fit_tau(t, b1)
     w = airframe.mass * airframe.gravity
     deg = np.degrees
-    g = "Gavrilets et al. 2001"
+    g = "Gavrilets et al. 2001 (via NOTES.md)"
     return [
         dict(quantity="hover main-rotor torque", ours=h.diagnostics.main_torque,
              published=6.3, unit="N m", source=g),
