@@ -23,6 +23,7 @@ from aerobat.maneuvers.core import (
     PATH,
     TRANSITION,
     Chain,
+    CostArrays,
     Maneuver,
     Phase,
     Plan,
@@ -56,6 +57,7 @@ from aerobat.maneuvers.priors import (
 
 __all__ = [
     "AEROBATIC", "AIRSHOW_ORDER", "AltitudeBand", "Annotation", "BodyAxis", "CRUISE", "Chain",
+    "CostArrays",
     "Circle", "DEFAULT_START_POSITION", "FUNNEL", "FixedHeading", "HAND_CODED", "HOVER",
     "InPlace", "Inverted", "MANEUVERS", "Maneuver", "ManeuverParams", "PATH", "Phase", "Plan",
     "Prior", "Segment", "Sketch", "StickGuess", "TRANSITION", "Tolerance", "Upright",

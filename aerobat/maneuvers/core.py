@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 from collections.abc import Callable, Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -290,6 +291,15 @@ def nominal_sticks(x: np.ndarray, accel: np.ndarray, guess: StickGuess = StickGu
 # sketches
 
 
+class CostArrays(NamedTuple):
+    """A sketch as tracking-problem arrays (see :meth:`Sketch.cost_arrays`)."""
+
+    x_ref: np.ndarray
+    u_ref: np.ndarray
+    w_state: np.ndarray
+    dt: float
+
+
 @dataclasses.dataclass(frozen=True)
 class Sketch:
     """A maneuver's kinematic intent sampled at ``rate_hz`` and placed in the world.
@@ -334,6 +344,40 @@ class Sketch:
     def phase_at(self, k: int) -> Phase:
         """The phase containing sample ``k``."""
         return self.phases[_phase_index(self.phases, self.t[k : k + 1])[0]]
+
+    def cost_arrays(self) -> CostArrays:
+        """The sketch as the arrays of an N-step tracking problem over its T = N + 1 samples:
+        ``x_ref`` (N+1, 13), ``u_ref`` (N, 4) (the stick guess, ``u[:-1]``), ``w_state``
+        (N+1, 12) — the shapes of :class:`aerobat.control.cost.TrackingCost`."""
+        return CostArrays(self.x, self.u[:-1], self.weights, self.dt)
+
+    def window(self, k0: int, k1: int) -> Sketch:
+        """Samples ``k0 … k1 − 1`` (times re-based to 0; phases and annotations clipped
+        and shifted; segments likewise)."""
+        T = self.t.size
+        if not (0 <= k0 < k1 <= T and k1 - k0 >= 2):
+            raise ValueError(f"window: need 0 <= k0 < k1 <= {T} and k1 - k0 >= 2, got "
+                             f"{k0}, {k1}")
+        t0, t1 = float(self.t[k0]), float(self.t[k1 - 1])
+
+        def clip(items, make):
+            out = []
+            for it in items:
+                a, b = max(it.t_start, t0), min(it.t_end, t1)
+                if a <= b:
+                    out.append(make(it, a - t0, b - t0))
+            return tuple(out)
+
+        return dataclasses.replace(
+            self, t=self.t[k0:k1] - t0, x=self.x[k0:k1], weights=self.weights[k0:k1],
+            u=self.u[k0:k1],
+            phases=clip(self.phases, lambda p, a, b: dataclasses.replace(p, t_start=a, t_end=b)),
+            annotations=clip(self.annotations,
+                             lambda n, a, b: dataclasses.replace(n, t_start=a, t_end=b)),
+            segments=clip(self.segments, lambda g, a, b: Segment(g.name, a, b)),
+            start_position=tuple(float(c) for c in self.x[k0, 0:3]),
+            start_yaw=float(np.arctan2(rotmat(self.x[k0, 3:7])[1, 0],
+                                       rotmat(self.x[k0, 3:7])[0, 0])))
 
     def prior_masks(self) -> np.ndarray:
         """Boolean (n_annotations, T): where each annotation is active."""

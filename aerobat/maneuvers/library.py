@@ -220,12 +220,13 @@ def _split_s(p: P.SplitSParams) -> Plan:
     t1 = tl.add("lead_in", p.lead_s, CRUISE)
     roll = _ramp_turn(t1, PI, p.roll_s)
     t2 = tl.add("half_roll", p.roll_s, AEROBATIC)
-    phi = _spin(t2, PI, p.speed / p.radius, p.curvature_ramp_s)
+    t3 = tl.add("inverted", p.inverted_s, PATH)
+    phi = _spin(t3, PI, p.speed / p.radius, p.curvature_ramp_s)
     tl.until("half_loop", phi.end_time, PATH)
     D = tl.add("lead_out", p.lead_s, CRUISE)
     att = chain(("x", roll), ("y", phi))
     ann = (annotate(VerticalPlane(), 0, D, label="split_s"), annotate(FixedHeading(), 0, D),
-           annotate(Upright(), 0, t1), annotate(Inverted(std=0.15), t2, t2, label="inverted"),
+           annotate(Upright(), 0, t1), annotate(Inverted(std=0.15), t2, t3, label="inverted"),
            annotate(AltitudeBand(-1.0, 1.0), 0, t1, label="entry altitude"))
     return Plan("split_s", D, att, nose_first(att, _speed(p.speed)), tuple(tl.phases), ann)
 
@@ -439,3 +440,23 @@ def list_lines() -> list[str]:
     return [m.line() for m in MANEUVERS.values()]
 
 
+
+
+def markdown_table() -> str:
+    """The maneuver table of ``docs/maneuvers.md`` (name, duration, parameters with units
+    and defaults, priors with their default std), regenerated from the registry."""
+    from aerobat.maneuvers.params import params_table
+
+    rows = ["| maneuver | duration (s) | parameters (default, unit) | priors (std) |",
+            "|---|---|---|---|"]
+    for m in MANEUVERS.values():
+        ps = "; ".join(f"`{n}` {v:g} {u}" if isinstance(v, float) else f"`{n}` {v} {u}"
+                       for n, v, u, _ in params_table(m.params))
+        seen = {}
+        for a in m.priors:
+            key = a.prior.describe()
+            seen.setdefault(key, set()).add(a.std)
+        pr = "; ".join(f"{k} ({', '.join(f'{s:g}' for s in sorted(v))})"
+                       for k, v in sorted(seen.items()))
+        rows.append(f"| `{m.name}` | {m.duration:.1f} | {ps} | {pr} |")
+    return "\n".join(rows)

@@ -149,6 +149,8 @@ class LoopPirouetteParams(LoopParams):
 class SplitSParams(ManeuverParams):
     speed: float = P(10.0, "m/s", "entry/exit forward speed", 3.0, 30.0)
     roll_s: float = P(0.8, "s", "half roll to inverted", 0.2, 5.0)
+    inverted_s: float = P(0.4, "s", "straight inverted flight before the half loop", 0.05,
+                          10.0)
     radius: float = P(7.0, "m", "radius of the descending half loop", 3.0, 40.0)
     lead_s: float = P(1.5, "s", "straight flight before and after", 0.2, 30.0)
     curvature_ramp_s: float = P(0.4, "s", "pitch-rate build-up / release time", 0.05, 3.0)

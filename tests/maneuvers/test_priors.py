@@ -89,7 +89,7 @@ def test_priors_hold_on_the_intent_anywhere(name):
     sk = M.get(name).sketch(50.0, start=((3.0, -4.0, -30.0), 0.7))
     assert len(sk.annotations) > 0
     for a, mask in zip(sk.annotations, sk.prior_masks(), strict=True):
-        assert mask.any() or a.t_end - a.t_start < 0.02, a
+        assert mask.any(), a
         if mask.any():
             np.testing.assert_allclose(a.residual(sk.x[mask]), 0.0, atol=1e-9,
                                        err_msg=f"{a.label} {a.prior.describe()}")
