@@ -92,3 +92,58 @@ def test_forward_trim_along_any_heading():
     b = trim_forward(10.0, yaw=2.0)
     np.testing.assert_allclose(b.euler[:2], a.euler[:2], atol=1e-7)
     np.testing.assert_allclose(b.x_full[7:10], 10.0 * np.array([np.cos(2.0), np.sin(2.0), 0.0]))
+
+
+@pytest.mark.parametrize("inverted", [False, True])
+def test_lqr_on_the_linearised_trim_holds_hover_in_gusts(inverted):
+    """The trim is a usable operating point: an LQR designed (scipy DARE) on the
+    finite-difference linearisation of one RK4 step holds position in wind."""
+    from scipy.linalg import solve_discrete_are
+
+    from aerobat.geometry import state_difference, state_retract
+    from aerobat.sim.integrate import rk4_step
+
+    p = P.pack()
+    dt = 0.01
+    tr = trim_hover(inverted=inverted)
+    x0, u0 = tr.x_full, tr.u
+
+    def to_x(e):
+        x = x0.copy()
+        x[:13] = state_retract(x0[:13], e[:12])
+        x[13:] += e[12:]
+        return x
+
+    def to_e(x):
+        e = np.zeros(21)
+        e[:12] = state_difference(x0[:13], x[:13])
+        e[12:] = x[13:] - x0[13:]
+        return e
+
+    n, h, w0 = 21, 1e-6, np.zeros(3)
+    A = np.zeros((n, n))
+    B = np.zeros((n, 4))
+    for i in range(n):
+        d = np.zeros(n)
+        d[i] = h
+        A[:, i] = (to_e(rk4_step(to_x(d), u0, w0, p, dt))
+                   - to_e(rk4_step(to_x(-d), u0, w0, p, dt))) / (2 * h)
+    for i in range(4):
+        d = np.zeros(4)
+        d[i] = h
+        B[:, i] = (to_e(rk4_step(x0, u0 + d, w0, p, dt))
+                   - to_e(rk4_step(x0, u0 - d, w0, p, dt))) / (2 * h)
+    Q = 1e-3 * np.eye(n)
+    Q[:12, :12] = np.eye(12)
+    R = 10.0 * np.eye(4)
+    S = solve_discrete_are(A, B, Q, R)
+    K = np.linalg.solve(R + B.T @ S @ B, B.T @ S @ A)
+    x = x0.copy()
+    x[7:10] += [1.0, -0.5, 0.3]
+    worst = 0.0
+    for t in range(1500):
+        wind = np.array([3 * np.sin(0.3 * t * dt), 2 * np.cos(0.5 * t * dt), 0.5])
+        x = rk4_step(x, np.clip(u0 - K @ to_e(x), -1, 1), wind, p, dt)
+        worst = max(worst, float(np.linalg.norm(x[:3])))
+    assert worst < 1.0 and np.linalg.norm(x[:3]) < 0.5
+    assert np.linalg.norm(x[10:13]) < 0.1
