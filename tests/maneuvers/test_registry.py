@@ -108,3 +108,12 @@ def test_maneuvers_package_does_not_import_the_world():
             elif isinstance(node, ast.ImportFrom):
                 names = [node.module or ""]
             assert not any(n.startswith(("aerobat.sim", "aerobat.pilot")) for n in names), f
+
+
+def test_docs_table_is_current():
+    from pathlib import Path
+
+    from aerobat.maneuvers.library import markdown_table
+
+    doc = Path(__file__).resolve().parents[2] / "docs" / "maneuvers.md"
+    assert markdown_table() in doc.read_text()
