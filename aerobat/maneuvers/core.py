@@ -300,7 +300,7 @@ class CostArrays(NamedTuple):
     dt: float
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, eq=False)
 class Sketch:
     """A maneuver's kinematic intent sampled at ``rate_hz`` and placed in the world.
 
@@ -462,6 +462,16 @@ class Maneuver:
         """Sampled intent at ``rate_hz`` placed at ``start = (position (3,) m NED, yaw rad)``
         (default 25 m up at the origin, heading north); see :class:`Sketch`."""
         return sketch_plan(self.plan(), rate_hz, start, guess)
+
+    def states(self, t, start=None) -> np.ndarray:
+        """World-frame 13-states (T, 13) at any sorted times ``t`` (T,) s in [0, duration]
+        (e.g. a time-warped clock), placed at ``start`` like :meth:`sketch`."""
+        t = np.asarray(t, float)
+        D = self.duration
+        if t.ndim != 1 or np.any(np.diff(t) < 0) or (t.size and (t[0] < 0 or t[-1] > D + 1e-9)):
+            raise ValueError(f"t: need sorted times (T,) in [0, {D:g}] s")
+        position, yaw = _parse_start(start)
+        return _place(self.plan(), np.minimum(t, D), position, yaw)
 
     @property
     def duration(self) -> float:

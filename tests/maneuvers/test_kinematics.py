@@ -215,7 +215,11 @@ def test_every_hand_coded_target_is_consistent(name):
     np.testing.assert_allclose(x[0], sk.x[0], atol=1e-12)  # same start state
     np.testing.assert_allclose(np.linalg.norm(x[:, 3:7], axis=1), 1.0, atol=1e-12)
     ev, _ = _fd_errors(x, 0.005)
-    assert ev < 1e-6 or name == "loop"
+    if name == "loop":  # the path curvature switches on instantly: first-order FD error
+        p = M.get("loop").params
+        assert ev < 0.25 * p.speed ** 2 / p.radius * 0.005
+    else:
+        assert ev < 1e-12
     Rz = Rotation.from_quat(x[-1, [4, 5, 6, 3]]).as_matrix()
     assert Rz[2, 2] == pytest.approx(1.0, abs=1e-9)
 
