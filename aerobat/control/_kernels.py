@@ -655,14 +655,61 @@ def _core(x0, xs_in, us_in, K_in, p, tv, xref, uref, wx, wu, wdu, u_prev0, lb, u
 _USER_CORES: dict = {}
 
 
+def _cache_dir():
+    import os
+    import pathlib
+
+    d = os.environ.get("AEROBAT_KERNEL_CACHE")
+    p = pathlib.Path(d) if d else pathlib.Path.home() / ".cache" / "aerobat" / "kernels"
+    p.mkdir(parents=True, exist_ok=True)
+    return p
+
+
 def make_core(step, jac, hess, diff, ddiff):
-    """A ``_core`` kernel with user njit functions bound as its model (memoised)."""
+    """A ``_core`` kernel with user njit functions bound as its model (memoised).
+
+    When all five functions are importable module-level functions, the kernel
+    source is written once to a generated module in the kernel cache directory
+    (``$AEROBAT_KERNEL_CACHE`` or ``~/.cache/aerobat/kernels``) importing them,
+    so Numba's on-disk cache works across processes; otherwise (closures,
+    ``__main__``) a per-process copy is compiled.
+    """
+    import hashlib
+    import importlib.util
+    import os
+
     key = (step, jac, hess, diff, ddiff)
     if key in _USER_CORES:
         return _USER_CORES[key]
-    src = inspect.getsource(sys.modules[__name__]).replace("cache=True", "cache=False")
-    ns: dict = {"__name__": "aerobat.control._kernels_user"}
-    exec(compile(src, "<aerobat.control._kernels user copy>", "exec"), ns)
-    ns.update(_step=step, _jac=jac, _hess=hess, _diff=diff, _ddiff=ddiff)
-    _USER_CORES[key] = ns["_core"]
-    return ns["_core"]
+    src = inspect.getsource(sys.modules[__name__])
+    names = ("_step", "_jac", "_hess", "_diff", "_ddiff")
+    funcs = dict(zip(names, key, strict=True))
+    importable = all(
+        getattr(f, "__module__", "__main__") not in ("__main__", None)
+        and "<locals>" not in getattr(f, "__qualname__", "<locals>")
+        for f in key
+    )
+    if importable:
+        lines = [f"from {f.__module__} import {f.__name__} as {n}" for n, f in funcs.items()]
+        head, tail = src.split("from aerobat.control.systems import builtin_ddiff as _ddiff\n", 1)
+        tail = tail.split("from aerobat.control.systems import builtin_step as _step\n", 1)[1]
+        gen = head + "\n".join(lines) + "\n" + tail.split("\n\n_USER_CORES")[0] + "\n"
+        h = hashlib.sha1(gen.encode()).hexdigest()[:16]
+        path = _cache_dir() / f"aerobat_user_core_{h}.py"
+        if not path.exists():
+            tmp = path.with_suffix(f".{os.getpid()}.tmp")
+            tmp.write_text(gen)
+            os.replace(tmp, path)
+        spec = importlib.util.spec_from_file_location(f"aerobat_user_core_{h}", path)
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = mod
+        spec.loader.exec_module(mod)
+        core = mod._core
+    else:
+        ns: dict = {"__name__": "aerobat.control._kernels_user"}
+        exec(compile(src.replace("cache=True", "cache=False"),
+                     "<aerobat.control._kernels user copy>", "exec"), ns)
+        ns.update(funcs)
+        core = ns["_core"]
+    _USER_CORES[key] = core
+    return core
