@@ -102,6 +102,13 @@ C_USE_MAG = 16
 C_IMU_RATE = 17
 NC = 18
 
+# nonzero 3x3 blocks of the transition matrix (rows/cols: δp, δθ, δv, δb_g, δb_a)
+_NZB = np.array([[1, 1, 1, 1, 1],
+                 [0, 1, 0, 1, 0],
+                 [0, 1, 1, 1, 1],
+                 [0, 0, 0, 1, 0],
+                 [0, 0, 0, 0, 1]], dtype=np.int64)
+
 
 @dataclass(frozen=True)
 class EkfConfig:
@@ -463,30 +470,40 @@ def _propagate(x, P, g0, a0, g1, a1, dt, cfg, xo, Po, F, A, Q, sat, W3, W1, NZ):
             Q[i, j] = 0.25 * dt * dt * dt * dt * sa
         Q[9 + i, 9 + i] = cfg[C_GYRO_WALK] ** 2 * dt
         Q[12 + i, 12 + i] = cfg[C_ACCEL_WALK] ** 2 * dt
-    # ---- Po = F P Fᵀ + Q using the sparsity of F (nonzero columns per row) ----
-    for i in range(15):
-        c = 0
-        for k in range(15):
-            if F[i, k] != 0.0:
-                NZ[i, 1 + c] = k
-                c += 1
-        NZ[i, 0] = c
+    # ---- Po = F P Fᵀ + Q using the fixed 3x3-block sparsity of F (_NZB) ----
     for i in range(15):
         for j in range(15):
             A[i, j] = 0.0
-        for c in range(NZ[i, 0]):
-            k = NZ[i, 1 + c]
-            f = F[i, k]
-            for j in range(15):
-                A[i, j] += f * P[k, j]
+    for rb in range(5):
+        for cb in range(5):
+            if _NZB[rb, cb]:
+                r0 = 3 * rb
+                c0 = 3 * cb
+                for i in range(3):
+                    f0 = F[r0 + i, c0]
+                    f1 = F[r0 + i, c0 + 1]
+                    f2 = F[r0 + i, c0 + 2]
+                    for j in range(15):
+                        A[r0 + i, j] += f0 * P[c0, j] + f1 * P[c0 + 1, j] + f2 * P[c0 + 2, j]
     for i in range(15):
-        for j in range(i, 15):
-            s = Q[i, j]
-            for c in range(NZ[j, 0]):
-                k = NZ[j, 1 + c]
-                s += A[i, k] * F[j, k]
-            Po[i, j] = s
-            Po[j, i] = s
+        for j in range(15):
+            Po[i, j] = Q[i, j]
+    for rb in range(5):
+        for cb in range(5):
+            if _NZB[rb, cb]:
+                r0 = 3 * rb
+                c0 = 3 * cb
+                for j in range(3):
+                    f0 = F[r0 + j, c0]
+                    f1 = F[r0 + j, c0 + 1]
+                    f2 = F[r0 + j, c0 + 2]
+                    for i in range(15):
+                        Po[i, r0 + j] += A[i, c0] * f0 + A[i, c0 + 1] * f1 + A[i, c0 + 2] * f2
+    for i in range(15):
+        for j in range(i + 1, 15):
+            v = 0.5 * (Po[i, j] + Po[j, i])
+            Po[i, j] = v
+            Po[j, i] = v
     return ns
 
 
