@@ -26,7 +26,7 @@ from numba import njit, prange
 
 from aerobat.geometry import euler_batch, quat_from_euler
 from aerobat.logs import FlightLog
-from aerobat.model.features import Differentiator
+from aerobat.model.features import Differentiator, centred_sticks
 
 __all__ = ["LinearEulerModel", "fit_baseline"]
 
@@ -122,7 +122,7 @@ def fit_baseline(logs: Sequence[FlightLog], *, dt: float = 0.05,
     for k, log in enumerate(logs):
         x = np.asarray(log.x if states is None else states[k], dtype=float)
         z = _to_z(x)[:, 3:]
-        reg = np.concatenate([z, log.u, np.ones((z.shape[0], 1))], axis=1)
+        reg = np.concatenate([z, centred_sticks(log.u), np.ones((z.shape[0], 1))], axis=1)
         n = diff.window_samples(log.rate_hz)
         if x.shape[0] < n + 2:
             continue

@@ -83,6 +83,7 @@ __all__ = [
     "FeatureSet",
     "RegressionData",
     "body_quantities",
+    "centred_sticks",
     "feature_set",
     "gravity_body_batch",
     "library_batch",
@@ -341,6 +342,21 @@ class Differentiator:
                 "polyorder": self.polyorder}
 
 
+def centred_sticks(u: np.ndarray) -> np.ndarray:
+    """Stick values (T, 4) centred on the sample times: ``(u[k-1] + u[k]) / 2``.
+
+    A log's ``u[k]`` is *held* from ``t[k]`` to ``t[k+1]``, so as a sampled signal
+    it sits half a sample late; the average of the held input over
+    ``[t[k] − dt/2, t[k] + dt/2]`` is ``(u[k-1] + u[k]) / 2``. Using the raw ``u[k]``
+    next to centred state derivatives biases every input coefficient (and, under
+    feedback, the damping terms too); ``u[0]`` is kept as is.
+    """
+    u = np.asarray(u, dtype=float)
+    c = u.copy()
+    c[1:] = 0.5 * (u[1:] + u[:-1])
+    return c
+
+
 @dataclass(frozen=True)
 class RegressionData:
     """Smoothed regression data of one log (time-first; rows = usable samples).
@@ -384,7 +400,7 @@ def regression_data(log: FlightLog, diff: Differentiator | None = None, *, name:
                          f"({n} samples) needs")
     vb, gb = _body_quantities(x)
     om = np.ascontiguousarray(x[:, 10:13])
-    phi = _library_batch(vb, om, np.ascontiguousarray(log.u, dtype=float))
+    phi = _library_batch(vb, om, centred_sticks(log.u))
     cross = np.cross(om, vb)
     raw = np.concatenate([phi, gb, cross], axis=1)
     sm = diff.smooth(raw, rate)
