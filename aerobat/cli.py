@@ -77,6 +77,14 @@ def _cmd_log_csv(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_maneuvers(args: argparse.Namespace) -> int:
+    from aerobat import maneuvers
+
+    for line in maneuvers.list_lines():
+        print(line)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="aerobat",
@@ -91,6 +99,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.set_defaults(func=_cmd_demo)
+
+    p = sub.add_parser("maneuvers", help="list the maneuver library, one line each",
+                       description="List the maneuver library: name, duration, description, "
+                       "prior knowledge.")
+    p.set_defaults(func=_cmd_maneuvers)
 
     p_sim = sub.add_parser("sim", help="fly the world simulator",
                            description="Fly the high-fidelity world simulator.")

@@ -7,7 +7,7 @@ import pytest
 
 from aerobat.cli import build_parser, main
 
-COMMANDS = [[], ["demo"], ["sim"], ["sim", "hover"], ["sim", "trim"], ["log"],
+COMMANDS = [[], ["demo"], ["maneuvers"], ["sim"], ["sim", "hover"], ["sim", "trim"], ["log"],
             ["log", "info"], ["log", "csv"]]
 
 
@@ -44,3 +44,12 @@ def test_bad_input_exits_2_with_one_line(tmp_path, capsys):
     assert err.startswith("aerobat: error:") and "bad.npz" in err and "\n" not in err
     assert main(["sim", "hover", "--seconds", "-1"]) == 2
     assert main(["log", "info", str(tmp_path / "missing.npz")]) == 2
+
+
+def test_maneuvers_lists_the_library(capsys):
+    from aerobat import maneuvers
+
+    assert main(["maneuvers"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert len(out) == len(maneuvers.MANEUVERS)
+    assert any(line.startswith("flips") for line in out)
