@@ -220,6 +220,15 @@ class Measurements(NamedTuple):
                 raise ValueError(f"extras: missing stream {k!r}")
         return Measurements(*[np.asarray(extras[k], dtype=float) for k in keys]).validated()
 
+    @staticmethod
+    def from_fields(obj) -> Measurements:
+        """From any object with attributes named like the fields (e.g. the world's
+        ``SensorData``), validated."""
+        try:
+            return Measurements(*[getattr(obj, f) for f in Measurements._fields]).validated()
+        except AttributeError as e:
+            raise ValueError(f"obj: missing a measurement stream ({e})") from None
+
     def validated(self) -> Measurements:
         """Self with float64 contiguous arrays; raises ValueError on bad shapes."""
         a = [np.ascontiguousarray(v, dtype=np.float64) for v in self]
@@ -814,6 +823,7 @@ class OnlineFilter:
         self._last_x = self._x0.copy()
         self._last_P = self._P0.copy()
         self._last_gyro = np.zeros(3)
+        self._last_accel = np.zeros(3)
         self._last_t = math.nan
 
     def _alloc(self, cap: int, old=None) -> None:
@@ -871,19 +881,46 @@ class OnlineFilter:
             self._last_x = out_x[-1].copy()
             self._last_P = out_P[-1].copy()
             self._last_gyro = meas.gyro[-1].copy()
+            self._last_accel = meas.accel[-1].copy()
             self._last_t = float(meas.imu_t[-1])
         c = self._ctr
         return FilterResult(t=meas.imu_t, x=out_x, P=out_P, x13=x13, P12=P12, history=None,
                             n_fixes_used=int(c[1]), n_fixes_skipped=int(c[2]),
                             n_fixes_too_old=int(c[3]))
 
-    def estimate(self) -> tuple[np.ndarray, np.ndarray]:
-        """Latest onboard 13-state (13,) and its error covariance (12, 12)."""
+    def estimate(self, t: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Latest onboard 13-state (13,) and its error covariance (12, 12).
+
+        With ``t`` (s, at or after the last IMU sample, at most 0.1 s later) the
+        state is extrapolated to ``t`` with the last IMU reading held (strapdown;
+        the covariance is the last sample's): use it to read the estimate at a
+        control instant that falls between IMU samples."""
         x13 = np.empty((1, 13))
         P12 = np.empty((1, 12, 12))
         _to_x13(self._last_x[None], self._last_P[None], self._last_gyro[None], self._cfg,
                 x13, P12)
-        return x13[0], P12[0]
+        x, P = x13[0], P12[0]
+        if t is None or math.isnan(self._last_t):
+            return x, P
+        tau = float(t) - self._last_t
+        if not (-1e-12 <= tau <= 0.1):
+            raise ValueError(f"t: {t} s must lie within 0.1 s after the last IMU sample "
+                             f"({self._last_t} s)")
+        tau = max(tau, 0.0)
+        q = x[3:7]
+        w, qx, qy, qz = q
+        R = np.empty((3, 3))
+        _rotmat(np.ascontiguousarray(q), R)
+        a = R @ (self._last_accel - self._last_x[13:16]) + np.array([0.0, 0.0,
+                                                                     self.config.gravity])
+        out = x.copy()
+        out[0:3] = x[0:3] + x[7:10] * tau + 0.5 * a * tau * tau
+        out[7:10] = x[7:10] + a * tau
+        ph = x[10:13] * tau
+        qo = np.empty(4)
+        _quat_mul_exp4(w, qx, qy, qz, ph[0], ph[1], ph[2], qo)
+        out[3:7] = qo
+        return out, P
 
     @property
     def nominal(self) -> np.ndarray:

@@ -351,3 +351,21 @@ def test_bad_inputs_raise_value_error(hover_flight):
     with pytest.raises(ValueError, match="imu_t"):
         f.update(m.slice_time(0.5, 1.5))
     assert DT == 0.01
+
+
+def test_estimate_extrapolates_between_imu_samples(hover_flight):
+    U, r = hover_flight
+    sd = sensors(r, U, SensorConfig().noiseless(), seed=0)
+    m = Measurements.from_fields(sd)
+    f = OnlineFilter(nominal_from_x13(sd.x_true[0]))
+    f.update(m.slice_time(0.0, 1.0))
+    x_last, P_last = f.estimate()
+    x_now, P_now = f.estimate(t=f.time)
+    np.testing.assert_array_equal(x_now, x_last)
+    # at the control instant 1.0 s (between IMU samples) it matches the truth there
+    x1, _ = f.estimate(t=1.0)
+    np.testing.assert_allclose(x1[0:3], r.x[100, 0:3], atol=1e-3)
+    np.testing.assert_allclose(x1[7:10], r.x[100, 7:10], atol=5e-3)
+    assert abs(abs(x1[3:7] @ r.x[100, 3:7]) - 1) < 1e-6
+    with pytest.raises(ValueError, match="t:"):
+        f.estimate(t=f.time - 0.01)
