@@ -11,7 +11,7 @@ with the Euler angles unwrapped along each log, position integrated from
 heading symmetry, so it is fine near the hover it was mostly fitted on and
 fails in aggressive flight. Fitted by weighted least squares on the same
 centred Savitzky–Golay derivatives as the body model (features smoothed with
-the same kernel, see :mod:`aerobat.model.features`), stepped with the same
+the matched interval kernel, see :mod:`aerobat.model.features`), stepped with the same
 semi-implicit Euler scheme at ``dt``.
 """
 
@@ -26,7 +26,7 @@ from numba import njit, prange
 
 from aerobat.geometry import euler_batch, quat_from_euler
 from aerobat.logs import FlightLog
-from aerobat.model.features import Differentiator, centred_sticks
+from aerobat.model.features import Differentiator
 
 __all__ = ["LinearEulerModel", "fit_baseline"]
 
@@ -122,13 +122,15 @@ def fit_baseline(logs: Sequence[FlightLog], *, dt: float = 0.05,
     for k, log in enumerate(logs):
         x = np.asarray(log.x if states is None else states[k], dtype=float)
         z = _to_z(x)[:, 3:]
-        reg = np.concatenate([z, centred_sticks(log.u), np.ones((z.shape[0], 1))], axis=1)
         n = diff.window_samples(log.rate_hz)
         if x.shape[0] < n + 2:
             continue
+        # interval means: trapezoid of the state, the held stick (see features.py)
+        reg = np.concatenate([0.5 * (z[:-1] + z[1:]), log.u[:-1],
+                              np.ones((z.shape[0] - 1, 1))], axis=1)
         half = n // 2
         keep = slice(half, x.shape[0] - half)
-        Xs.append(diff.smooth(reg, log.rate_hz)[keep])
+        Xs.append(diff.smooth_intervals(reg, log.rate_hz)[keep])
         Ys.append(diff.derivative(z, log.rate_hz)[keep])
         w = 1.0 if weights is None else float(weights[k])
         Ws.append(np.full(Xs[-1].shape[0], w))

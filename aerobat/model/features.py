@@ -25,35 +25,47 @@ thrust (translational lift, inflow change with climb rate), velocity-induced
 flapping moments (``∂ṗ/∂v_by``, ``∂q̇/∂v_bx``), main-rotor torque on yaw and
 the gyroscopic (Euler) rate couplings ``ω_y ω_z`` etc.
 
-Differentiation (why centred Savitzky–Golay, and why filter the features too)
-----------------------------------------------------------------------------
+Differentiation (why centred Savitzky–Golay, and how the features are matched)
+------------------------------------------------------------------------------
 The targets need accelerations, the logs hold states. We use a *centred*
-Savitzky–Golay (SG) filter: the derivative ``H'`` (antisymmetric kernel) and the
-smoother ``H`` (symmetric kernel) of the same least-squares polynomial fit over
-a window of ``window_s`` seconds (default 0.11 s, cubic).
+Savitzky–Golay (SG) derivative ``H'`` (antisymmetric kernel ``h'_j``,
+``j = −m..m``, window ``window_s``, default 0.11 s, cubic) and regress it on
+features filtered with the *matching* kernel:
 
 * No lag: a centred kernel has zero phase at every frequency, so the
   acceleration at ``t`` is not delayed relative to the state at ``t`` (a
   backward difference lags by half a sample plus its smoothing; a forward one
-  leads). The first and last half-window samples of each log are dropped
-  rather than differentiated with one-sided fits.
+  leads). The first and last ``m`` samples of each log are dropped rather than
+  differentiated with one-sided fits.
 * No bias on polynomials: SG is exact on polynomials up to its order.
-* Consistent regression: every per-sample feature (including gravity and the
-  sticks) is passed through the *same* smoother ``H`` before regression. The
-  filters are linear and time-invariant, so if ``a = g_b + Θφ + w`` holds at
-  every sample then ``H a = H g_b + Θ (H φ) + H w`` holds exactly: smoothing
-  changes the noise, never the coefficients. Linear acceleration is formed in
-  the body frame as ``a_b = v̇_b + ω_b × v_b`` (exact kinematics, since
-  ``v_b = Rᵀ v_w``), so its smoothed version is ``H' v_b + H(ω × v_b)``, again
-  with no approximation from rotating a smoothed vector by an instantaneous
-  attitude.
+* Exact matching of the regressors. Summation by parts writes the SG
+  derivative of samples as a weighted sum of the *increments* over the sample
+  intervals, ``Σ_j h'_j y_{k+j} = Σ_{i=−m}^{m−1} c_i (y_{k+i+1} − y_{k+i})`` with
+  ``c_i = −Σ_{j≤i} h'_j``, and each increment is the integral of ``ẏ`` over its
+  interval. If ``ẏ = θ·φ + w`` then the target equals
+  ``θ · Σ_i s_i φ̄_{k+i} + Σ_i s_i w̄_{k+i}`` *exactly*, with interval weights
+  ``s_i = c_i dt`` (symmetric about the sample, summing to one) and ``φ̄_i`` the
+  mean of the features over interval ``i``. A log's stick ``u[i]`` is held over
+  interval ``i``, so its mean is exact; state-dependent features are averaged
+  by the trapezoid rule ``(φ(x_i, u_i) + φ(x_{i+1}, u_i)) / 2`` (error
+  ``O(dt² φ̈)``). Filtering the raw samples of the sticks instead would place the
+  held input half a sample late and bias every input coefficient (and, under
+  feedback, the damping terms). Linear acceleration is formed in the body
+  frame as ``a_b = v̇_b + ω_b × v_b`` (exact kinematics, since ``v_b = Rᵀ v_w``):
+  the target is ``H' v_b`` and ``ω × v_b`` and gravity ``g_b`` are filtered like
+  the features, with no approximation from rotating a smoothed vector by an
+  instantaneous attitude.
 * No errors-in-variables bias from estimate noise: for any stationary noise
-  ``n`` on a logged signal ``s``, ``Cov((H n)_t, (H' n)_t) = Σ_jk h_j h'_k R(j−k)
-  = 0`` because ``h`` is symmetric, ``h'`` antisymmetric and ``R`` even. So the
-  noise that enters a smoothed regressor ``H s`` is uncorrelated with the noise
-  its own derivative puts in the target ``H' s``. A forward difference
+  ``n`` on a logged signal ``s``, the noise of the filtered regressor
+  ``Σ_j s̃_j n_{k+j}`` (``s̃`` symmetric: the trapezoid of the symmetric ``s``) and
+  that of the target ``Σ_j h'_j n_{k+j}`` (``h'`` antisymmetric) are uncorrelated:
+  ``Σ_jk s̃_j h'_k R(j−k) = 0`` because ``R`` is even. A forward difference
   ``(s_{t+1} − s_t)/dt`` regressed on ``s_t`` has covariance ``(R(1) − R(0))/dt``,
   a bias that grows as the sample period shrinks.
+* What remains: white *process* noise inside the window is correlated with the
+  window's states (any centred estimator shares this); the bias is of order
+  ``σ_w² · window / var(regressor)``, small against the excitation of a
+  system-identification flight but visible with very long, quiet logs.
 
 Arrays are time-first (T, ...), float64, SI units.
 """
@@ -83,7 +95,6 @@ __all__ = [
     "FeatureSet",
     "RegressionData",
     "body_quantities",
-    "centred_sticks",
     "feature_set",
     "gravity_body_batch",
     "library_batch",
@@ -337,24 +348,37 @@ class Differentiator:
         return scipy.signal.savgol_filter(y, n, self.polyorder, deriv=1, delta=1.0 / rate_hz,
                                           axis=0, mode="interp")
 
+    def interval_weights(self, rate_hz: float) -> np.ndarray:
+        """Weights ``s_i`` (2m,) of intervals ``i = −m..m−1`` matching :meth:`derivative`.
+
+        ``Σ_j h'_j y_{k+j} = Σ_i s_i (y_{k+i+1} − y_{k+i}) / dt``; symmetric, sum 1.
+        """
+        n = self.window_samples(rate_hz)
+        h = scipy.signal.savgol_coeffs(n, self.polyorder, deriv=1, delta=1.0 / rate_hz,
+                                       use="dot")
+        return -np.cumsum(h)[:-1] / rate_hz
+
+    def smooth_intervals(self, f: np.ndarray, rate_hz: float) -> np.ndarray:
+        """Interval means ``f`` (T−1, n) filtered to the samples: (T, n), NaN at the edges.
+
+        Row ``k`` is ``Σ_{i=−m}^{m−1} s_i f[k+i]`` (``f[i]`` the mean over ``[t_i, t_{i+1}]``);
+        the first and last ``m`` rows are NaN (no centred window).
+        """
+        s = self.interval_weights(rate_hz)
+        m = s.shape[0] // 2
+        T = f.shape[0] + 1
+        out = np.full((T,) + f.shape[1:], np.nan)
+        if T < 2 * m + 1:
+            return out
+        acc = np.zeros((T - 2 * m,) + f.shape[1:])
+        for i in range(-m, m):
+            acc += s[i + m] * f[m + i:T - m + i]
+        out[m:T - m] = acc
+        return out
+
     def to_dict(self) -> dict:
         return {"method": "savitzky-golay-centred", "window_s": self.window_s,
-                "polyorder": self.polyorder}
-
-
-def centred_sticks(u: np.ndarray) -> np.ndarray:
-    """Stick values (T, 4) centred on the sample times: ``(u[k-1] + u[k]) / 2``.
-
-    A log's ``u[k]`` is *held* from ``t[k]`` to ``t[k+1]``, so as a sampled signal
-    it sits half a sample late; the average of the held input over
-    ``[t[k] − dt/2, t[k] + dt/2]`` is ``(u[k-1] + u[k]) / 2``. Using the raw ``u[k]``
-    next to centred state derivatives biases every input coefficient (and, under
-    feedback, the damping terms too); ``u[0]`` is kept as is.
-    """
-    u = np.asarray(u, dtype=float)
-    c = u.copy()
-    c[1:] = 0.5 * (u[1:] + u[:-1])
-    return c
+                "polyorder": self.polyorder, "features": "interval-matched"}
 
 
 @dataclass(frozen=True)
@@ -364,8 +388,8 @@ class RegressionData:
     Fields:
         name: label of the log (file name) for messages.
         t: (N,) s, sample times kept (edges of the SG window dropped).
-        phi: (N, NL) smoothed library values ``H φ``.
-        target: (N, 6) smoothed accelerations minus known parts: ``H a_b − H g_b``
+        phi: (N, NL) library values filtered with the matched interval kernel.
+        target: (N, 6) SG accelerations minus known parts: ``a_b − g_b`` (filtered)
             (m/s², body) then ``H' ω_b`` (rad/s², body).
         weight: (N,) sample weights (>= 0).
         rate_hz: sample rate of the log, Hz.
@@ -400,10 +424,13 @@ def regression_data(log: FlightLog, diff: Differentiator | None = None, *, name:
                          f"({n} samples) needs")
     vb, gb = _body_quantities(x)
     om = np.ascontiguousarray(x[:, 10:13])
-    phi = _library_batch(vb, om, centred_sticks(log.u))
-    cross = np.cross(om, vb)
-    raw = np.concatenate([phi, gb, cross], axis=1)
-    sm = diff.smooth(raw, rate)
+    u = np.ascontiguousarray(log.u[:-1], dtype=float)  # held over each interval
+    left = np.concatenate([_library_batch(vb[:-1], om[:-1], u), gb[:-1],
+                           np.cross(om[:-1], vb[:-1])], axis=1)
+    right = np.concatenate([_library_batch(np.ascontiguousarray(vb[1:]),
+                                           np.ascontiguousarray(om[1:]), u), gb[1:],
+                            np.cross(om[1:], vb[1:])], axis=1)
+    sm = diff.smooth_intervals(0.5 * (left + right), rate)
     dvb = diff.derivative(vb, rate)
     dom = diff.derivative(om, rate)
     target = np.empty((T, 6))

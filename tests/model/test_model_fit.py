@@ -84,6 +84,35 @@ def test_centred_kernels_decorrelate_noise_forward_difference_does_not():
     assert abs(ident @ Rm @ fwd) > 1.0
 
 
+def test_interval_weights_reproduce_the_savgol_derivative():
+    import scipy.signal
+
+    rng = np.random.default_rng(3)
+    y = rng.normal(size=200)
+    d = Differentiator(0.11, 3)
+    ref = scipy.signal.savgol_filter(y, 11, 3, deriv=1, delta=0.01)
+    s = d.interval_weights(100.0)
+    assert s.sum() == pytest.approx(1.0) and np.allclose(s, s[::-1])
+    inc = np.diff(y) / 0.01
+    got = d.smooth_intervals(inc[:, None], 100.0)[:, 0]
+    np.testing.assert_allclose(got[5:-5], ref[5:-5], atol=1e-10)
+
+
+def test_held_sticks_match_the_derivative_exactly():
+    # w_x' = C u1 with u1 held per sample: w_x is piecewise linear (closed form), and the
+    # regression target must equal C times the filtered held stick, sample for sample
+    rng = np.random.default_rng(4)
+    n, dt, C = 300, 0.01, 30.0
+    u = np.zeros((n, 4))
+    u[:, 0] = np.repeat(rng.uniform(-0.5, 0.5, n // 5), 5)
+    x = np.zeros((n, 13))
+    x[:, 3] = 1.0
+    x[1:, 10] = np.cumsum(dt * C * u[:-1, 0])
+    log = FlightLog(t=np.arange(n) * dt, x=x, u=u, rate_hz=100.0, source="test")
+    rd = regression_data(log)
+    np.testing.assert_allclose(rd.target[:, 3], C * rd.phi[:, 7], atol=1e-9)
+
+
 def test_body_acceleration_target_in_a_coordinated_turn():
     # level turn at speed V and yaw rate r: a_b = omega x v_b = (0, V r, 0); target = a_b - g_b
     V, r, rate = 5.0, 0.8, 100.0
@@ -172,15 +201,17 @@ def test_rich_model_jacobians_match_finite_differences(seed, dt):
 
 def test_fit_recovers_known_coefficients_within_standard_errors():
     z = []
-    for seed in range(3):
-        log = synthetic_log(seed, duration=60.0, accel_noise=0.05, rate_noise=0.1,
-                            meas_noise=0.05)
+    # process noise 0.3 m/s^2 and 1 rad/s^2 (white at 100 Hz), estimate noise 0.02 on v and w,
+    # sticks held at 20 Hz with a weak levelling feedback; z = error / standard error
+    for seed in range(4):
+        log = synthetic_log(seed, duration=60.0, meas_noise=0.02)
         res = fit_model(log, names=[f"synthetic{seed}.npz"])
         for c in res.model.coefficients():
             z.append((c["value"] - getattr(TRUE, c["paper_name"])) / c["std_error"])
     z = np.array(z)
-    assert np.all(np.abs(z) < 4.0), z
-    assert np.sqrt(np.mean(z**2)) < 1.6, z
+    assert len(z) == 4 * 15
+    assert np.all(np.abs(z) < 3.5), z
+    assert 0.5 < np.sqrt(np.mean(z**2)) < 1.3, z
 
 
 def test_lagged_criterion_stays_at_the_truth_and_does_not_increase_error():
