@@ -9,6 +9,8 @@ human-readable table, then a JSON object as the last line of stdout.
   ~440 °/s peak, 6.5 s) with collective boosts in between; the helicopter
   drifts and sinks (tens of metres), so the camera box is enlarged to keep
   the position fixes (the dropout behaviour is tested separately);
+  "tictoc" = an open-loop longitudinal-cyclic square wave (±0.6 at 1.25 Hz,
+  5 s): pitch oscillating between -31° and +81°, ~300 °/s;
 * sensors: the default :class:`aerobat.sim.sensors.SensorConfig` (3DM-GX1-class
   IMU at 333 Hz with scale errors, 30 Hz camera with 50 ms latency);
 * filter from the true initial pose, zero initial bias guesses;
@@ -76,6 +78,14 @@ def flip_sticks(tr, n=3, period=2.0):
         bo = (t >= t0 + 1.125) & (t < t0 + 1.625)
         U[bo, 3] = 0.8
     return U
+
+
+def tictoc_sticks(tr, T=500, amp=0.6, freq=1.25):
+    """Open-loop tic-toc-like pitching: longitudinal cyclic square wave ±amp at freq Hz."""
+    t = np.arange(T) * DT
+    U = np.tile(tr.u, (T, 1))
+    U[:, 1] += amp * np.sign(np.sin(2 * np.pi * freq * (t - 0.5))) * (t > 0.5)
+    return np.clip(U, -1, 1)
 
 
 def fly(tr, U):
@@ -188,13 +198,14 @@ def main(argv=None) -> int:
     acc_h, r_h = accuracy(tr, U_h, SensorConfig(), seeds)
     U_f = flip_sticks(tr)
     acc_f, r_f = accuracy(tr, U_f, cam_big, seeds)
+    acc_t, _ = accuracy(tr, tictoc_sticks(tr), cam_big, seeds)
     sd = generate_sensors(SensorConfig(), r_h.x_full, U_h, dt=DT, seed=0)
     sp = speed(Measurements.from_extras(sd.to_extras()), nominal_from_x13(sd.x_true[0]),
                3 if args.quick else 7)
     frac, mean_nees = nees_fraction(tr, 10 if args.quick else 50)
     rev = float(np.sum(r_f.x[:-1, 10]) * DT / (2 * np.pi))
     print("RMS errors (mean over seeds)        pos m    att rad   vel m/s   rate rad/s")
-    for name, acc in (("hover", acc_h), ("flips", acc_f)):
+    for name, acc in (("hover", acc_h), ("flips", acc_f), ("tictoc", acc_t)):
         for k in ("filter", "smoother"):
             a = acc[k]
             print(f"  {name:6s} {k:9s}                {a['pos_m']:.4f}   {a['att_rad']:.4f}   "
@@ -223,11 +234,15 @@ def main(argv=None) -> int:
         "rms_vel_hover_smoother_mps": acc_h["smoother"]["vel_mps"],
         "rms_rate_hover_filter_radps": acc_h["filter"]["rate_radps"],
         "rms_rate_hover_smoother_radps": acc_h["smoother"]["rate_radps"],
+        **{f"rms_{q}_tictoc_{k}_{u}": acc_t[k][f"{q}_{u}"]
+           for q, u in (("pos", "m"), ("att", "rad"), ("vel", "mps"), ("rate", "radps"))
+           for k in ("filter", "smoother")},
         "nees_fraction_in_bounds": frac,
         "nees_mean_dim15": mean_nees,
         "flips_note": (f"open-loop aggressive roll sequence ({rev:.2f} rev, peak "
                        f"{np.degrees(np.abs(r_f.x[:, 10]).max()):.0f} deg/s), not a "
                        "controlled maneuver-library flip; camera box enlarged"),
+        "tictoc_note": "open-loop pitch square wave, not a controlled tic-toc",
         "nees_note": "50 runs x 3 s hover, sensors without scale errors, 15-dim error",
         "seeds": len(seeds),
         "quick": bool(args.quick),

@@ -239,18 +239,14 @@ class Measurements(NamedTuple):
         for name in ("gyro", "accel", "mag"):
             if getattr(m, name).shape != (n, 3):
                 raise ValueError(f"{name}: expected shape ({n}, 3), got {getattr(m, name).shape}")
-        if n > 1 and not np.all(np.diff(m.imu_t) > 0):
-            raise ValueError("imu_t: must be strictly increasing")
         k = m.vision_t.shape[0]
         if m.vision_t.shape != (k,) or m.vision_t_capture.shape != (k,):
             raise ValueError("vision_t: vision_t and vision_t_capture must have shape (M,)")
         if m.vision_p.shape != (k, 3) or m.vision_var.shape != (k,):
             raise ValueError(f"vision_p: expected shapes ({k}, 3) and var ({k},)")
-        if k > 1 and not np.all(np.diff(m.vision_t) >= 0):
-            raise ValueError("vision_t: delivery times must be non-decreasing")
-        for name in self._fields:
-            if not np.all(np.isfinite(getattr(m, name))):
-                raise ValueError(f"{name}: contains non-finite values")
+        code = _validate_kernel(*m)
+        if code:
+            raise ValueError(_VALIDATION_ERRORS[code])
         return m
 
     def slice_time(self, t0: float, t1: float) -> Measurements:
@@ -260,6 +256,37 @@ class Measurements(NamedTuple):
         return Measurements(self.imu_t[i], self.gyro[i], self.accel[i], self.mag[i],
                             self.vision_t[j], self.vision_t_capture[j], self.vision_p[j],
                             self.vision_var[j])
+
+
+_VALIDATION_ERRORS = {
+    1: "imu_t: must be strictly increasing",
+    2: "vision_t: delivery times must be non-decreasing",
+    3: "imu_t: IMU streams contain non-finite values",
+    4: "vision_p: camera streams contain non-finite values",
+}
+
+
+@njit(cache=True)
+def _validate_kernel(imu_t, gyro, accel, mag, vt, vc, vp, vv):
+    """0 if valid, else a key of _VALIDATION_ERRORS (one compiled pass)."""
+    for i in range(imu_t.shape[0]):
+        if not math.isfinite(imu_t[i]):
+            return 3
+        if i > 0 and not imu_t[i] > imu_t[i - 1]:
+            return 1
+        for a in range(3):
+            if not (math.isfinite(gyro[i, a]) and math.isfinite(accel[i, a])
+                    and math.isfinite(mag[i, a])):
+                return 3
+    for j in range(vt.shape[0]):
+        if not (math.isfinite(vt[j]) and math.isfinite(vc[j]) and math.isfinite(vv[j])):
+            return 4
+        for a in range(3):
+            if not math.isfinite(vp[j, a]):
+                return 4
+        if j > 0 and vt[j] < vt[j - 1]:
+            return 2
+    return 0
 
 
 class FilterHistory(NamedTuple):
@@ -818,8 +845,7 @@ class OnlineFilter:
         self._cap = 1024 if keep_history else ring
         self._alloc(self._cap)
         self._ctr = np.zeros(4, dtype=np.int64)
-        self._pending = Measurements(*([np.zeros(0)] * 2 + [np.zeros((0, 3))] * 2 +
-                                       [np.zeros(0)] * 2 + [np.zeros((0, 3)), np.zeros(0)]))
+        self._pending = [np.zeros(0), np.zeros(0), np.zeros((0, 3)), np.zeros(0)]
         self._last_x = self._x0.copy()
         self._last_P = self._P0.copy()
         self._last_gyro = np.zeros(3)
@@ -857,9 +883,11 @@ class OnlineFilter:
         m = meas.imu_t.shape[0]
         if m and not math.isnan(self._last_t) and meas.imu_t[0] <= self._last_t:
             raise ValueError("imu_t: segment must start after the last processed sample")
-        p = self._pending
-        fix = [np.concatenate([getattr(p, f), getattr(meas, f)]) for f in
-               ("vision_t", "vision_t_capture", "vision_p", "vision_var")]
+        new = [meas.vision_t, meas.vision_t_capture, meas.vision_p, meas.vision_var]
+        if self._pending[0].shape[0]:
+            fix = [np.concatenate([a, b]) for a, b in zip(self._pending, new, strict=True)]
+        else:
+            fix = new
         if self.keep_history and self.n_samples + m > self._cap:
             newcap = max(2 * self._cap, self.n_samples + m)
             self._alloc(newcap, self._h)
@@ -871,9 +899,7 @@ class OnlineFilter:
                                self._x0, self._P0, self._cfg, h["ht"], h["himu"], h["hxpr"],
                                h["hPpr"], h["hxpo"], h["hPpo"], h["hF"], h["hcam"], self._ctr,
                                out_x, out_P)
-        e0 = np.zeros(0)
-        self._pending = Measurements(e0, e0, np.zeros((0, 3)), np.zeros((0, 3)),
-                                     *[f[used:] for f in fix])
+        self._pending = [f[used:] for f in fix]
         x13 = np.empty((m, 13))
         P12 = np.empty((m, 12, 12))
         _to_x13(out_x, out_P, meas.gyro, self._cfg, x13, P12)
