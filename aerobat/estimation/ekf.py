@@ -78,7 +78,7 @@ from numba import njit
 __all__ = ["EkfConfig", "Measurements", "FilterHistory", "FilterResult", "OnlineFilter",
            "run_filter", "initial_covariance", "nominal_from_x13", "x13_from_nominal",
            "NOMINAL_DIM", "ERROR_DIM", "propagate_nominal", "transition_matrix",
-           "mag_jacobian", "camera_jacobian"]
+           "mag_jacobian", "camera_jacobian", "propagate_step"]
 
 NOMINAL_DIM = 16
 ERROR_DIM = 15
@@ -102,12 +102,13 @@ C_USE_MAG = 16
 C_IMU_RATE = 17
 NC = 18
 
-# nonzero 3x3 blocks of the transition matrix (rows/cols: δp, δθ, δv, δb_g, δb_a)
-_NZB = np.array([[1, 1, 1, 1, 1],
+# 3x3 blocks of the transition matrix (rows/cols: δp, δθ, δv, δb_g, δb_a):
+# 0 zero, 1 dense, 2 diagonal (I or dt I)
+_NZB = np.array([[2, 1, 2, 1, 1],
                  [0, 1, 0, 1, 0],
-                 [0, 1, 1, 1, 1],
-                 [0, 0, 0, 1, 0],
-                 [0, 0, 0, 0, 1]], dtype=np.int64)
+                 [0, 1, 2, 1, 1],
+                 [0, 0, 0, 2, 0],
+                 [0, 0, 0, 0, 2]], dtype=np.int64)
 
 
 @dataclass(frozen=True)
@@ -512,29 +513,41 @@ def _propagate(x, P, g0, a0, g1, a1, dt, cfg, xo, Po, F, A, Q, sat, W3, W1, NZ):
             A[i, j] = 0.0
     for rb in range(5):
         for cb in range(5):
-            if _NZB[rb, cb]:
-                r0 = 3 * rb
-                c0 = 3 * cb
+            code = _NZB[rb, cb]
+            r0 = 3 * rb
+            c0 = 3 * cb
+            if code == 1:
                 for i in range(3):
                     f0 = F[r0 + i, c0]
                     f1 = F[r0 + i, c0 + 1]
                     f2 = F[r0 + i, c0 + 2]
                     for j in range(15):
                         A[r0 + i, j] += f0 * P[c0, j] + f1 * P[c0 + 1, j] + f2 * P[c0 + 2, j]
+            elif code == 2:
+                for i in range(3):
+                    f = F[r0 + i, c0 + i]
+                    for j in range(15):
+                        A[r0 + i, j] += f * P[c0 + i, j]
     for i in range(15):
         for j in range(15):
             Po[i, j] = Q[i, j]
     for rb in range(5):
         for cb in range(5):
-            if _NZB[rb, cb]:
-                r0 = 3 * rb
-                c0 = 3 * cb
+            code = _NZB[rb, cb]
+            r0 = 3 * rb
+            c0 = 3 * cb
+            if code == 1:
                 for j in range(3):
                     f0 = F[r0 + j, c0]
                     f1 = F[r0 + j, c0 + 1]
                     f2 = F[r0 + j, c0 + 2]
                     for i in range(15):
                         Po[i, r0 + j] += A[i, c0] * f0 + A[i, c0 + 1] * f1 + A[i, c0 + 2] * f2
+            elif code == 2:
+                for j in range(3):
+                    f = F[r0 + j, c0 + j]
+                    for i in range(15):
+                        Po[i, r0 + j] += A[i, c0 + j] * f
     for i in range(15):
         for j in range(i + 1, 15):
             v = 0.5 * (Po[i, j] + Po[j, i])
@@ -1012,6 +1025,21 @@ def transition_matrix(x: np.ndarray, g0, a0, g1, a1, dt: float,
                float(dt), cfg, xo, Po, F, np.empty((15, 15)), np.empty((15, 15)), np.empty(6),
                np.empty((10, 3, 3)), np.empty((6, 3)), np.empty((15, 16), dtype=np.int64))
     return F, Po
+
+
+def propagate_step(x: np.ndarray, P: np.ndarray, g0, a0, g1, a1, dt: float,
+                   config: EkfConfig | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """One IMU step of the nominal state (16,) and covariance (15, 15): ``(x', F P Fᵀ + Q)``."""
+    cfg = (config or EkfConfig()).pack()
+    xo = np.empty(16)
+    Po = np.empty((15, 15))
+    F = np.empty((15, 15))
+    _propagate(np.asarray(x, float), np.ascontiguousarray(P, dtype=float),
+               np.asarray(g0, float), np.asarray(a0, float), np.asarray(g1, float),
+               np.asarray(a1, float), float(dt), cfg, xo, Po, F, np.empty((15, 15)),
+               np.empty((15, 15)), np.empty(6), np.empty((10, 3, 3)), np.empty((6, 3)),
+               np.empty((15, 16), dtype=np.int64))
+    return xo, Po
 
 
 def mag_jacobian(x: np.ndarray, config: EkfConfig | None = None) -> tuple[np.ndarray, np.ndarray]:

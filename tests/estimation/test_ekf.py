@@ -21,6 +21,7 @@ from aerobat.estimation.ekf import (
     camera_jacobian,
     mag_jacobian,
     propagate_nominal,
+    propagate_step,
     transition_matrix,
 )
 from aerobat.estimation.smoother import rts_smooth
@@ -90,6 +91,19 @@ def test_transition_matrix_matches_finite_differences(seed):
         xm = propagate_nominal(retract(x, -e), g0, a0, g1, a1, dt)
         Fd[:, j] = (diff(x1, xp) - diff(x1, xm)) / (2 * h)
     np.testing.assert_allclose(F, Fd, atol=1e-8, rtol=1e-6)
+
+
+def test_covariance_propagation_equals_dense_formula():
+    """The block-sparse kernel computes F P Fᵀ + Q (dense NumPy reference)."""
+    rng = np.random.default_rng(5)
+    x = random_nominal(rng)
+    g0, a0, g1, a1 = (rng.normal(size=3) * 5 for _ in range(4))
+    A = rng.normal(size=(15, 15))
+    P = A @ A.T + np.eye(15)
+    F, Q = transition_matrix(x, g0, a0, g1, a1, 0.003)
+    x1, P1 = propagate_step(x, P, g0, a0, g1, a1, 0.003)
+    np.testing.assert_allclose(P1, F @ P @ F.T + Q, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(x1, propagate_nominal(x, g0, a0, g1, a1, 0.003))
 
 
 def test_process_noise_is_symmetric_psd():
