@@ -1,6 +1,6 @@
 """Model learning (§3) on a ~30-minute world corpus, evaluated on held-out aerobatic flight.
 
-Run: ``python benchmarks/model.py [--quick] [--corpus DIR] [--heldout DIR]``.
+Run: ``python benchmarks/model.py [--quick] [--corpus DIR --heldout DIR] [--save-logs DIR]``.
 
 Corpus (until the synthetic pilot exists): system-identification flights flown
 on the world directly by ``tests/model/sysid_flights.py``: hover with swept
@@ -81,6 +81,8 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="small corpus (~10 min)")
     ap.add_argument("--corpus", help="folder of training logs (*.npz) instead of generating")
     ap.add_argument("--heldout", help="folder of held-out aerobatic logs (*.npz)")
+    ap.add_argument("--save-logs", metavar="DIR",
+                    help="also write the generated logs to DIR/corpus and DIR/heldout (*.npz)")
     args = ap.parse_args(argv)
 
     t0 = time.perf_counter()
@@ -93,6 +95,15 @@ def main(argv=None) -> int:
     else:
         corpus, held, held_hover = generate(args.quick)
     gen_s = time.perf_counter() - t0
+    if args.save_logs and not args.corpus:
+        from aerobat.logs import save
+
+        for sub, items in (("corpus", corpus), ("heldout", held)):
+            d = Path(args.save_logs) / sub
+            d.mkdir(parents=True, exist_ok=True)
+            for name, lg in items:
+                save(lg, d / f"{name}.npz")
+        print(f"logs written to {args.save_logs}/corpus and {args.save_logs}/heldout")
     names = [n for n, _ in corpus]
     logs = [lg for _, lg in corpus]
     hn = [n for n, _ in held]

@@ -786,7 +786,9 @@ def _prepare(logs, names, weights, opts):
     states = []
     for log, name, w in zip(logs, names, weights, strict=True):
         st = _states_of(log, opts.states, name)
-        check_log(log, name, model_dt=opts.dt, states=st)
+        # the model step must be whole samples only where the fit simulates at it
+        check_log(log, name, model_dt=opts.dt if opts.criterion == "lagged" else None,
+                  states=st)
         wa = np.asarray(w, dtype=float)
         if wa.ndim not in (0, 1) or (wa.ndim == 1 and wa.shape[0] != log.n_samples):
             raise ValueError(f"weights[{name}]: expected a scalar or shape ({log.n_samples},), "
