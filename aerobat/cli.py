@@ -125,6 +125,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="forward speeds to trim, m/s (default 5 10 14.5)")
     p.set_defaults(func=_cmd_sim_trim)
 
+    from aerobat.model.cli import add_commands as add_model_commands
+
+    add_model_commands(sub)
+
     p_log = sub.add_parser("log", help="inspect and convert flight logs",
                            description="Inspect and convert aerobat flight logs (.npz).")
     log_sub = p_log.add_subparsers(dest="log_command", required=True, metavar="LOGCOMMAND")

@@ -8,7 +8,7 @@ import pytest
 from aerobat.cli import build_parser, main
 
 COMMANDS = [[], ["demo"], ["maneuvers"], ["sim"], ["sim", "hover"], ["sim", "trim"], ["log"],
-            ["log", "info"], ["log", "csv"]]
+            ["log", "info"], ["log", "csv"], ["learn-model"], ["evaluate-model"]]
 
 
 @pytest.mark.parametrize("cmd", COMMANDS)
