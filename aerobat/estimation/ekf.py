@@ -835,6 +835,35 @@ def _check_init(x0, P0):
     return x0, P0
 
 
+def _tau(t: float, t_sample: float) -> float:
+    tau = float(t) - t_sample
+    if not (-1e-12 <= tau <= 0.1):
+        raise ValueError(f"t: {t} s must lie within 0.1 s after the IMU sample used "
+                         f"({t_sample} s)")
+    return max(tau, 0.0)
+
+
+def _extrapolated(x16, P15, gyro, accel, tau, cfg):
+    """13-state (13,) and covariance (12, 12) of nominal x16 extrapolated by tau s with
+    the IMU reading (gyro, accel) held (strapdown; covariance not propagated)."""
+    x13 = np.empty((1, 13))
+    P12 = np.empty((1, 12, 12))
+    _to_x13(np.ascontiguousarray(x16)[None], np.ascontiguousarray(P15)[None],
+            np.ascontiguousarray(gyro, dtype=float)[None], cfg, x13, P12)
+    x, P = x13[0], P12[0]
+    if tau == 0.0:
+        return x, P
+    R = np.empty((3, 3))
+    _rotmat(np.ascontiguousarray(x[3:7]), R)
+    a = R @ (np.asarray(accel, float) - x16[13:16]) + np.array([0.0, 0.0, cfg[C_GRAVITY]])
+    out = x.copy()
+    out[0:3] = x[0:3] + x[7:10] * tau + 0.5 * a * tau * tau
+    out[7:10] = x[7:10] + a * tau
+    ph = x[10:13] * tau
+    _quat_mul_exp4(x[3], x[4], x[5], x[6], ph[0], ph[1], ph[2], out[3:7])
+    return out, P
+
+
 class OnlineFilter:
     """Stateful onboard filter: feed measurement segments, read the estimate.
 
@@ -893,6 +922,7 @@ class OnlineFilter:
         call.  Returns the onboard estimates at the segment's IMU samples
         (``history`` None)."""
         meas = Measurements(*meas).validated()
+        self._seg_gyro, self._seg_accel = meas.gyro, meas.accel
         m = meas.imu_t.shape[0]
         if m and not math.isnan(self._last_t) and meas.imu_t[0] <= self._last_t:
             raise ValueError("imu_t: segment must start after the last processed sample")
@@ -934,32 +964,37 @@ class OnlineFilter:
         state is extrapolated to ``t`` with the last IMU reading held (strapdown;
         the covariance is the last sample's): use it to read the estimate at a
         control instant that falls between IMU samples."""
-        x13 = np.empty((1, 13))
-        P12 = np.empty((1, 12, 12))
-        _to_x13(self._last_x[None], self._last_P[None], self._last_gyro[None], self._cfg,
-                x13, P12)
-        x, P = x13[0], P12[0]
         if t is None or math.isnan(self._last_t):
-            return x, P
-        tau = float(t) - self._last_t
-        if not (-1e-12 <= tau <= 0.1):
-            raise ValueError(f"t: {t} s must lie within 0.1 s after the last IMU sample "
-                             f"({self._last_t} s)")
-        tau = max(tau, 0.0)
-        q = x[3:7]
-        w, qx, qy, qz = q
-        R = np.empty((3, 3))
-        _rotmat(np.ascontiguousarray(q), R)
-        a = R @ (self._last_accel - self._last_x[13:16]) + np.array([0.0, 0.0,
-                                                                     self.config.gravity])
-        out = x.copy()
-        out[0:3] = x[0:3] + x[7:10] * tau + 0.5 * a * tau * tau
-        out[7:10] = x[7:10] + a * tau
-        ph = x[10:13] * tau
-        qo = np.empty(4)
-        _quat_mul_exp4(w, qx, qy, qz, ph[0], ph[1], ph[2], qo)
-        out[3:7] = qo
-        return out, P
+            return _extrapolated(self._last_x, self._last_P, self._last_gyro, self._last_accel,
+                                 0.0, self._cfg)
+        return _extrapolated(self._last_x, self._last_P, self._last_gyro, self._last_accel,
+                             _tau(t, self._last_t), self._cfg)
+
+    def update_at(self, meas: Measurements,
+                  t_out: np.ndarray) -> tuple[FilterResult, np.ndarray, np.ndarray]:
+        """:meth:`update`, then the onboard estimates at times ``t_out`` (K,) s.
+
+        Each is the latest IMU sample at or before ``t`` (this segment's or the
+        previous one's), extrapolated to ``t`` as in :meth:`estimate` -- e.g. the
+        World's simulation knots inside the segment.  Returns ``(result,
+        x13 (K, 13), P12 (K, 12, 12))``."""
+        prev = (self._last_t, self._last_x, self._last_P, self._last_gyro, self._last_accel)
+        res = self.update(meas)
+        t_out = np.atleast_1d(np.asarray(t_out, dtype=float))
+        g, acc = self._seg_gyro, self._seg_accel
+        X = np.empty((t_out.shape[0], 13))
+        C = np.empty((t_out.shape[0], 12, 12))
+        for k, t in enumerate(t_out):
+            i = int(np.searchsorted(res.t, t, side="right")) - 1
+            if i >= 0:
+                X[k], C[k] = _extrapolated(res.x[i], res.P[i], g[i], acc[i],
+                                           _tau(t, float(res.t[i])), self._cfg)
+            elif not math.isnan(prev[0]):
+                X[k], C[k] = _extrapolated(prev[1], prev[2], prev[3], prev[4],
+                                           _tau(t, prev[0]), self._cfg)
+            else:
+                raise ValueError(f"t_out: {t} s is before the first IMU sample")
+        return res, X, C
 
     @property
     def nominal(self) -> np.ndarray:

@@ -383,3 +383,13 @@ def test_estimate_extrapolates_between_imu_samples(hover_flight):
     assert abs(abs(x1[3:7] @ r.x[100, 3:7]) - 1) < 1e-6
     with pytest.raises(ValueError, match="t:"):
         f.estimate(t=f.time - 0.01)
+    # estimates at the simulation knots of the next segment (1.00 .. 1.05 s)
+    x_early, _ = f.estimate(t=0.999)
+    knots = np.r_[0.999, 1.0 + np.arange(6) * DT]
+    res, X, C = f.update_at(m.slice_time(1.0, 1.06), knots)
+    np.testing.assert_array_equal(X[0], x_early)     # before the segment's first sample
+    np.testing.assert_allclose(X[1, :10], x1[:10], atol=1e-4)  # sample at 1.0 vs extrapolation
+    i = np.searchsorted(res.t, knots[3], side="right") - 1
+    assert res.t[i] <= knots[3] < res.t[i] + 0.0031
+    np.testing.assert_allclose(X[1:, 0:3], r.x[100:106, 0:3], atol=1e-3)
+    assert C.shape == (7, 12, 12)
