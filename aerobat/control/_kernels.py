@@ -555,26 +555,39 @@ def _core(x0, xs_in, us_in, K_in, p, tv, xref, uref, wx, wu, wdu, u_prev0, lb, u
                     for a in range(nu):
                         s += Kt[a, j] * (bcol[a] + Qu[a]) + Qux[a, j] * kt[a]
                     Vx[j] = s
-                # Vxx = Qxx + Kᵀ Quu K + Kᵀ Qux + Quxᵀ K
-                for a in range(nu):
-                    for j in range(n):
-                        s = Qux[a, j]
-                        for b in range(nu):
-                            s += Quu[a, b] * Kt[b, j]
-                        QK[a, j] = s
-                for i in range(n):
-                    for j in range(n):
-                        Vxx[i, j] = Qxx[i, j]
-                    for a in range(nu):
-                        ka = Kt[a, i]
-                        qa = Qux[a, i]
+                # Vxx = Qxx + Kᵀ Quu K + Kᵀ Qux + Quxᵀ K.  With no clamped stick and
+                # μ = 0, K = −Quu⁻¹Qux makes this exactly Qxx + Quxᵀ K (half the work).
+                if nclamp == 0 and mu == 0.0:
+                    for i in range(n):
                         for j in range(n):
-                            Vxx[i, j] += ka * QK[a, j] + qa * Kt[a, j]
-                for i in range(n):
-                    for j in range(i + 1, n):
-                        v = 0.5 * (Vxx[i, j] + Vxx[j, i])
-                        Vxx[i, j] = v
-                        Vxx[j, i] = v
+                            Vxx[i, j] = Qxx[i, j]
+                        for a in range(nu):
+                            qa = Qux[a, i]
+                            for j in range(n):
+                                Vxx[i, j] += qa * Kt[a, j]
+                    for i in range(n):
+                        for j in range(i + 1, n):
+                            v = 0.5 * (Vxx[i, j] + Vxx[j, i])
+                            Vxx[i, j] = v
+                            Vxx[j, i] = v
+                else:
+                    for a in range(nu):
+                        for j in range(n):
+                            s = Qux[a, j]
+                            for b in range(nu):
+                                s += Quu[a, b] * Kt[b, j]
+                            QK[a, j] = s
+                    for i in range(n):
+                        for j in range(i, n):
+                            s = Qxx[i, j]
+                            for a in range(nu):
+                                s += Kt[a, i] * QK[a, j] + Qux[a, i] * Kt[a, j]
+                            Vxx[i, j] = s
+                    for i in range(n):
+                        for j in range(i + 1, n):
+                            v = 0.5 * (Vxx[i, j] + Vxx[j, i])
+                            Vxx[i, j] = v
+                            Vxx[j, i] = v
             if ok:
                 break
             mu = max(mu_min, mu * mu_inc)
