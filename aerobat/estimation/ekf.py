@@ -541,18 +541,16 @@ def _propagate(x, P, g0, a0, g1, a1, dt, cfg, xo, Po, F, A, Q, sat, W3, W1, NZ):
                     f0 = F[r0 + j, c0]
                     f1 = F[r0 + j, c0 + 1]
                     f2 = F[r0 + j, c0 + 2]
-                    for i in range(15):
+                    for i in range(r0 + j + 1):
                         Po[i, r0 + j] += A[i, c0] * f0 + A[i, c0 + 1] * f1 + A[i, c0 + 2] * f2
             elif code == 2:
                 for j in range(3):
                     f = F[r0 + j, c0 + j]
-                    for i in range(15):
+                    for i in range(r0 + j + 1):
                         Po[i, r0 + j] += A[i, c0 + j] * f
     for i in range(15):
         for j in range(i + 1, 15):
-            v = 0.5 * (Po[i, j] + Po[j, i])
-            Po[i, j] = v
-            Po[j, i] = v
+            Po[j, i] = Po[i, j]
     return ns
 
 
