@@ -180,12 +180,7 @@ def _eval(xf, u, wind, p, out, diag, want_diag):
     # ---- main rotor ---------------------------------------------------------
     R = p[P.P_MR_RADIUS]
     h_mr = p[P.P_MR_HUB_HEIGHT]
-    # the blades move through the air at the rotor's absolute spin Omega + r
-    # (spin vector +z_body); Omega itself is relative to the fuselage
-    om_mr = om + rr
-    if om_mr < 0.0:
-        om_mr = 0.0
-    vt = om_mr * R
+    vt = om_a * R
     vt_s = vt if vt > 1.0 else 1.0
     sa1 = math.sin(a1)
     ca1 = math.cos(a1)
@@ -222,11 +217,11 @@ def _eval(xf, u, wind, p, out, diag, want_diag):
     thrust = rho * area * t_ra
     p_mr = rho * area * (t_ra * (v_climb + vi)
                          + rotor_profile_power(vt, v_in2, sigma, p[P.P_MR_CD0]))
-    q_mr = p_mr / (om_mr if om_mr > 1.0 else 1.0)
     om_s = om_a if om_a > 1.0 else 1.0
+    q_mr = p_mr / om_s
 
     # ---- flapping (tip-path plane, stabiliser bar) ------------------------
-    inv_tau = p[P.P_MR_FLYBAR_LOCK] * om_mr / 16.0
+    inv_tau = p[P.P_MR_FLYBAR_LOCK] * om_a / 16.0
     lam = (v_climb + vi) / vt_s
     da_dmu = 2.0 * p[P.P_MR_K_MU] * (4.0 * th_coll / 3.0 - lam)
     da1 = -qr + inv_tau * (-a1 + p[P.P_MR_A_LON] * th_lon + da_dmu * uh / vt_s)
