@@ -166,6 +166,43 @@ def bench_crocoddyl(T, dt, n_ticks, target, dyn, window, x0):
     }
 
 
+def bench_lq_floor(T, reps=200):
+    """One DDP iteration on a random 16-state/4-input LQ problem: ours vs Crocoddyl's C++
+    ``ActionModelLQR`` (no Python callbacks): the solvers' compute floors side by side."""
+    from aerobat.control.cost import TrackingCost
+    from aerobat.control.problem import linear
+
+    rng = np.random.default_rng(0)
+    A = np.eye(16) + 0.05 * rng.normal(size=(16, 16))
+    B = 0.1 * rng.normal(size=(16, 4))
+    cost = TrackingCost.constant(np.zeros((T + 1, 16)), np.zeros((T, 4)), np.ones(16), np.ones(4))
+    prob = Problem(linear(A, B, horizon=T), cost)
+    x0 = rng.normal(size=16)
+    o = ILQROptions(max_iter=1, min_iter=1)
+    solve(prob, x0, np.zeros((T, 4)), options=o)
+    ts = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        solve(prob, x0, np.zeros((T, 4)), options=o)
+        ts.append(time.perf_counter() - t0)
+    out = {"lq16_iteration_ms": 1e3 * float(np.median(ts))}
+    try:
+        import crocoddyl
+    except ImportError:
+        return out
+    m = crocoddyl.ActionModelLQR(A, B, np.eye(16), np.eye(4), np.zeros((16, 4)), np.zeros(16),
+                                 np.zeros(16), np.zeros(4))
+    p = crocoddyl.ShootingProblem(x0, [m] * T, m)
+    s = crocoddyl.SolverDDP(p)
+    ts = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        s.solve([x0] * (T + 1), [np.zeros(4)] * T, 1, False)
+        ts.append(time.perf_counter() - t0)
+    out["crocoddyl_cpp_lq16_iteration_ms"] = 1e3 * float(np.median(ts))
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="30 ticks instead of 220")
@@ -182,6 +219,8 @@ def main(argv=None):
     out["crocoddyl_available"] = have_croc
     for T, dt in ((40, 0.05), (200, 0.01)):
         target = _target(T, dt, n_ticks)
+        for k, v in bench_lq_floor(T).items():
+            out[f"{k}_T{T}"] = v
         a, setup = bench_aerobat(T, dt, n_ticks, target)
         for k, v in a.items():
             out[f"{k}_T{T}"] = v
