@@ -606,6 +606,13 @@ def _reset(x, P, dx):
         c2 = P[i, 5]
         for j in range(3):
             P[i, 3 + j] = c0 * Gm[j][0] + c1 * Gm[j][1] + c2 * Gm[j][2]
+    # exact symmetry (the two passes round differently)
+    for i in range(3, 6):
+        for j in range(15):
+            if j != i:
+                v = 0.5 * (P[i, j] + P[j, i])
+                P[i, j] = v
+                P[j, i] = v
 
 
 @njit(cache=True)

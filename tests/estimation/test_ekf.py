@@ -7,6 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 from est_truth import DT, flip_sticks, hover_sticks, measurements, sensors, truth_flight
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from scipy.stats import chi2
 
 from aerobat.estimation import (
@@ -393,3 +395,26 @@ def test_estimate_extrapolates_between_imu_samples(hover_flight):
     assert res.t[i] <= knots[3] < res.t[i] + 0.0031
     np.testing.assert_allclose(X[1:, 0:3], r.x[100:106, 0:3], atol=1e-3)
     assert C.shape == (7, 12, 12)
+
+
+@settings(max_examples=8, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(cuts=st.lists(st.floats(0.0, 3.0), min_size=1, max_size=12))
+def test_any_segmentation_equals_batch_and_keeps_invariants(hover_flight, cuts):
+    U, r = hover_flight
+    m = _MEAS_CACHE.setdefault("m", measurements(sensors(r, U, SensorConfig(), seed=21)))
+    x0 = nominal_from_x13(r.x[0])
+    batch = _MEAS_CACHE.setdefault("b", run_filter(m, x0, keep_history=False))
+    edges = np.unique(np.r_[0.0, np.sort(cuts), 3.01])
+    f = OnlineFilter(x0)
+    xs = np.concatenate([f.update(m.slice_time(a, b)).x
+                         for a, b in zip(edges[:-1], edges[1:], strict=True)])
+    np.testing.assert_array_equal(xs, batch.x)
+    # invariants: unit quaternions, symmetric positive-definite covariances
+    np.testing.assert_allclose(np.linalg.norm(batch.x[:, 3:7], axis=1), 1.0, atol=1e-12)
+    P = batch.P[::97]
+    np.testing.assert_array_equal(P, np.transpose(P, (0, 2, 1)))
+    assert np.linalg.eigvalsh(P).min() > 0
+
+
+_MEAS_CACHE: dict = {}
