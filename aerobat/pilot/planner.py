@@ -1,0 +1,490 @@
+"""Planner of the synthetic expert's intended trajectories (ground truth of the intent).
+
+For each maneuver of :mod:`aerobat.maneuvers` the planner finds a trajectory the
+world can really fly and that realises the maneuver's intent as well as
+possible: error-state iLQR (:func:`aerobat.control.ilqr.solve`) on the *full*
+world model (:mod:`aerobat.pilot.world_model`: nx = 22, ndx = 21, one control
+step = RK4 substeps of the world's own integrator, finite-difference
+Jacobians, zero wind), from the sketch's start in trim.
+
+Intent cost (per control step, see :mod:`aerobat.control.cost`)::
+
+    ½ Σ w_sketch (x ⊟ x_sketch)²        sketch weights (T+1, 12): what matters when
+  + ½ Σ w_hidden (hidden − trim)²       small (flapping, rotor speed), zero for servos
+  + ½ w_stick |u − u_guess|²            stick regulariser toward the sketch's guess
+  + ½ (w_stick_rate / dt²) |Δu|²        smooth sticks (w_stick_rate in s², rate-invariant)
+
+with the terminal weights multiplied by ``terminal_factor`` (the maneuvers end
+in trimmed flight), sticks boxed in [−1, 1]. The sketch weights are used as they
+are (``1/tolerance²`` per phase): attitude and rates dominate during a flip,
+position counts weakly there and strongly in the hovers around it.
+
+Rate. Default 50 Hz: sticks held for 20 ms (two 100 Hz world steps), the frame
+rate of an RC transmitter's servo signal. The finite-difference Jacobians cost
+about the same per second of flight at 50 Hz (2 substeps) and 100 Hz (1 substep),
+but measured on 4 flips (0.8 rev/s) the 50 Hz plan is better in every respect
+for similar time (cost-equivalent 520 vs 2240; attitude RMS 0.086 vs 0.126 rad,
+position RMS 0.21 vs 0.51 m; 77 vs 85 s): fewer, coarser decision variables
+make each continuation stage converge further in the same iteration budget.
+``rate_hz=100`` (or any divisor of the world rate) also works; :func:`track`
+flies a plan at the world's 100 Hz with the sticks held per control step.
+
+Initialisation. The sketch's stick guess, rolled out open loop, departs from
+any aerobatic reference within a second. The initial rollout is therefore
+closed loop: the guess sticks plus time-varying LQR gains computed along the
+sketch (hidden states at trim; position weight raised to
+``init_position_weight``). A direct solve over a whole aerobatic maneuver from
+there still stalls in poor local minima (measured: 4 flips, attitude RMS 1.8
+rad), so the planner plans by **time continuation**: it solves the first
+``warm_s`` seconds, then repeatedly extends the horizon by ``extend_s``,
+warm-starting from the previous solution (its states, sticks and gains; the
+new tail from the LQR-stabilised guess), and finishes with a full solve.
+
+Feasibility of the library's defaults. The world's sustained pitch or roll
+rate at full cyclic is about 5.8 rad/s, below the library's default flip/roll
+rate of 2π rad/s; continuous 1 rev/s flips therefore fall behind by more each
+revolution and cannot be planned (measured: attitude RMS 0.5 rad). When a
+maneuver is given **by name**, :data:`FEASIBLE_OVERRIDES` replaces such
+parameters (flips and rolls at 5 rad/s, 0.8 rev/s) and the plan's
+``meta["param_overrides"]`` records it; a :class:`~aerobat.maneuvers.Maneuver`
+object is planned exactly as given.
+
+Feedback convention (as :class:`aerobat.control.ilqr.ILQRResult`): at control
+step k, ``u = u[k] + K[k] @ [x ⊟ x_full[k]; u_prev − u[k−1]]`` clipped to
+[−1, 1], with ⊟ the 21-dim error of :func:`aerobat.pilot.world_model.world_diff`
+and the 4 Δu-augmentation entries (zero at k = 0, where u_prev is
+``meta["u_prev"]``, the trim sticks). :func:`track` implements it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+from aerobat import maneuvers as M
+from aerobat.control.cost import TrackingCost
+from aerobat.control.ilqr import ILQROptions, solve
+from aerobat.control.problem import Dynamics, Problem
+from aerobat.geometry import quat_distance, state_difference_batch
+from aerobat.pilot import intended
+from aerobat.pilot import world_model as W
+from aerobat.pilot.intended import IntendedTrajectory
+from aerobat.sim import params as P
+from aerobat.sim.integrate import rk4_step_into
+from aerobat.sim.state import NX
+from aerobat.sim.trim import trim_state
+
+__all__ = ["PlannerOptions", "plan", "plan_cached", "cache_key", "track", "TrackResult",
+           "start_state", "intent_cost", "WORLD_RATE_HZ", "PLANNER_VERSION"]
+
+FEASIBLE_OVERRIDES = {
+    "flips": {"rate": 5.0},
+    "rolls": {"rate": 5.0},
+}
+"""Parameters replaced when a maneuver is planned by name (see the module docstring)."""
+
+WORLD_RATE_HZ = 100.0
+"""The world's integration rate (one RK4 step = 0.01 s)."""
+PLANNER_VERSION = 1
+"""Bumped when the planner's results change (part of the cache key)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class PlannerOptions:
+    """Planner settings.
+
+    ``rate_hz`` control rate (Hz, must divide :data:`WORLD_RATE_HZ`);
+    ``hidden_weights`` (9,) weights on the hidden states' deviation from trim
+    (a1, b1 rad⁻², rotor speed (rad/s)⁻², 4 servos, gyro and governor integrators);
+    ``stick_weight`` on ``u − u_guess`` (per stick²); ``stick_rate_weight`` s² on the
+    stick rate (``w_Δu = stick_rate_weight · rate_hz²``); ``terminal_factor`` multiplies
+    the last sample's weights; ``warm_s``/``extend_s`` s the time-continuation
+    schedule (``warm_s <= 0``: one direct solve); ``max_iter`` iLQR iterations per
+    stage (``final_iter`` for the last full solve); ``fd_step`` finite-difference step;
+    ``init_position_weight`` (m⁻², lower bound on the position weight) and
+    ``init_stick_weight`` of the TV-LQR that stabilises the initial rollout.
+    """
+
+    rate_hz: float = 50.0
+    hidden_weights: tuple = (1.0, 1.0, 1e-3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    stick_weight: float = 0.05
+    stick_rate_weight: float = 2e-3
+    terminal_factor: float = 10.0
+    warm_s: float = 1.5
+    extend_s: float = 1.0
+    max_iter: int = 30
+    final_iter: int = 100
+    fd_step: float = 1e-5
+    init_position_weight: float = 1.0
+    init_stick_weight: float = 1.0
+    tol_cost: float = 1e-7
+
+    def __post_init__(self) -> None:
+        sub = WORLD_RATE_HZ / self.rate_hz if self.rate_hz > 0 else 0.0
+        if not (self.rate_hz > 0 and abs(sub - round(sub)) < 1e-9 and round(sub) >= 1):
+            raise ValueError(f"rate_hz: must divide {WORLD_RATE_HZ:g} Hz, got {self.rate_hz!r}")
+        if len(self.hidden_weights) != 9 or min(self.hidden_weights) < 0:
+            raise ValueError("hidden_weights: expected 9 non-negative weights")
+        for name in ("stick_weight", "stick_rate_weight", "terminal_factor", "fd_step"):
+            if not getattr(self, name) >= 0 or (name == "fd_step" and self.fd_step <= 0):
+                raise ValueError(f"{name}: must be non-negative (fd_step positive)")
+        if self.max_iter < 1 or self.final_iter < 1:
+            raise ValueError("max_iter/final_iter: must be >= 1")
+        if self.extend_s <= 0:
+            raise ValueError("extend_s: must be positive")
+
+    @property
+    def substeps(self) -> int:
+        return int(round(WORLD_RATE_HZ / self.rate_hz))
+
+    def to_json(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["hidden_weights"] = [float(v) for v in self.hidden_weights]
+        return d
+
+
+# ---------------------------------------------------------------------------
+# problem construction
+
+
+def _maneuver(m) -> tuple[M.Maneuver, dict]:
+    """The maneuver to plan and the parameter overrides applied (names only)."""
+    if isinstance(m, M.Maneuver):
+        return m, {}
+    if isinstance(m, str):
+        man = M.get(m)
+        over = FEASIBLE_OVERRIDES.get(man.name, {})
+        return (man.with_params(**over) if over else man), dict(over)
+    raise ValueError(f"maneuver: expected a name or a Maneuver, got {type(m).__name__}")
+
+
+def start_state(sketch: M.Sketch, airframe: P.Airframe = P.XCELL60):
+    """Trimmed full start state (NX,) and sticks (4,) at the sketch's first sample:
+    its velocity (m/s NED) and heading, position at the sketch's start."""
+    v0 = np.asarray(sketch.x[0, 7:10], float)
+    tr = trim_state(v0, yaw=float(sketch.start_yaw), airframe=airframe)
+    x0 = tr.x_full.copy()
+    x0[0:3] = sketch.x[0, 0:3]
+    return x0, tr.u.copy()
+
+
+def intent_cost(sketch: M.Sketch, x0: np.ndarray, u_trim: np.ndarray,
+                options: PlannerOptions) -> TrackingCost:
+    """The intent cost of the module docstring for ``sketch`` (at the planning rate),
+    hidden references from the start trim ``x0`` (NX,), ``u_prev`` = ``u_trim``."""
+    ca = sketch.cost_arrays()
+    N = ca.u_ref.shape[0]
+    x_ref = np.empty((N + 1, NX))
+    x_ref[:, :13] = ca.x_ref
+    x_ref[:, 13:] = x0[13:]
+    w = np.empty((N + 1, W.NDX))
+    w[:, :12] = ca.w_state
+    w[:, 12:] = np.asarray(options.hidden_weights, float)
+    w[N] *= options.terminal_factor
+    u_ref = np.clip(ca.u_ref, -1.0, 1.0)
+    w_in = np.full((N, 4), options.stick_weight)
+    w_rate = np.full((N, 4), options.stick_rate_weight * options.rate_hz ** 2)
+    return TrackingCost(x_ref, u_ref, w, w_in, w_rate, np.asarray(u_trim, float))
+
+
+def _dynamics(options: PlannerOptions, airframe: P.Airframe, horizon: int) -> Dynamics:
+    p = W.world_params(airframe, dt_sub=1.0 / WORLD_RATE_HZ, substeps=options.substeps,
+                       h_x=options.fd_step, h_u=options.fd_step)
+    return Dynamics(NX, W.NDX, 4, p, np.zeros((horizon + 1, 3)), name="world",
+                    step=W.world_step, jac=W.world_jac, diff=W.world_diff,
+                    ddiff=W.world_ddiff)
+
+
+def _sub_cost(cost: TrackingCost, n: int) -> TrackingCost:
+    """The first ``n`` steps of ``cost`` (terminal weights = the boosted last weights)."""
+    w = cost.w_state[: n + 1].copy()
+    w[n] = cost.w_state[-1] if n == cost.horizon else w[n]
+    return TrackingCost(cost.x_ref[: n + 1], cost.u_ref[:n], w, cost.w_input[:n],
+                        cost.w_rate[:n], cost.u_prev)
+
+
+def _lqr_gains(dyn: Dynamics, x_ref: np.ndarray, u_ref: np.ndarray, q: np.ndarray,
+               r: float, n_aug: int) -> np.ndarray:
+    """Time-varying LQR gains (T, 4, 21 + n_aug) along ``x_ref`` (T+1, NX), ``u_ref`` (T, 4)
+    with state weights ``q`` (T+1, 21) and stick weight ``r``: ``u = u_ref + K (x ⊟ x_ref)``
+    (Δu columns zero). The reference need not be consistent with the dynamics; the gains
+    only stabilise the initial rollout."""
+    T = u_ref.shape[0]
+    nd = W.NDX
+    A = np.empty((nd, nd))
+    B = np.empty((nd, 4))
+    Pm = np.diag(q[T])
+    K = np.zeros((T, 4, nd + n_aug))
+    R = r * np.eye(4)
+    u_c = np.clip(u_ref, -1.0, 1.0)
+    for t in range(T - 1, -1, -1):
+        W.world_jac(x_ref[t], u_c[t], t, dyn.params, dyn.tv, A, B)
+        BtP = B.T @ Pm
+        G = -np.linalg.solve(R + BtP @ B, BtP @ A)
+        K[t, :, :nd] = G
+        Acl = A + B @ G
+        Pm = np.diag(q[t]) + Acl.T @ Pm @ Acl + G.T @ R @ G
+        Pm = 0.5 * (Pm + Pm.T)
+    return K
+
+
+def _schedule(N: int, options: PlannerOptions) -> list[int]:
+    if options.warm_s <= 0:
+        return [N]
+    first = int(round(options.warm_s * options.rate_hz))
+    ext = max(1, int(round(options.extend_s * options.rate_hz)))
+    out = []
+    n = first
+    while n < N:
+        out.append(n)
+        n += ext
+    out.append(N)
+    return out
+
+
+# ---------------------------------------------------------------------------
+# public API
+
+
+def plan(maneuver, rate_hz: float | None = None, start=None,
+         options: PlannerOptions | None = None,
+         airframe: P.Airframe = P.XCELL60) -> IntendedTrajectory:
+    """Plan the intended trajectory of ``maneuver`` (name or :class:`~aerobat.maneuvers.Maneuver`).
+
+    ``rate_hz`` overrides ``options.rate_hz``; ``start = (position (3,) m NED, yaw rad)``
+    as for :meth:`Maneuver.sketch` (default 25 m up at the origin, heading north).
+    Returns an :class:`IntendedTrajectory`: ``t`` (T+1,) s, ``x_full`` (T+1, NX), ``u``
+    (T, 4), ``K`` (T, 4, 25) (feedback convention: module docstring) and ``meta``
+    (maneuver, params, rate_hz, start, cost, converged, reason, iterations, stages,
+    options, weights used, u_prev, tracking RMS vs the sketch, plan time).
+    """
+    options = options or PlannerOptions()
+    if rate_hz is not None:
+        options = dataclasses.replace(options, rate_hz=float(rate_hz))
+    m, overrides = _maneuver(maneuver)
+    t_start = time.perf_counter()
+    sk = m.sketch(rate_hz=options.rate_hz, start=start)
+    x0, u_trim = start_state(sk, airframe)
+    cost = intent_cost(sk, x0, u_trim, options)
+    N = cost.horizon
+    dyn = _dynamics(options, airframe, N)
+    box_lo, box_hi = -np.ones(4), np.ones(4)
+
+    us = cost.u_ref.copy()
+    # stabilised initial guess: the sketch (hidden states at trim) with TV-LQR gains
+    q_init = cost.w_state.copy()
+    q_init[:, 0:3] = np.maximum(q_init[:, 0:3], options.init_position_weight)
+    n_aug = 4 if cost.uses_rate else 0
+    xs_guess = cost.x_ref
+    K_guess = _lqr_gains(dyn, xs_guess, us, q_init, options.init_stick_weight, n_aug)
+    xs = None
+    K = None
+    stages = []
+    res = None
+    sched = _schedule(N, options)
+    for si, n in enumerate(sched):
+        c = _sub_cost(cost, n)
+        prob = Problem(dyn, c, box_lo, box_hi)
+        us_init = us[:n].copy()
+        xs_init = xs_guess[: n + 1].copy()
+        K_init = K_guess[:n].copy()
+        if xs is not None:  # the solved part from the previous stage, the tail from the guess
+            n_prev = xs.shape[0] - 1
+            xs_init[: n_prev + 1] = xs
+            K_init[:n_prev] = K
+        last = si == len(sched) - 1
+        opt = ILQROptions(max_iter=options.final_iter if last else options.max_iter,
+                          tol_cost=options.tol_cost)
+        res = solve(prob, x0, us_init, xs_init=xs_init, K_init=K_init, options=opt)
+        stages.append({"steps": n, "cost": res.cost, "iterations": res.iterations,
+                       "reason": res.reason})
+        xs, K = res.states, res.K
+        us[:n] = res.controls
+    elapsed = time.perf_counter() - t_start
+
+    # The gains refer to the trajectory of the last backward pass; re-express the
+    # plan as the exact closed-loop rollout of those gains so that x_full, u, K are
+    # mutually consistent (a no-op when the solve converged by the decrement test).
+    tr = track_arrays(res.states, res.controls, res.K, x0, u_trim, options.substeps, dyn.params)
+    x_full, u_plan = tr[0], tr[1]
+    e = state_difference_batch(np.ascontiguousarray(sk.x), np.ascontiguousarray(x_full[:, :13]))
+    att = np.array([quat_distance(a, b) for a, b in zip(sk.x[:, 3:7], x_full[:, 3:7],
+                                                           strict=True)])
+    meta = {
+        "maneuver": m.name,
+        "params": _jsonable(dataclasses.asdict(m.params)),
+        "param_overrides": overrides,
+        "rate_hz": options.rate_hz,
+        "start": [list(map(float, sk.start_position)), float(sk.start_yaw)],
+        "cost": float(res.cost),
+        "converged": bool(res.converged),
+        "reason": res.reason,
+        "iterations": int(sum(s["iterations"] for s in stages)),
+        "stages": stages,
+        "options": options.to_json(),
+        "weights": {"sketch": "Sketch.weights (1/tolerance^2 per phase)",
+                    "hidden": [float(v) for v in options.hidden_weights],
+                    "stick": options.stick_weight,
+                    "stick_rate": options.stick_rate_weight * options.rate_hz ** 2,
+                    "terminal_factor": options.terminal_factor},
+        "u_prev": [float(v) for v in u_trim],
+        "feedback": "u = u[k] + K[k] @ [x (-) x_full[k] (21); u_prev - u[k-1] (4, 0 at k=0)]",
+        "tracking_rms": {
+            "position_m": float(np.sqrt(np.mean(np.sum(e[:, 0:3] ** 2, axis=1)))),
+            "attitude_rad": float(np.sqrt(np.mean(att ** 2))),
+            "velocity_mps": float(np.sqrt(np.mean(np.sum(e[:, 6:9] ** 2, axis=1)))),
+            "rate_radps": float(np.sqrt(np.mean(np.sum(e[:, 9:12] ** 2, axis=1)))),
+            "max_position_m": float(np.max(np.linalg.norm(e[:, 0:3], axis=1))),
+        },
+        "stick_saturation_fraction": float(np.mean(np.abs(u_plan) > 0.999)),
+        "plan_seconds": elapsed,
+        "airframe_hash": _airframe_hash(airframe),
+        "planner_version": PLANNER_VERSION,
+    }
+    t = np.arange(N + 1) / options.rate_hz
+    return IntendedTrajectory(t=t, x_full=x_full, u=u_plan, K=np.ascontiguousarray(res.K),
+                              meta=meta)
+
+
+def _jsonable(obj):
+    return json.loads(json.dumps(obj, default=lambda o: o.tolist() if hasattr(o, "tolist")
+                                 else str(o)))
+
+
+def _airframe_hash(airframe: P.Airframe) -> str:
+    return hashlib.sha1(P.pack(airframe).tobytes()).hexdigest()[:12]
+
+
+def cache_key(maneuver, rate_hz: float | None = None, start=None,
+              options: PlannerOptions | None = None,
+              airframe: P.Airframe = P.XCELL60) -> str:
+    """Hex key of (maneuver name and params, rate, start, planner options and version,
+    airframe) identifying a plan."""
+    options = options or PlannerOptions()
+    if rate_hz is not None:
+        options = dataclasses.replace(options, rate_hz=float(rate_hz))
+    m, _ = _maneuver(maneuver)
+    sk_start = None if start is None else [list(map(float, start[0])), float(start[1])]
+    blob = json.dumps({"maneuver": m.name, "params": _jsonable(dataclasses.asdict(m.params)),
+                       "start": sk_start, "options": options.to_json(),
+                       "airframe": _airframe_hash(airframe), "version": PLANNER_VERSION},
+                      sort_keys=True)
+    return hashlib.sha1(blob.encode()).hexdigest()[:16]
+
+
+def plan_cached(maneuver, cache_dir, rate_hz: float | None = None, start=None,
+                options: PlannerOptions | None = None,
+                airframe: P.Airframe = P.XCELL60) -> IntendedTrajectory:
+    """:func:`plan` through an NPZ cache in ``cache_dir`` (file
+    ``<name>-<cache_key>.npz``, written atomically; unreadable files are re-planned)."""
+    m, _ = _maneuver(maneuver)
+    d = Path(cache_dir)
+    d.mkdir(parents=True, exist_ok=True)
+    path = d / f"{m.name}-{cache_key(m, rate_hz, start, options, airframe)}.npz"
+    if path.exists():
+        try:
+            return intended.load(path)
+        except ValueError:
+            pass
+    traj = plan(maneuver, rate_hz, start, options, airframe)
+    intended.save(traj, path)
+    return traj
+
+
+# ---------------------------------------------------------------------------
+# closed-loop tracking of a plan on the world
+
+
+@njit(cache=True, error_model="numpy")
+def _track_kernel(xs, us, K, x0, substeps, dt_sub, pa, wind, xo, uo):
+    """World rollout from ``x0`` with u = us[k] + K[k] [x ⊟ xs[k]; u_prev − us[k−1]],
+    clipped to [−1, 1], held over ``substeps`` RK4 steps of ``dt_sub`` s; wind (T, 3)."""
+    T = us.shape[0]
+    n = x0.shape[0]
+    nd = W.NDX
+    na = K.shape[2] - nd
+    e = np.empty(nd)
+    cur = np.empty(n)
+    out = np.empty(n)
+    k1 = np.empty(n)
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    k4 = np.empty(n)
+    tmp = np.empty(n)
+    dummy = np.zeros(1)
+    xo[0, :] = x0
+    for t in range(T):
+        W.world_diff(xs[t], xo[t], dummy, e)
+        for i in range(4):
+            s = us[t, i]
+            for j in range(nd):
+                s += K[t, i, j] * e[j]
+            if t > 0:
+                for j in range(na):
+                    s += K[t, i, nd + j] * (uo[t - 1, j] - us[t - 1, j])
+            uo[t, i] = min(1.0, max(-1.0, s))
+        for i in range(n):
+            cur[i] = xo[t, i]
+        for _ in range(substeps):
+            rk4_step_into(cur, uo[t], wind[t], pa, dt_sub, out, k1, k2, k3, k4, tmp)
+            for i in range(n):
+                cur[i] = out[i]
+        for i in range(n):
+            xo[t + 1, i] = cur[i]
+
+
+def track_arrays(xs, us, K, x0, u_prev, substeps, p, wind=None):
+    """Low-level :func:`track` on arrays; ``p`` the world-model parameter vector."""
+    T = us.shape[0]
+    xo = np.empty((T + 1, NX))
+    uo = np.empty((T, 4))
+    wind = np.zeros((T, 3)) if wind is None else np.ascontiguousarray(wind, float)
+    _track_kernel(np.ascontiguousarray(xs), np.ascontiguousarray(us), np.ascontiguousarray(K),
+                  np.ascontiguousarray(x0, float), int(substeps),
+                  float(p[0]), np.ascontiguousarray(p[W.P_OFFSET:]), wind, xo, uo)
+    return xo, uo
+
+
+@dataclasses.dataclass(frozen=True)
+class TrackResult:
+    """Closed-loop flight of a plan: ``x_full`` (T+1, NX) world states at the plan's
+    times, ``u`` (T, 4) applied sticks, ``max_position_deviation`` m (max over time of
+    |p − p_plan|), ``max_attitude_deviation`` rad."""
+
+    x_full: np.ndarray
+    u: np.ndarray
+    max_position_deviation: float
+    max_attitude_deviation: float
+
+
+def track(traj: IntendedTrajectory, x0: np.ndarray | None = None, *, substeps_per_world_step:
+          int = 1, wind: np.ndarray | None = None,
+          airframe: P.Airframe = P.XCELL60) -> TrackResult:
+    """Fly ``traj`` on the world with its own gains (no pilot imperfections).
+
+    ``x0`` (NX,) start (default ``traj.x_full[0]``); the world is integrated with
+    ``substeps_per_world_step`` RK4 steps per 0.01 s world step (> 1: finer than the
+    planning model, an integration-error check); ``wind`` (T, 3) m/s NED per control
+    step (default calm).
+    """
+    rate = float(traj.meta.get("rate_hz", 1.0 / traj.dt))
+    sub_world = int(round(WORLD_RATE_HZ / rate))
+    f = int(substeps_per_world_step)
+    if f < 1:
+        raise ValueError(f"substeps_per_world_step: must be >= 1, got {f}")
+    p = W.world_params(airframe, dt_sub=1.0 / (WORLD_RATE_HZ * f), substeps=sub_world * f)
+    x0 = traj.x_full[0] if x0 is None else np.asarray(x0, float)
+    if x0.shape != (NX,):
+        raise ValueError(f"x0: expected shape ({NX},), got {x0.shape}")
+    u_prev = np.asarray(traj.meta.get("u_prev", traj.u[0]), float)
+    xo, uo = track_arrays(traj.x_full, traj.u, traj.K, x0, u_prev, sub_world * f, p, wind)
+    dp = np.linalg.norm(xo[:, 0:3] - traj.x_full[:, 0:3], axis=1)
+    att = np.array([quat_distance(a, b) for a, b in zip(xo[:, 3:7], traj.x_full[:, 3:7],
+                                                           strict=True)])
+    return TrackResult(xo, uo, float(np.max(dp)), float(np.max(att)))

@@ -1,0 +1,222 @@
+"""Planner of intended trajectories: world-model adapter and flyability of the plans.
+
+References: the world simulator's own rollout (aerobat.sim.rollout), geometry's
+state_difference, first-order Taylor consistency of the Jacobians, closed-form
+maneuver intents (a flip turns by 2π about body y). Plans are short versions of
+the maneuvers (one flip, one roll, ~2.5 s) so the module stays fast.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from aerobat import maneuvers as M
+from aerobat.geometry import quat_from_euler, state_difference
+from aerobat.pilot import intended
+from aerobat.pilot import planner as PL
+from aerobat.pilot import world_model as W
+from aerobat.sim.rollout import rollout
+from aerobat.sim.trim import trim_hover
+
+SHORT = {
+    "hover": dict(duration=2.0),
+    "flips": dict(repetitions=1, hover_s=0.5),
+    "rolls": dict(repetitions=1, hover_s=0.5),
+    "tictoc": dict(repetitions=1, hover_s=0.5),
+}
+TOL_M = 0.3
+
+
+def _flying_state(rng):
+    tr = trim_hover()
+    x = tr.x_full.copy()
+    x[3:7] = quat_from_euler(0.3, -0.2, 1.0)
+    x[7:10] = rng.normal(0, 2.0, 3)
+    x[10:13] = rng.normal(0, 1.0, 3)
+    x[13:15] += rng.normal(0, 0.02, 2)
+    x[15] -= 5.0
+    u = tr.u + rng.normal(0, 0.1, 4)
+    return x, u
+
+
+# ---------------------------------------------------------------------------
+# world-model adapter
+
+
+def test_step_matches_world_rollout():
+    rng = np.random.default_rng(0)
+    x, u = _flying_state(rng)
+    for sub in (1, 2):
+        p = W.world_params(dt_sub=0.01, substeps=sub)
+        ref = rollout(x, u[None], dt=0.01 * sub, substeps=sub).x_full[1]
+        np.testing.assert_allclose(W.step_with_wind(x, u, p), ref, rtol=0, atol=1e-12)
+
+
+def test_diff_retract_against_geometry():
+    rng = np.random.default_rng(1)
+    x, _ = _flying_state(rng)
+    d = rng.normal(0, 0.3, W.NDX)
+    y = np.empty(22)
+    W.retract_into(x, d, y)
+    e = np.empty(W.NDX)
+    W.world_diff(x, y, None, e)
+    np.testing.assert_allclose(e, d, atol=1e-12)
+    np.testing.assert_allclose(e[:12], state_difference(x[:13], y[:13]), atol=1e-12)
+    # ddiff: derivative of (y ⊞ δ) ⊟ x, checked by central differences
+    J = np.empty((W.NDX, W.NDX))
+    W.world_ddiff(x, y, None, J)
+    h = 1e-6
+    Jn = np.empty_like(J)
+    for j in range(W.NDX):
+        dp = np.zeros(W.NDX)
+        dp[j] = h
+        yp, ym, ep, em = np.empty(22), np.empty(22), np.empty(W.NDX), np.empty(W.NDX)
+        W.retract_into(y, dp, yp)
+        W.retract_into(y, -dp, ym)
+        W.world_diff(x, yp, None, ep)
+        W.world_diff(x, ym, None, em)
+        Jn[:, j] = (ep - em) / (2 * h)
+    np.testing.assert_allclose(J, Jn, atol=1e-7)
+
+
+def test_jacobian_first_order_taylor():
+    """f(x ⊞ δ, u + du) ⊟ f(x, u) = A δ + B du + O(|δ|²): the relative remainder
+    shrinks ~2x per halving of the perturbation (4x over two)."""
+    rng = np.random.default_rng(2)
+    x, u = _flying_state(rng)
+    p = W.world_params(dt_sub=0.01, substeps=2)
+    tv = np.zeros((1, 3))
+    A, B = np.empty((W.NDX, W.NDX)), np.empty((W.NDX, 4))
+    W.world_jac(x, u, 0, p, tv, A, B)
+    f0 = W.step_with_wind(x, u, p)
+    d0 = rng.normal(0, 1, W.NDX) * 1e-3
+    du0 = rng.normal(0, 1, 4) * 1e-3
+    rem = []
+    for s in (1.0, 0.5, 0.25):
+        xp = np.empty(22)
+        W.retract_into(x, s * d0, xp)
+        e = np.empty(W.NDX)
+        W.world_diff(f0, W.step_with_wind(xp, u + s * du0, p), None, e)
+        lin = A @ (s * d0) + B @ (s * du0)
+        rem.append(np.linalg.norm(e - lin) / np.linalg.norm(lin))
+    assert rem[0] < 1e-2
+    assert rem[2] < rem[0] / 3
+
+
+# ---------------------------------------------------------------------------
+# plans
+
+
+@pytest.fixture(scope="module")
+def plans():
+    return {name: PL.plan(M.get(name).with_params(**kw)) for name, kw in SHORT.items()}
+
+
+@pytest.mark.parametrize("name", list(SHORT))
+def test_plan_is_world_rollout_of_its_sticks(plans, name):
+    traj = plans[name]
+    assert traj.u.min() >= -1.0 and traj.u.max() <= 1.0
+    sub = int(round(100.0 / traj.meta["rate_hz"]))
+    U = np.repeat(traj.u, sub, axis=0)
+    ref = rollout(traj.x_full[0], U, dt=0.01).x_full[::sub]
+    np.testing.assert_allclose(traj.x_full, ref, atol=1e-9)
+    x0, _ = PL.start_state(M.get(name).with_params(**SHORT[name]).sketch(traj.meta["rate_hz"]))
+    np.testing.assert_allclose(traj.x_full[0], x0)
+    assert traj.K.shape == (traj.u.shape[0], 4, W.NDX + 4)
+
+
+@pytest.mark.parametrize("name", list(SHORT))
+def test_every_intended_trajectory_is_flyable(plans, name):
+    """The world, tracked with the plan's own gains (no pilot imperfections, zero
+    wind), stays within 0.3 m: from the plan's start integrated 4x finer than the
+    planning model, and from a slightly perturbed start (2 cm, 0.6°, rotor 0.6 rad/s
+    slow), where the gains must also beat the open-loop sticks. (The intent gains hold
+    position only weakly during aerobatics: a flip's deviation grows about linearly,
+    ~9 m per m-equivalent of this perturbation direction; see the report.)"""
+    traj = plans[name]
+    fine = PL.track(traj, substeps_per_world_step=4)
+    assert fine.max_position_deviation < TOL_M
+    x0 = traj.x_full[0].copy()
+    x0[0:3] += (0.02, -0.01, 0.01)
+    e = np.zeros(W.NDX)
+    e[3:6] = np.deg2rad((0.6, -0.4, 0.4))
+    x0p = np.empty(22)
+    W.retract_into(x0, e, x0p)
+    x0p[15] -= 0.6
+    pert = PL.track(traj, x0p)
+    assert pert.max_position_deviation < TOL_M
+    # the gains do the work: open loop from the same start deviates more
+    sub = int(round(100.0 / traj.meta["rate_hz"]))
+    open_loop = rollout(x0p, np.repeat(traj.u, sub, axis=0), dt=0.01).x_full[::sub]
+    dev_open = np.max(np.linalg.norm(open_loop[:, :3] - traj.x_full[:, :3], axis=1))
+    assert pert.max_position_deviation < dev_open
+
+
+def test_flip_realises_the_intent(plans):
+    """One flip: the integrated body pitch rate is 2π (within 5 %), it ends upright and
+    near its start, and attitude tracks the sketch closely."""
+    traj = plans["flips"]
+    dt = traj.dt
+    turned = np.sum(traj.x_full[:-1, 11]) * dt
+    assert abs(abs(turned) - 2 * np.pi) < 0.05 * 2 * np.pi
+    qe = traj.x_full[-1, 3:7]
+    tilt = np.arccos(np.clip(1 - 2 * (qe[1] ** 2 + qe[2] ** 2), -1, 1))
+    assert tilt < np.deg2rad(10)
+    assert np.linalg.norm(traj.x_full[-1, :3] - traj.x_full[0, :3]) < 2.0
+    rms = traj.meta["tracking_rms"]
+    assert rms["attitude_rad"] < 0.25 and rms["position_m"] < 2.0
+
+
+def test_roll_realises_the_intent(plans):
+    traj = plans["rolls"]
+    turned = np.sum(traj.x_full[:-1, 10]) * traj.dt
+    assert abs(abs(turned) - 2 * np.pi) < 0.05 * 2 * np.pi
+
+
+def test_meta_contents(plans):
+    meta = plans["flips"].meta
+    for k in ("maneuver", "rate_hz", "cost", "converged", "reason", "iterations", "weights",
+              "tracking_rms", "options", "u_prev"):
+        assert k in meta
+    assert meta["maneuver"] == "flips" and meta["params"]["repetitions"] == 1
+
+
+# ---------------------------------------------------------------------------
+# cache and inputs
+
+
+def test_plan_cached_roundtrip(tmp_path, monkeypatch):
+    m = M.get("hover").with_params(duration=0.6)
+    opts = PL.PlannerOptions(warm_s=0.0, final_iter=5)
+    a = PL.plan_cached(m, tmp_path, options=opts)
+    files = list(tmp_path.glob("hover-*.npz"))
+    assert len(files) == 1
+
+    def boom(*args, **kwargs):
+        raise AssertionError("re-planned despite the cache")
+
+    monkeypatch.setattr(PL, "plan", boom)
+    b = PL.plan_cached(m, tmp_path, options=opts)
+    np.testing.assert_array_equal(a.x_full, b.x_full)
+    np.testing.assert_array_equal(a.K, b.K)
+    assert b.meta == a.meta
+    assert intended.load(files[0]).maneuver == "hover"
+    # the key depends on the maneuver parameters, options and airframe
+    k0 = PL.cache_key(m, options=opts)
+    assert PL.cache_key(m.with_params(duration=0.7), options=opts) != k0
+    assert PL.cache_key(m, options=dataclasses.replace(opts, stick_weight=0.1)) != k0
+    assert PL.cache_key(m, rate_hz=100.0, options=opts) != k0
+
+
+def test_bad_inputs():
+    with pytest.raises(ValueError, match="rate_hz"):
+        PL.PlannerOptions(rate_hz=30.0)
+    with pytest.raises(ValueError, match="hidden_weights"):
+        PL.PlannerOptions(hidden_weights=(1.0,))
+    with pytest.raises(ValueError, match="unknown maneuver"):
+        PL.plan("barrel_roll")
+    with pytest.raises(ValueError, match="maneuver"):
+        PL.plan(3)
