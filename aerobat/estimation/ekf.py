@@ -1006,16 +1006,20 @@ class OnlineFilter:
         """Latest nominal state (16,) (p, q, v, b_g, b_a)."""
         return self._last_x.copy()
 
-    def history(self) -> FilterHistory:
-        """The final filter history of every sample so far (needs ``keep_history``)."""
+    def history(self, copy: bool = True) -> FilterHistory:
+        """The final filter history of every sample so far (needs ``keep_history``).
+
+        ``copy=False`` returns views of the internal buffers (valid until the
+        next :meth:`update`)."""
         if not self.keep_history:
             raise ValueError("keep_history: the filter was created without history")
         n = self.n_samples
         h = self._h
-        return FilterHistory(t=h["ht"][:n].copy(), x_prior=h["hxpr"][:n].copy(),
-                             P_prior=h["hPpr"][:n].copy(), x_post=h["hxpo"][:n].copy(),
-                             P_post=h["hPpo"][:n].copy(), F=h["hF"][:n].copy(),
-                             gyro=h["himu"][:n, 0:3].copy())
+        c = (lambda a: a.copy()) if copy else (lambda a: a)
+        return FilterHistory(t=c(h["ht"][:n]), x_prior=c(h["hxpr"][:n]),
+                             P_prior=c(h["hPpr"][:n]), x_post=c(h["hxpo"][:n]),
+                             P_post=c(h["hPpo"][:n]), F=c(h["hF"][:n]),
+                             gyro=c(h["himu"][:n, 0:3]))
 
 
 def run_filter(meas: Measurements, x0: np.ndarray, P0: np.ndarray | None = None,
@@ -1033,7 +1037,7 @@ def run_filter(meas: Measurements, x0: np.ndarray, P0: np.ndarray | None = None,
         f._alloc(max(1, meas.imu_t.shape[0]))
         f._cap = max(1, meas.imu_t.shape[0])
     r = f.update(meas)
-    return r._replace(history=f.history() if keep_history else None)
+    return r._replace(history=f.history(copy=False) if keep_history else None)
 
 
 # ---------------------------------------------------------------------------------------
