@@ -208,16 +208,17 @@ def box_qp(H, g, lo, hi, x, free, m, maxiter=100):
 
 
 @njit(cache=True)
-def _stage_cost(e, u, ur, up, wx, wu, wdu, ndx, nu, use_du):
+def _stage_cost(e, uo, t, u_prev0, uref, wx, wu, wdu, ndx, nu, use_du):
+    """Stage cost at step t of controls ``uo`` (T, nu) (index-based: no array views)."""
     c = 0.0
     for i in range(ndx):
-        c += wx[i] * e[i] * e[i]
+        c += wx[t, i] * e[i] * e[i]
     for i in range(nu):
-        d = u[i] - ur[i]
-        c += wu[i] * d * d
+        d = uo[t, i] - uref[t, i]
+        c += wu[t, i] * d * d
         if use_du:
-            d = u[i] - up[i]
-            c += wdu[i] * d * d
+            d = uo[t, i] - (u_prev0[i] if t == 0 else uo[t - 1, i])
+            c += wdu[t, i] * d * d
     return 0.5 * c
 
 
@@ -247,11 +248,7 @@ def _forward(alpha, Kg, kf, xnom, unom, xo, uo, x0, p, tv, xref, uref, wx, wu, w
                 s = min(ub[t, i], max(lb[t, i], s))
             uo[t, i] = s
         _diff(xref[t], xo[t], p, e)
-        if t == 0:
-            cost += _stage_cost(e, uo[t], uref[t], u_prev0, wx[t], wu[t], wdu[t], ndx, nu, use_du)
-        else:
-            cost += _stage_cost(e, uo[t], uref[t], uo[t - 1], wx[t], wu[t], wdu[t], ndx, nu,
-                                use_du)
+        cost += _stage_cost(e, uo, t, u_prev0, uref, wx, wu, wdu, ndx, nu, use_du)
         _step(xo[t], uo[t], t, p, tv, xo[t + 1])
         if not math.isfinite(cost):
             return np.inf

@@ -139,23 +139,31 @@ def crude_step_into(x, u, p, dt, bias, out):
     except a 3×3 scratch matrix.
     """
     q0, q1, q2, q3 = x[3], x[4], x[5], x[6]
-    R = np.empty((3, 3))
-    _rotmat(q0, q1, q2, q3, R)
+    # rotation matrix as scalars (no allocation on the per-step hot path)
+    r00 = 1.0 - 2.0 * (q2 * q2 + q3 * q3)
+    r01 = 2.0 * (q1 * q2 - q0 * q3)
+    r02 = 2.0 * (q1 * q3 + q0 * q2)
+    r10 = 2.0 * (q1 * q2 + q0 * q3)
+    r11 = 1.0 - 2.0 * (q1 * q1 + q3 * q3)
+    r12 = 2.0 * (q2 * q3 - q0 * q1)
+    r20 = 2.0 * (q1 * q3 - q0 * q2)
+    r21 = 2.0 * (q2 * q3 + q0 * q1)
+    r22 = 1.0 - 2.0 * (q1 * q1 + q2 * q2)
     # body rates
     w0 = x[10] + dt * (p[3] * x[10] + p[6] * u[0] + p[11] + bias[3])
     w1 = x[11] + dt * (p[4] * x[11] + p[7] * u[1] + p[12] + bias[4])
     w2 = x[12] + dt * (p[5] * x[12] + p[8] * u[2] + p[13] + bias[5])
     # body velocity and the non-gravity part of the body acceleration
-    vb0 = R[0, 0] * x[7] + R[1, 0] * x[8] + R[2, 0] * x[9]
-    vb1 = R[0, 1] * x[7] + R[1, 1] * x[8] + R[2, 1] * x[9]
-    vb2 = R[0, 2] * x[7] + R[1, 2] * x[8] + R[2, 2] * x[9]
+    vb0 = r00 * x[7] + r10 * x[8] + r20 * x[9]
+    vb1 = r01 * x[7] + r11 * x[8] + r21 * x[9]
+    vb2 = r02 * x[7] + r12 * x[8] + r22 * x[9]
     m0 = p[0] * vb0 + bias[0]
     m1 = p[1] * vb1 + p[10] + bias[1]
     m2 = p[2] * vb2 + p[9] * u[3] + p[14] + bias[2]
     # world acceleration = R m + g_w  (R g_b = g_w)
-    a0 = R[0, 0] * m0 + R[0, 1] * m1 + R[0, 2] * m2
-    a1 = R[1, 0] * m0 + R[1, 1] * m1 + R[1, 2] * m2
-    a2 = R[2, 0] * m0 + R[2, 1] * m1 + R[2, 2] * m2 + GRAVITY
+    a0 = r00 * m0 + r01 * m1 + r02 * m2
+    a1 = r10 * m0 + r11 * m1 + r12 * m2
+    a2 = r20 * m0 + r21 * m1 + r22 * m2 + GRAVITY
     v0 = x[7] + dt * a0
     v1 = x[8] + dt * a1
     v2 = x[9] + dt * a2
@@ -231,11 +239,12 @@ def crude_jacobians_into(x, u, p, dt, bias, A, B):
         for j in range(4):
             B[i, j] = 0.0
     q0, q1, q2, q3 = x[3], x[4], x[5], x[6]
-    R = np.empty((3, 3))
+    scratch = np.empty((4, 3, 3))  # one allocation: R, M, J_r, R(φ)
+    R = scratch[0]
+    M = scratch[1]
+    Jr = scratch[2]
+    Rf = scratch[3]
     _rotmat(q0, q1, q2, q3, R)
-    M = np.empty((3, 3))
-    Jr = np.empty((3, 3))
-    Rf = np.empty((3, 3))
     w0 = x[10] + dt * (p[3] * x[10] + p[6] * u[0] + p[11] + bias[3])
     w1 = x[11] + dt * (p[4] * x[11] + p[7] * u[1] + p[12] + bias[4])
     w2 = x[12] + dt * (p[5] * x[12] + p[8] * u[2] + p[13] + bias[5])
