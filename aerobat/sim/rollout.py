@@ -26,12 +26,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from enum import IntEnum
 from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
 
+from aerobat.plant import ExitStatus  # one status enum for the world and its plant
 from aerobat.sim import params as P
 from aerobat.sim.integrate import rk4_step_into
 from aerobat.sim.state import NRIGID, NX
@@ -39,15 +39,6 @@ from aerobat.sim.state import NRIGID, NX
 __all__ = ["ExitStatus", "Envelope", "DEFAULT_ENVELOPE", "pack_envelope", "Rollout",
            "BatchRollout", "rollout", "batch_rollout", "rollout_kernel", "batch_rollout_kernel",
            "check_state"]
-
-
-class ExitStatus(IntEnum):
-    """Why a rollout stopped."""
-
-    OK = 0
-    CRASHED = 1
-    OUT_OF_BOUNDS = 2
-    NON_FINITE = 3
 
 
 @dataclass(frozen=True)
