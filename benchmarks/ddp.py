@@ -227,7 +227,9 @@ def main(argv=None):
         print(f"T={T}: aerobat tick {a['tick_ms']:.3f} ms (p99 {a['tick_p99_ms']:.3f}), cold "
               f"{a['cold_ms']:.2f} ms / {a['cold_iterations']} it, "
               f"{a['per_iteration_ms']:.3f} ms/it")
-        if have_croc:
+        if not have_croc:
+            out[f"crocoddyl_tick_ms_T{T}"] = None
+        else:
             c = bench_crocoddyl(T, dt, n_ticks, target, *setup)
             for k, v in c.items():
                 out[f"crocoddyl_{k}_T{T}"] = v

@@ -142,12 +142,6 @@ class RecedingHorizonController:
         self.u_prev = self.target.u_prev.copy()
         self.events = []
 
-    def _shifted_warm_start(self, i: int):
-        b = self._buf
-        xs, us, K, i0 = self._plan
-        _shift_into(xs, us, K, i - i0, self.dyn.params, self._tv[i:], b["xs_in"], b["us_in"],
-                    b["K_in"])
-
     def tick(self, x_est: np.ndarray, index: int | None = None, t: float = 0.0) -> TickInfo:
         """Re-solve from estimate ``x_est`` (nx,) at target index ``index`` (default: next).
 
@@ -163,25 +157,22 @@ class RecedingHorizonController:
         x0 = np.ascontiguousarray(x_est, dtype=float)
         cold = self._plan is None
         if cold:
-            b["xs_in"][:] = self._xr[i:i + T + 1]
-            b["us_in"][:] = self._ur[i:i + T]
-            b["K_in"][:] = 0.0
-            opts = self._opts_cold
+            pxs, pus, pK, s = out["xs"], out["us"], out["K"], 0
         else:
-            self._shifted_warm_start(i)
-            opts = self._opts_warm
+            pxs, pus, pK, i0 = self._plan
+            s = i - i0
         fallback = False
         reason_code = kern.R_NONFINITE_INITIAL
         try:
-            if not np.all(np.isfinite(x0)):
-                raise FloatingPointError("state estimate not finite")
-            kern._core(x0, b["xs_in"], b["us_in"], b["K_in"], self.dyn.params, self._tv[i:],
-                       self._xr[i:i + T + 1], self._ur[i:i + T], self._wx[i:i + T + 1],
-                       self._wu[i:i + T], self._wdu[i:i + T], self.u_prev, self._lb, self._ub,
-                       opts, out["xs"], out["us"], out["K"], b["k"], b["hist"], b["info"])
+            if x0.shape != (self.dyn.nx,):
+                raise ValueError(f"x_est: expected shape ({self.dyn.nx},), got {x0.shape}")
+            ok = _tick_kernel(x0, cold, pxs, pus, pK, s, self.dyn.params, self._tv, self._xr,
+                              self._ur, self._wx, self._wu, self._wdu, self.u_prev, self._lb,
+                              self._ub, self._opts_cold, self._opts_warm, i, T, b["xs_in"],
+                              b["us_in"], b["K_in"], out["xs"], out["us"], out["K"], b["k"],
+                              b["hist"], b["info"])
             reason_code = int(b["info"][kern.I_REASON])
-            finite = _all_finite(b["info"][kern.I_COST], out["us"], out["K"])
-            if reason_code in _FAIL or not finite:
+            if not ok or reason_code in _FAIL:
                 raise FloatingPointError(REASONS[reason_code])
         except (FloatingPointError, ValueError) as exc:
             fallback = True
@@ -253,6 +244,29 @@ def _all_finite(c, us, K):
         if not np.isfinite(v):
             return False
     return True
+
+
+@njit(cache=True)
+def _tick_kernel(x0, cold, pxs, pus, pK, s, p, tv, xr, ur, wx, wu, wdu, u_prev, lb, ub,
+                 opts_cold, opts_warm, i, T, xs_in, us_in, K_in, xs, us, K, k, hist, info):
+    """One tick in one compiled call: warm start, solve, finiteness check (True: usable)."""
+    for v in x0:
+        if not np.isfinite(v):
+            info[kern.I_REASON] = kern.R_NONFINITE_INITIAL
+            info[kern.I_ITERATIONS] = 0
+            return False
+    if cold:
+        xs_in[:, :] = xr[i:i + T + 1]
+        us_in[:, :] = ur[i:i + T]
+        K_in[:, :, :] = 0.0
+        opts = opts_cold
+    else:
+        _shift_into(pxs, pus, pK, s, p, tv[i:], xs_in, us_in, K_in)
+        opts = opts_warm
+    kern._core(x0, xs_in, us_in, K_in, p, tv[i:], xr[i:i + T + 1], ur[i:i + T],
+               wx[i:i + T + 1], wu[i:i + T], wdu[i:i + T], u_prev, lb, ub, opts,
+               xs, us, K, k, hist, info)
+    return _all_finite(info[kern.I_COST], us, K)
 
 
 def run_closed_loop(controller: RecedingHorizonController, plant: Plant, n_ticks: int,

@@ -109,3 +109,15 @@ def test_bad_shapes_raise():
         solve(prob, np.zeros(2), np.zeros((4, 1)))
     with pytest.raises(ValueError, match="w_input"):
         TrackingCost.constant(np.zeros((4, 2)), np.zeros((3, 1)), [1, 1], [-1])
+
+
+def test_helicopter_cost_has_twenty_named_features():
+    from aerobat.control.cost import HELI_FEATURES
+    from aerobat.control.examples import flip_reference, heli_tracking_cost
+
+    xr, ur = flip_reference(1.0, 0.1)
+    c = heli_tracking_cost(xr, ur)
+    w = c.feature_weights(3)
+    assert len(HELI_FEATURES) == 20 and list(w) == list(HELI_FEATURES)
+    assert w["pitch_error"] == c.w_state[3, 4] and w["du4_collective"] == c.w_rate[3, 3]
+    assert c.uses_rate
