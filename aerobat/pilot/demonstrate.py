@@ -411,3 +411,71 @@ def _sign_continuous(q: np.ndarray) -> np.ndarray:
         if np.dot(q[k], q[k - 1]) < 0:
             q[k] = -q[k]
     return q
+
+
+# --------------------------------------------------------------------------------------
+# the deviation table of docs/pilot.md
+
+def deviation_table(maneuvers: Sequence[str], n: int = 5, seed: int = 0,
+                    config: DemoConfig | None = None) -> list[dict]:
+    """Per maneuver: mean and range over ``n`` demonstrations of the RMS position (m) and
+    attitude (rad) deviation from the intended trajectory after DTW alignment (and with
+    the pilot's true warp), durations (s), crashes, wall time (s)."""
+    import time
+
+    rows = []
+    for name in maneuvers:
+        intended = intended_for(name)
+        t0 = time.perf_counter()
+        logs = demonstrations(intended, n, seed, config)
+        wall = time.perf_counter() - t0
+        dtw = [deviation(lg, intended) for lg in logs]
+        tw = [deviation(lg, intended, alignment="true_warp") for lg in logs]
+        pos = np.array([d.rms_position_m for d in dtw])
+        att = np.array([d.rms_attitude_rad for d in dtw])
+        rows.append({
+            "maneuver": name, "n": n,
+            "pos_mean_m": float(pos.mean()), "pos_min_m": float(pos.min()),
+            "pos_max_m": float(pos.max()),
+            "att_mean_rad": float(att.mean()), "att_max_rad": float(att.max()),
+            "pos_true_warp_mean_m": float(np.mean([d.rms_position_m for d in tw])),
+            "duration_s": [round(float(lg.duration), 2) for lg in logs],
+            "plan_s": float(intended.t[-1] - intended.t[0]),
+            "crashed": int(sum(not lg.info["truth"]["completed"] for lg in logs)),
+            "wall_s": wall,
+        })
+    return rows
+
+
+def markdown_table(rows: Sequence[dict]) -> str:
+    """The rows of :func:`deviation_table` as a markdown table."""
+    head = ("| maneuver | plan s | demo s (min–max) | RMS position m, DTW: mean (min–max) | "
+            "RMS position m, true warp | RMS attitude rad: mean (max) | crashed | fly 5 s |\n"
+            "|---|---|---|---|---|---|---|---|\n")
+    lines = []
+    for r in rows:
+        d = r["duration_s"]
+        lines.append(
+            f"| {r['maneuver']} | {r['plan_s']:.1f} | {min(d):.1f}–{max(d):.1f} | "
+            f"{r['pos_mean_m']:.2f} ({r['pos_min_m']:.2f}–{r['pos_max_m']:.2f}) | "
+            f"{r['pos_true_warp_mean_m']:.2f} | {r['att_mean_rad']:.3f} ({r['att_max_rad']:.3f}) | "
+            f"{r['crashed']}/{r['n']} | {r['wall_s'] * 5 / r['n']:.1f} |")
+    return head + "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    """``python -m aerobat.pilot.demonstrate [--n N] [--seed S] MANEUVER ...``: print the
+    deviation table of docs/pilot.md (plans come from the planner's cache)."""
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m aerobat.pilot.demonstrate")
+    ap.add_argument("maneuvers", nargs="+")
+    ap.add_argument("--n", type=int, default=5)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+    print(markdown_table(deviation_table(args.maneuvers, args.n, args.seed)), end="")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

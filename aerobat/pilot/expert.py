@@ -110,12 +110,12 @@ class PilotConfig:
     delay_s: float = 0.15
     feedback_gain: float = 0.5
     position_gain_aerobatic: float = 0.2
-    perception_position_std_m: float = 0.3
-    perception_attitude_std_rad: float = 0.05
-    perception_velocity_std_mps: float = 0.3
-    perception_rate_std_radps: float = 0.15
+    perception_position_std_m: float = 0.15
+    perception_attitude_std_rad: float = 0.025
+    perception_velocity_std_mps: float = 0.15
+    perception_rate_std_radps: float = 0.075
     perception_correlation_s: float = 0.3
-    stick_noise_std: float = 0.02
+    stick_noise_std: float = 0.01
     stick_noise_bandwidth_hz: float = 2.0
     drift_std_m_per_sqrt_s: float = 0.25
     rotation_error_prob: float = 0.4
@@ -125,6 +125,7 @@ class PilotConfig:
     feedforward_speed_scaling: float = 1.0
     sync_gain_per_s: float = 5.0
     plan_gain_weight: float = 1.0
+    plan_gain_scale: float = 0.25
     sync_rate_floor_radps: float = 1.0
     min_speed: float = 0.3
     warp_aerobatic_factor: float = 0.3
@@ -362,7 +363,7 @@ def fly(intended: IntendedTrajectory, world, rng: np.random.Generator,
     u_trim = np.asarray(world.hover_trim.u, dtype=float)
     K = c.feedback_gain * pilot_gain(world.config.airframe)
     Kp, Kr = K[:, :3].copy(), K[:, 3:].copy()
-    Kplan = np.ascontiguousarray(intended.K[:, :, :12]) * c.feedback_gain  # rigid columns
+    Kplan = np.ascontiguousarray(intended.K[:, :, :12]) * c.plan_gain_scale  # rigid columns
     alpha = c.plan_gain_weight if np.any(Kplan != 0.0) else 0.0
     dt_plan = intended.dt
     if excitation is not None:

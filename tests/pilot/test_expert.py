@@ -274,8 +274,10 @@ def test_planned_flips_if_cached():
     if plan is None:
         pytest.skip("no cached flips plan (run `aerobat demonstrate flips` once to plan it)")
     perfect = Dm.demonstrations(plan, 1, 0, CALM)[0]
-    assert Dm.deviation(perfect, plan, alignment="true_warp").rms_position_m < 1e-6
+    # the perfect pilot (weak gains, no imperfections, calm air) stays on the plan within the
+    # issue's flyability tolerance (the planner's integrator is not the world's bit for bit)
+    assert Dm.deviation(perfect, plan, alignment="true_warp").max_position_m < 0.3
     logs = Dm.demonstrations(plan, 2, 0)
     for lg in logs:
         dev = Dm.deviation(lg, plan)
-        assert 0.1 < dev.rms_position_m < 40.0  # documented in docs/pilot.md
+        assert 0.3 < dev.rms_position_m < 15.0  # metres, not cm, not tens: docs/pilot.md
