@@ -1,28 +1,63 @@
 """The world as a plant: one simulated helicopter behind :class:`aerobat.plant.Plant`.
 
 :class:`World` owns the full hidden state (rigid body plus flapping, rotor
-speed, servos, gyro and governor states), the flight's wind series and the
-state-estimate model. The learning side gets only what a real aircraft's link
-would give: the 13-state *estimate*, the clock and the exit status. World-side
-code (the pilot, experiments' evaluation) may also read the truth.
+speed, servos, gyro and governor states), the flight's wind series, the
+onboard sensors and the state estimator. The learning side gets only what a
+real aircraft's link would give: the 13-state *estimate*, the clock and the
+exit status. World-side code (the pilot, experiments' evaluation) may also read
+the truth.
+
+What the controller sees (``WorldConfig.estimator``):
+
+* ``"ekf"`` (default, as on the real helicopter, §6.1): the world's sensors
+  (:mod:`aerobat.sim.sensors`: IMU and magnetometer at 333 Hz, delayed camera
+  fixes with dropouts) feed the onboard error-state EKF
+  (:class:`aerobat.estimation.OnlineFilter`); after every step the controller
+  reads the filter's 13-state at the current simulation knot. The filter starts
+  from the true start state (``ekf_init="truth"``; zero bias guesses) or from
+  the truth perturbed by a draw from its initial covariance
+  (``ekf_init="perturbed"``), with the covariance
+  :func:`aerobat.estimation.initial_covariance` of ``WorldConfig.ekf``. The real
+  helicopter sat 10 s on the ground at idle to initialise; here the start is
+  airborne and the initial sensor biases (drawn by the sensor model) are left
+  to the filter to learn in flight -- the first seconds carry the larger bias
+  uncertainty of ``P0``. (No simulated ground-alignment period: the world has
+  no ground-idle mode; start flights with a few seconds of hover if the
+  transient matters.)
+* ``"noise"``: the fast model of :mod:`aerobat.sim.estimate_noise` (truth plus
+  coloured noise and latency) with ``WorldConfig.estimate``; ``estimate=None``
+  there gives the truth.
+* ``"perfect"``: the true 13-state.
 
 A flight is recorded at the simulation rate and exported with :meth:`World.to_log`
 as a :class:`aerobat.logs.FlightLog` whose ``x`` is the estimate the controller
-saw and whose extra stream ``x_true`` is the ground truth.
+saw and whose extra stream ``x_true`` is the ground truth; with the EKF also the
+raw sensor streams, the filter covariance and a post-flight smoother stream.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from aerobat.estimation import (
+    EkfConfig,
+    Measurements,
+    OnlineFilter,
+    estimate_flight,
+    initial_covariance,
+    nominal_from_x13,
+)
+from aerobat.geometry import state_retract
 from aerobat.logs import FlightLog
 from aerobat.plant import Event, ExitStatus, StepResult
 from aerobat.sim import state as S
 from aerobat.sim.estimate_noise import EstimateNoiseConfig, EstimateStream
 from aerobat.sim.params import XCELL60, Airframe, pack
 from aerobat.sim.rollout import Envelope, rollout
+from aerobat.sim.sensors import SensorConfig, SensorData, SensorStream
 from aerobat.sim.trim import Trim, trim_hover
 from aerobat.sim.wind import WindConfig, wind_series
 
@@ -39,15 +74,33 @@ DEFAULT_ALTITUDE_M = 10.0
 WORLD_ENVELOPE = Envelope(ground_z=0.0, half_size=(300.0, 300.0, 300.0), max_distance=400.0)
 """Default flight envelope: flat ground at z = 0 (NED), a 300 m box around the origin."""
 
+WORLD_SENSORS = SensorConfig(camera_box_center=(0.0, 0.0, -30.0),
+                             camera_box_half_size=(60.0, 60.0, 30.0))
+"""Default sensor suite of the world: :class:`SensorConfig` defaults except the
+cameras' field of view, which covers the flying field (120 m x 120 m around the
+origin, ground to 60 m altitude) so that the pilot's 25 m demonstrations and
+drifting aerobatics stay in view; leaving it gives dropouts (variance 1000 m²)."""
+
+ESTIMATORS = ("ekf", "noise", "perfect")
+"""Choices of ``WorldConfig.estimator``."""
+
+EKF_INITS = ("truth", "perturbed")
+"""Choices of ``WorldConfig.ekf_init``."""
+
 
 @dataclass(frozen=True)
 class WorldConfig:
     """Everything that defines a simulated flight except the seed.
 
-    ``dt`` is the integration step, s (RK4; 0.01 s = 100 Hz). ``estimate`` None
-    feeds the controller the true state (a fast, idealised option).
-    ``max_duration_s`` bounds a flight; the wind series is drawn up to it at reset
-    so a flight's wind does not depend on how the controller chunks its steps.
+    ``dt`` is the integration step, s (RK4; 0.01 s = 100 Hz). ``estimator``
+    chooses what the controller sees (module docstring): ``"ekf"`` (default;
+    ``sensors`` the :class:`SensorConfig`, ``ekf`` the filter's
+    :class:`EkfConfig`, ``ekf_init`` ``"truth"`` or ``"perturbed"``),
+    ``"noise"`` (``estimate`` the :class:`EstimateNoiseConfig`; None = the
+    truth, the former meaning of ``estimate=None``) or ``"perfect"``.
+    ``estimate`` is used only by ``"noise"``. ``max_duration_s`` bounds a
+    flight; the wind series is drawn up to it at reset so a flight's wind does
+    not depend on how the controller chunks its steps.
     """
 
     airframe: Airframe = XCELL60
@@ -56,8 +109,27 @@ class WorldConfig:
     estimate: EstimateNoiseConfig | None = field(default_factory=EstimateNoiseConfig)
     envelope: Envelope = field(default_factory=lambda: WORLD_ENVELOPE)
     max_duration_s: float = 600.0
+    estimator: str = "ekf"
+    sensors: SensorConfig = WORLD_SENSORS
+    ekf: EkfConfig = field(default_factory=EkfConfig)
+    ekf_init: str = "truth"
 
     def __post_init__(self) -> None:
+        if self.estimator not in ESTIMATORS:
+            raise ValueError(f"WorldConfig.estimator: {self.estimator!r}, expected one of "
+                             f"{ESTIMATORS}")
+        if self.ekf_init not in EKF_INITS:
+            raise ValueError(f"WorldConfig.ekf_init: {self.ekf_init!r}, expected one of "
+                             f"{EKF_INITS}")
+        if not isinstance(self.sensors, SensorConfig):
+            raise ValueError(f"WorldConfig.sensors: expected a SensorConfig, got "
+                             f"{type(self.sensors).__name__}")
+        if not isinstance(self.ekf, EkfConfig):
+            raise ValueError(f"WorldConfig.ekf: expected an EkfConfig, got "
+                             f"{type(self.ekf).__name__}")
+        if self.estimate is not None and not isinstance(self.estimate, EstimateNoiseConfig):
+            raise ValueError(f"WorldConfig.estimate: expected an EstimateNoiseConfig or None, "
+                             f"got {type(self.estimate).__name__}")
         if not (np.isfinite(self.dt) and 0.0 < self.dt <= 0.05):
             raise ValueError(f"WorldConfig.dt: {self.dt} s, expected 0 < dt <= 0.05")
         if not (np.isfinite(self.max_duration_s) and self.max_duration_s > 0):
@@ -124,25 +196,56 @@ class World:
         if seed is not None:
             self._seed = seed
         cfg = self.config
-        rng_wind, rng_est = (np.random.default_rng(s)
-                             for s in np.random.SeedSequence(self._seed).spawn(2))
+        # children 0 and 1 are the same as before sensors existed (spawn keys are indices)
+        rng_wind, rng_est, rng_sens, rng_init = (
+            np.random.default_rng(s) for s in np.random.SeedSequence(self._seed).spawn(4))
         n_max = int(np.ceil(cfg.max_duration_s / cfg.dt)) + 1
         self._wind = wind_series(cfg.wind, n_max, cfg.dt, rng_wind)
         self._stream = (EstimateStream(cfg.estimate, cfg.dt, rng_est)
-                        if cfg.estimate is not None else None)
+                        if cfg.estimator == "noise" and cfg.estimate is not None else None)
         self._k = 0
         self._xf = xf0
         self._status = ExitStatus.OK
         self._events: list[Event] = []
-        est0 = self._stream.reset(xf0[:13]) if self._stream else xf0[:13].copy()
+        self._rec_P: list[np.ndarray] = []
+        self._sensor_parts: list[SensorData] = []
+        self._sensors = self._filter = None
+        self._ekf_x0 = self._ekf_P0 = None
+        if cfg.estimator == "ekf":
+            self._sensors = SensorStream(cfg.sensors, cfg.dt, rng_sens, self._p)
+            P0 = initial_covariance(cfg.ekf)
+            x13 = xf0[:13].copy()
+            if cfg.ekf_init == "perturbed":
+                dz = np.zeros(12)  # [δp, δθ, δv] from P0; bias guesses stay zero
+                dz[:9] = rng_init.standard_normal(9) * np.sqrt(np.diagonal(P0)[:9])
+                x13 = state_retract(x13, dz)
+            self._ekf_x0 = nominal_from_x13(x13)
+            self._ekf_P0 = P0
+            self._filter = OnlineFilter(self._ekf_x0, P0, cfg.ekf, keep_history=False)
+            est0, P12 = self._filter.estimate()
+            est0[10:13] = x13[10:13]  # no gyro reading yet: the rate it was initialised with
+            self._P_last = P12
+            self._rec_P.append(np.diagonal(P12)[None].copy())
+        elif self._stream is not None:
+            est0 = self._stream.reset(xf0[:13])
+        else:
+            est0 = xf0[:13].copy()
         self._est = est0
         self._rec_x_true = [xf0[:13].copy()[None]]
         self._rec_x_est = [est0[None]]
         self._rec_u: list[np.ndarray] = []
 
     def state_estimate(self) -> np.ndarray:
-        """The 13-state the controller sees (estimate with noise and latency)."""
+        """The 13-state the controller sees now (per ``WorldConfig.estimator``: the
+        onboard EKF's estimate at the current knot, the noisy delayed truth, or the truth)."""
         return self._est.copy()
+
+    def estimate_covariance(self) -> np.ndarray | None:
+        """The EKF's error covariance (12, 12) of ``[δp, δθ, δv, δω]`` at the current knot
+        (SI units squared; None unless ``estimator="ekf"``)."""
+        if self._filter is None:
+            return None
+        return self._P_last.copy()
 
     def step(self, u: np.ndarray, duration: float) -> StepResult:
         """Hold sticks ``u`` (4,) in [-1, 1] for ``duration`` s (a multiple of ``dt``)."""
@@ -163,10 +266,21 @@ class World:
                     airframe=self._p, dt=dt, envelope=self.config.envelope)
         m = r.end_step  # steps actually flown
         xs = r.x_full[1:m + 1]
-        for i in range(m):
-            est = self._stream.push(xs[i, :13]) if self._stream else xs[i, :13].copy()
-            self._rec_x_est.append(est[None])
-            self._est = est
+        if self._filter is not None:
+            if m > 0:
+                sd = self._sensors.push(r.x_full[:m + 1], U[:m], self._wind[self._k:self._k + m])
+                self._sensor_parts.append(sd)
+                knots = (self._k + 1 + np.arange(m)) * dt
+                _, X, P = self._filter.update_at(Measurements.from_fields(sd), knots)
+                self._rec_x_est.append(X)
+                self._rec_P.append(np.diagonal(P, axis1=1, axis2=2).copy())
+                self._est = X[-1].copy()
+                self._P_last = P[-1].copy()
+        else:
+            for i in range(m):
+                est = self._stream.push(xs[i, :13]) if self._stream else xs[i, :13].copy()
+                self._rec_x_est.append(est[None])
+                self._est = est
         self._rec_x_true.append(xs[:, :13].copy())
         self._rec_u.append(U[:m])
         if m > 0:
@@ -192,26 +306,64 @@ class World:
     def hover_trim(self) -> Trim:
         return self._hover
 
-    def to_log(self, *, maneuver: str = "", source: str = "sim") -> FlightLog:
+    def to_log(self, *, maneuver: str = "", source: str = "sim",
+               smooth: bool | None = None) -> FlightLog:
         """The flight so far as a :class:`FlightLog` at the simulation rate.
 
-        ``x`` is the state estimate, ``extras["x_true"]`` the truth, ``extras["wind"]``
-        the wind (T, 3) m/s NED; ``u[k]`` is held from ``t[k]`` (the last row repeats
-        the last stick). ``info`` holds the exit status, events and configuration.
+        ``x`` is the state estimate the controller saw, ``extras["x_true"]`` the
+        truth, ``extras["wind"]`` the wind (T, 3) m/s NED; ``u[k]`` is held from
+        ``t[k]`` (the last row repeats the last stick). With ``estimator="ekf"``
+        also ``P_filter_diag`` (T, 12) the filter's error-state variances of ``x``
+        (``[δp m², δθ rad², δv (m/s)², δω (rad/s)²]``), the raw sensor streams
+        ``imu.*`` / ``vision.*`` (:meth:`SensorData.to_extras`, including the
+        evaluation-only true biases ``imu.true_*``), and, with ``smooth`` (default
+        True for the EKF; it costs a second filter pass plus the RTS smoother, about
+        1/70 of the flight time, and ≈ 1.9 MB per flight second while it runs),
+        ``x_smoother`` (T, 13) and ``P_smoother_diag`` (T, 12) from
+        :func:`aerobat.estimation.estimate_flight` re-run on the raw streams from the
+        filter's own initial state. ``info`` holds the exit status, events and
+        configuration, ``info["estimator"]`` which estimator produced ``x``.
         """
+        cfg = self.config
         x_est = np.concatenate(self._rec_x_est)
         x_true = np.concatenate(self._rec_x_true)
         T = x_est.shape[0]
         rec_u = [a for a in self._rec_u if a.shape[0]]
         u = np.concatenate(rec_u + [rec_u[-1][-1:]]) if rec_u else np.zeros((1, 4))
-        t = np.arange(T) * self.config.dt
+        t = np.arange(T) * cfg.dt
         info = {
             "status": self._status.name,
             "events": [{"t": e.t, "kind": e.kind, "message": e.message} for e in self._events],
-            "dt": self.config.dt,
-            "wind": self.config.wind.to_dict(),
-            "estimate": None if self.config.estimate is None else self.config.estimate.to_dict(),
+            "dt": cfg.dt,
+            "wind": cfg.wind.to_dict(),
+            "estimator": cfg.estimator,
+            "estimate": (cfg.estimate.to_dict() if cfg.estimator == "noise"
+                         and cfg.estimate is not None else None),
         }
-        return FlightLog(t=t, x=x_est, u=u, rate_hz=1.0 / self.config.dt, source=source,
-                         maneuver=maneuver, seed=self._seed,
-                         extras={"x_true": x_true, "wind": self._wind[:T].copy()}, info=info)
+        extras = {"x_true": x_true, "wind": self._wind[:T].copy()}
+        if self._filter is not None:
+            if smooth is None:
+                smooth = True
+            info["sensors"] = cfg.sensors.to_dict()
+            info["ekf"] = _ekf_dict(cfg.ekf)
+            info["ekf_init"] = cfg.ekf_init
+            extras["P_filter_diag"] = np.concatenate(self._rec_P)
+            parts = self._sensor_parts
+            if parts:
+                sd = SensorData.concatenate(parts)
+                extras.update(sd.to_extras(include_truth=True))
+            if smooth and parts and sd.imu_t.shape[0] >= 2:
+                est = estimate_flight(Measurements.from_fields(sd), t, x0=self._ekf_x0,
+                                      P0=self._ekf_P0, config=cfg.ekf)
+                extras["x_smoother"] = np.ascontiguousarray(est.x_smoother)
+                extras["P_smoother_diag"] = np.ascontiguousarray(
+                    np.diagonal(est.P_smoother, axis1=1, axis2=2))
+            info["smoother"] = "x_smoother" in extras
+        return FlightLog(t=t, x=x_est, u=u, rate_hz=1.0 / cfg.dt, source=source,
+                         maneuver=maneuver, seed=self._seed, extras=extras, info=info)
+
+
+def _ekf_dict(cfg: EkfConfig) -> dict:
+    d = dataclasses.asdict(cfg)
+    d["mag_ned"] = list(cfg.mag_ned)
+    return d
