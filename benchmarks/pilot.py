@@ -38,9 +38,8 @@ QUICK = {
 
 
 def bench_one(name: str, quick: bool) -> dict:
-    m = M.get(name)
-    if quick and name in QUICK:
-        m = m.with_params(**QUICK[name])
+    # by name: the planner's feasibility overrides apply (flips/rolls at 5 rad/s)
+    m = M.get(name).with_params(**QUICK[name]) if quick and name in QUICK else name
     t0 = time.perf_counter()
     traj = PL.plan(m)
     seconds = time.perf_counter() - t0
@@ -49,6 +48,7 @@ def bench_one(name: str, quick: bool) -> dict:
     rms = meta["tracking_rms"]
     return {
         "seconds": seconds,
+        "param_overrides": traj.meta["param_overrides"],
         "duration_s": float(traj.t[-1]),
         "iterations": meta["iterations"],
         "converged": meta["converged"],

@@ -30,15 +30,22 @@ make each continuation stage converge further in the same iteration budget.
 flies a plan at the world's 100 Hz with the sticks held per control step.
 
 Initialisation. The sketch's stick guess, rolled out open loop, departs from
-any aerobatic reference within a second. The initial rollout is therefore
-closed loop: the guess sticks plus time-varying LQR gains computed along the
-sketch (hidden states at trim; position weight raised to
-``init_position_weight``). A direct solve over a whole aerobatic maneuver from
-there still stalls in poor local minima (measured: 4 flips, attitude RMS 1.8
-rad), so the planner plans by **time continuation**: it solves the first
-``warm_s`` seconds, then repeatedly extends the horizon by ``extend_s``,
-warm-starting from the previous solution (its states, sticks and gains; the
-new tail from the LQR-stabilised guess), and finishes with a full solve.
+any aerobatic reference within a second, and a direct solve over a whole
+aerobatic maneuver stalls in poor local minima (measured: 4 flips, attitude RMS
+1.8 rad). The planner therefore plans by **time continuation**: it solves the
+first ``warm_s`` seconds, then repeatedly extends the horizon by ``extend_s``,
+warm-starting from the previous solution (its states, sticks and gains; the new
+tail from the guess sticks), and finishes with a full solve. Option
+``lqr_init`` stabilises the new tails instead with time-varying LQR gains along
+the sketch; measured, it made flips (100 Hz) and the tic-toc (50 Hz) worse
+(cost +50 %/+90 %) and the loop no better, so it is off by default.
+
+Long maneuvers (the airshow, > ``long_s`` s) are planned in receding windows:
+solve ``window_s`` s from the committed state (its sticks and gains warm-started
+on the overlap with the previous window), keep the first ``commit_s`` s, shift;
+the last window carries the boosted terminal weights. The cost is then
+O(duration × window) instead of O(duration²), and each committed part was
+optimised with ``window_s − commit_s`` s of look-ahead.
 
 Feasibility of the library's defaults. The world's sustained pitch or roll
 rate at full cyclic is about 5.8 rad/s, below the library's default flip/roll
@@ -108,7 +115,10 @@ class PlannerOptions:
     schedule (``warm_s <= 0``: one direct solve); ``max_iter`` iLQR iterations per
     stage (``final_iter`` for the last full solve); ``fd_step`` finite-difference step;
     ``init_position_weight`` (m⁻², lower bound on the position weight) and
-    ``init_stick_weight`` of the TV-LQR that stabilises the initial rollout.
+    ``init_stick_weight`` of the optional TV-LQR (``lqr_init``) that stabilises the
+    initial rollout of each new tail;
+    maneuvers longer than ``long_s`` s (the airshow) are planned in receding windows of
+    ``window_s`` s, committing ``commit_s`` s each (``window_s <= 0``: never).
     """
 
     rate_hz: float = 50.0
@@ -123,6 +133,10 @@ class PlannerOptions:
     fd_step: float = 1e-5
     init_position_weight: float = 1.0
     init_stick_weight: float = 1.0
+    lqr_init: bool = False
+    long_s: float = 20.0
+    window_s: float = 6.0
+    commit_s: float = 3.0
     tol_cost: float = 1e-7
 
     def __post_init__(self) -> None:
@@ -234,6 +248,104 @@ def _lqr_gains(dyn: Dynamics, x_ref: np.ndarray, u_ref: np.ndarray, q: np.ndarra
     return K
 
 
+def _window_cost(cost: TrackingCost, k0: int, k1: int, u_prev: np.ndarray) -> TrackingCost:
+    """Steps ``k0 … k1`` of ``cost`` as a problem of its own (terminal = the weight at k1)."""
+    return TrackingCost(cost.x_ref[k0: k1 + 1], cost.u_ref[k0:k1], cost.w_state[k0: k1 + 1],
+                        cost.w_input[k0:k1], cost.w_rate[k0:k1], u_prev)
+
+
+def _total_cost(cost: TrackingCost, xs: np.ndarray, us: np.ndarray) -> float:
+    """The cost of the module docstring for a whole plan (plain loop, reference)."""
+    e = np.empty(W.NDX)
+    tot = 0.0
+    prev = cost.u_prev
+    for t in range(cost.horizon + 1):
+        W.world_diff(cost.x_ref[t], xs[t], None, e)
+        tot += 0.5 * float(np.sum(cost.w_state[t] * e * e))
+        if t < cost.horizon:
+            du = us[t] - cost.u_ref[t]
+            dd = us[t] - prev
+            tot += 0.5 * float(np.sum(cost.w_input[t] * du * du + cost.w_rate[t] * dd * dd))
+            prev = us[t]
+    return tot
+
+
+def _plan_continuation(cost, dyn, x0, K_guess, options):
+    """Time continuation over the whole horizon (module docstring)."""
+    N = cost.horizon
+    box_lo, box_hi = -np.ones(4), np.ones(4)
+    us = cost.u_ref.copy()
+    xs = K = None
+    stages = []
+    sched = _schedule(N, options)
+    for si, n in enumerate(sched):
+        prob = Problem(dyn, _sub_cost(cost, n), box_lo, box_hi)
+        us_init = us[:n].copy()
+        xs_init = cost.x_ref[: n + 1].copy()
+        K_init = K_guess[:n].copy()
+        if xs is not None:  # the solved part from the previous stage, the tail from the guess
+            n_prev = xs.shape[0] - 1
+            xs_init[: n_prev + 1] = xs
+            K_init[:n_prev] = K
+        last = si == len(sched) - 1
+        opt = ILQROptions(max_iter=options.final_iter if last else options.max_iter,
+                          tol_cost=options.tol_cost)
+        res = solve(prob, x0, us_init, xs_init=xs_init, K_init=K_init, options=opt)
+        stages.append({"steps": n, "cost": res.cost, "iterations": res.iterations,
+                       "reason": res.reason})
+        xs, K = res.states, res.K
+        us[:n] = res.controls
+    return xs, us, K, stages
+
+
+def _plan_receding(cost, dyn, x0, K_guess, options):
+    """Receding windows for long maneuvers: solve ``window_s`` s from the committed state,
+    keep the first ``commit_s`` s (states, sticks, gains), shift, warm-start the overlap."""
+    N = cost.horizon
+    Wn = int(round(options.window_s * options.rate_hz))
+    Cn = max(1, min(Wn, int(round(options.commit_s * options.rate_hz))))
+    box_lo, box_hi = -np.ones(4), np.ones(4)
+    xs_all = np.empty((N + 1, NX))
+    us_all = np.empty((N, 4))
+    K_all = np.empty((N, 4, K_guess.shape[2]))
+    xs_all[0] = x0
+    u_prev = cost.u_prev.copy()
+    prev = None
+    stages = []
+    k0 = 0
+    while k0 < N:
+        k1 = min(N, k0 + Wn)
+        n = k1 - k0
+        c = _window_cost(cost, k0, k1, u_prev)
+        if k1 == N:
+            c = _sub_cost(cost, N) if k0 == 0 else TrackingCost(
+                c.x_ref, c.u_ref, np.vstack([c.w_state[:-1], cost.w_state[-1:]]), c.w_input,
+                c.w_rate, u_prev)
+        us_init = cost.u_ref[k0:k1].copy()
+        xs_init = cost.x_ref[k0: k1 + 1].copy()
+        K_init = K_guess[k0:k1].copy()
+        xs_init[0] = xs_all[k0]
+        if prev is not None:
+            pxs, pus, pK = prev
+            m = min(n, pus.shape[0])
+            us_init[:m] = pus[:m]
+            xs_init[: m + 1] = pxs[: m + 1]
+            K_init[:m] = pK[:m]
+        opt = ILQROptions(max_iter=options.final_iter, tol_cost=options.tol_cost)
+        res = solve(Problem(dyn.with_tv(np.zeros((n + 1, 3))), c, box_lo, box_hi), xs_all[k0],
+                    us_init, xs_init=xs_init, K_init=K_init, options=opt)
+        stages.append({"steps": [k0, k1], "cost": res.cost, "iterations": res.iterations,
+                       "reason": res.reason})
+        keep = n if k1 == N else Cn
+        xs_all[k0 + 1: k0 + keep + 1] = res.states[1: keep + 1]
+        us_all[k0: k0 + keep] = res.controls[:keep]
+        K_all[k0: k0 + keep] = res.K[:keep]
+        u_prev = res.controls[keep - 1].copy()
+        prev = (res.states[keep:], res.controls[keep:], res.K[keep:])
+        k0 += keep
+    return xs_all, us_all, K_all, stages
+
+
 def _schedule(N: int, options: PlannerOptions) -> list[int]:
     if options.warm_s <= 0:
         return [N]
@@ -274,44 +386,31 @@ def plan(maneuver, rate_hz: float | None = None, start=None,
     cost = intent_cost(sk, x0, u_trim, options)
     N = cost.horizon
     dyn = _dynamics(options, airframe, N)
-    box_lo, box_hi = -np.ones(4), np.ones(4)
-
-    us = cost.u_ref.copy()
-    # stabilised initial guess: the sketch (hidden states at trim) with TV-LQR gains
     q_init = cost.w_state.copy()
     q_init[:, 0:3] = np.maximum(q_init[:, 0:3], options.init_position_weight)
     n_aug = 4 if cost.uses_rate else 0
-    xs_guess = cost.x_ref
-    K_guess = _lqr_gains(dyn, xs_guess, us, q_init, options.init_stick_weight, n_aug)
-    xs = None
-    K = None
-    stages = []
-    res = None
-    sched = _schedule(N, options)
-    for si, n in enumerate(sched):
-        c = _sub_cost(cost, n)
-        prob = Problem(dyn, c, box_lo, box_hi)
-        us_init = us[:n].copy()
-        xs_init = xs_guess[: n + 1].copy()
-        K_init = K_guess[:n].copy()
-        if xs is not None:  # the solved part from the previous stage, the tail from the guess
-            n_prev = xs.shape[0] - 1
-            xs_init[: n_prev + 1] = xs
-            K_init[:n_prev] = K
-        last = si == len(sched) - 1
-        opt = ILQROptions(max_iter=options.final_iter if last else options.max_iter,
-                          tol_cost=options.tol_cost)
-        res = solve(prob, x0, us_init, xs_init=xs_init, K_init=K_init, options=opt)
-        stages.append({"steps": n, "cost": res.cost, "iterations": res.iterations,
-                       "reason": res.reason})
-        xs, K = res.states, res.K
-        us[:n] = res.controls
+    if options.lqr_init:
+        K_guess = _lqr_gains(dyn, cost.x_ref, cost.u_ref, q_init, options.init_stick_weight,
+                             n_aug)
+    else:
+        K_guess = np.zeros((N, 4, W.NDX + n_aug))
+    long = options.window_s > 0 and sk.duration > options.long_s
+    run = _plan_receding if long else _plan_continuation
+    xs, us, K, stages = run(cost, dyn, x0, K_guess, options)
+    total = _total_cost(cost, xs, us)
+    n_bad = sum(not s["reason"].startswith("converged") for s in stages)
+    if long:
+        converged = n_bad == 0
+        res_reason = ("all windows converged" if converged else
+                      f"{n_bad} of {len(stages)} windows not converged")
+    else:
+        converged = stages[-1]["reason"].startswith("converged")
+        res_reason = stages[-1]["reason"]
     elapsed = time.perf_counter() - t_start
 
-    # The gains refer to the trajectory of the last backward pass; re-express the
-    # plan as the exact closed-loop rollout of those gains so that x_full, u, K are
-    # mutually consistent (a no-op when the solve converged by the decrement test).
-    tr = track_arrays(res.states, res.controls, res.K, x0, u_trim, options.substeps, dyn.params)
+    # x_full, u, K must be mutually consistent: re-fly the plan with its own gains from
+    # x0 (reproduces the solver's rollout; for a receding plan it also checks the joins).
+    tr = track_arrays(xs, us, K, x0, u_trim, options.substeps, dyn.params)
     x_full, u_plan = tr[0], tr[1]
     e = state_difference_batch(np.ascontiguousarray(sk.x), np.ascontiguousarray(x_full[:, :13]))
     att = np.array([quat_distance(a, b) for a, b in zip(sk.x[:, 3:7], x_full[:, 3:7],
@@ -322,9 +421,10 @@ def plan(maneuver, rate_hz: float | None = None, start=None,
         "param_overrides": overrides,
         "rate_hz": options.rate_hz,
         "start": [list(map(float, sk.start_position)), float(sk.start_yaw)],
-        "cost": float(res.cost),
-        "converged": bool(res.converged),
-        "reason": res.reason,
+        "cost": float(total),
+        "converged": bool(converged),
+        "reason": res_reason,
+        "method": "receding windows" if long else "time continuation",
         "iterations": int(sum(s["iterations"] for s in stages)),
         "stages": stages,
         "options": options.to_json(),
@@ -348,7 +448,7 @@ def plan(maneuver, rate_hz: float | None = None, start=None,
         "planner_version": PLANNER_VERSION,
     }
     t = np.arange(N + 1) / options.rate_hz
-    return IntendedTrajectory(t=t, x_full=x_full, u=u_plan, K=np.ascontiguousarray(res.K),
+    return IntendedTrajectory(t=t, x_full=x_full, u=u_plan, K=np.ascontiguousarray(K),
                               meta=meta)
 
 

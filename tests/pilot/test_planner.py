@@ -176,6 +176,28 @@ def test_roll_realises_the_intent(plans):
     assert abs(abs(turned) - 2 * np.pi) < 0.05 * 2 * np.pi
 
 
+def test_total_cost_matches_the_solver(plans):
+    """meta["cost"] is a plain re-evaluation of the intent cost; it equals the compiled
+    solver's final cost (continuation: the last stage is the full horizon)."""
+    for traj in plans.values():
+        assert traj.meta["cost"] == pytest.approx(traj.meta["stages"][-1]["cost"], rel=1e-9)
+
+
+def test_receding_windows_join_and_fly(plans):
+    m = M.get("hover").with_params(**SHORT["hover"])
+    opts = PL.PlannerOptions(long_s=1.0, window_s=1.0, commit_s=0.5)
+    traj = PL.plan(m, options=opts)
+    assert traj.meta["method"] == "receding windows" and len(traj.meta["stages"]) >= 3
+    U = np.repeat(traj.u, 2, axis=0)
+    ref = rollout(traj.x_full[0], U, dt=0.01).x_full[::2]
+    np.testing.assert_allclose(traj.x_full, ref, atol=1e-9)
+    assert PL.track(traj, substeps_per_world_step=4).max_position_deviation < TOL_M
+    # short windows see less ahead than the full solve: comparable, not equal, cost
+    full = plans["hover"]
+    assert traj.meta["cost"] < 2.0 * full.meta["cost"]
+    assert traj.meta["tracking_rms"]["position_m"] < 0.3
+
+
 def test_meta_contents(plans):
     meta = plans["flips"].meta
     for k in ("maneuver", "rate_hz", "cost", "converged", "reason", "iterations", "weights",
