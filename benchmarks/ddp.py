@@ -193,6 +193,7 @@ def bench_lq_floor(T, reps=200):
     m = crocoddyl.ActionModelLQR(A, B, np.eye(16), np.eye(4), np.zeros((16, 4)), np.zeros(16),
                                  np.zeros(16), np.zeros(4))
     p = crocoddyl.ShootingProblem(x0, [m] * T, m)
+    p.nthreads = 1  # single-threaded like ours (OpenMP spin-waits on a busy 2-core machine)
     s = crocoddyl.SolverDDP(p)
     ts = []
     for _ in range(reps):
@@ -210,6 +211,11 @@ def main(argv=None):
     args = ap.parse_args(argv)
     n_ticks = 30 if args.quick else 220
     out = {"n_ticks": n_ticks}
+    try:  # the machine is shared: record how busy it was
+        with open("/proc/loadavg") as f:
+            out["loadavg_1min_start"] = float(f.read().split()[0])
+    except OSError:
+        out["loadavg_1min_start"] = None
     try:
         import crocoddyl  # noqa: F401
 

@@ -255,4 +255,6 @@ def build_problem(T, dyn_params, tv, x_ref, u_ref, w_state, w_input, w_rate, x0,
     terminal = HeliTrackingAction(state, T, dyn_params, tv, x_ref, u_ref, w_state, w_input,
                                   w_rate, window, True)
     xa = np.concatenate([x0, u_prev])
-    return crocoddyl.ShootingProblem(xa, running, terminal), window
+    problem = crocoddyl.ShootingProblem(xa, running, terminal)
+    problem.nthreads = 1  # Python action models cannot run in parallel anyway (GIL)
+    return problem, window

@@ -60,7 +60,8 @@ class HelicopterEnv(gym.Env):
         reference: (T, 13) targets at the control rate for ``"track"`` (None: a circle).
         control_hz: agent decision rate, Hz (default 20, the paper's).
         episode_seconds: truncation time, s.
-        config: world configuration (wind, estimate noise, airframe).
+        config: world configuration (wind, estimator -- default the onboard EKF --,
+            airframe).
 
     ``reset(seed=..., options={"x0": (13,) state})`` starts at ``x0`` (default: the
     first target, hover trim for the hidden states).

@@ -51,7 +51,7 @@ def fly_hover(seconds: float = 10.0, wind=(0.0, 0.0, 0.0), turbulence: float = 0
     """Trim the world for hover 10 m up and hold it for ``seconds`` with an LQR at 20 Hz."""
     cfg = WorldConfig(wind=WindConfig(steady_mps=tuple(wind), turbulence=turbulence),
                       max_duration_s=seconds + 1.0,
-                      **({} if estimate_noise else {"estimate": None}))
+                      **({} if estimate_noise else {"estimator": "perfect"}))
     world = World(cfg, seed=seed)
     target = world.hover_trim.x_full[:13].copy()
     target[2] = -HOVER_ALTITUDE_M

@@ -43,7 +43,7 @@ def _world(seed: int, duration: float, rng: np.random.Generator, turbulence: flo
     steady = tuple(rng.normal(0.0, 1.0, 3) * np.array([1.0, 1.0, 0.0]))
     cfg = WorldConfig(wind=WindConfig(steady_mps=steady, turbulence=turb),
                       max_duration_s=duration + 5.0,
-                      **({} if estimate else {"estimate": None}))
+                      estimator="noise" if estimate else "perfect")
     return World(cfg, seed=seed)
 
 

@@ -29,7 +29,7 @@ def test_trim_sticks_keep_hover_and_seed_reproduces():
 
 def test_crash_terminates():
     env = HelicopterEnv(task="hover", episode_seconds=20.0,
-                        config=WorldConfig(estimate=None, max_duration_s=21.0))
+                        config=WorldConfig(estimator="perfect", max_duration_s=21.0))
     env.reset(seed=0)
     u = env.u_trim.copy()
     u[3] = -1.0
