@@ -1,0 +1,307 @@
+"""Compiled smoother kernels of trajectory learning (§4.3 E-step).
+
+Two layers:
+
+* :func:`rts_smoother` — an exact Rauch–Tung–Striebel smoother for a linear-Gaussian
+  chain over error states ``e_t`` (n,), t = 0..T−1::
+
+      e_0 ~ N(m0, P0),   e_{t+1} = F_t e_t + c_t + w_t,   w_t ~ N(0, diag q_t)
+
+  where ``F_t`` (nb, nb) acts on the first ``nb`` components and the identity on the
+  others (random walks: controls, biases, drifts).  Observations arrive in
+  information form, which is what makes "all (k, j) with τ_j^k = t observed together"
+  cheap (a sum): scalar observations ``r = e_a (+ e_b) + v``, ``v ~ N(0, 1/w)``
+  (CSR by time: ``obs_ptr`` (T+1,), ``obs_a``, ``obs_b`` (−1: none), ``obs_r``,
+  ``obs_w`` precision) plus one dense block per time on the first ``nblk``
+  components given by its sufficient statistics ``J = HᵀR⁻¹H``, ``h = HᵀR⁻¹r``,
+  ``s = rᵀR⁻¹r``, ``ld = log|R|``, ``d = dim r`` (the prior-knowledge observations).
+  One call runs the filter and the backward pass; it returns smoothed means
+  (T, n), covariances (T, n, n), lag-one covariances ``C_t = Cov(e_t, e_{t+1})``
+  (T−1, n, n) and the exact log-likelihood ``log p(r)`` (prediction-error
+  decomposition written in information form).
+
+* :func:`linearise_crude` — the "extended" part: Jacobians and defects of the crude
+  model ``x_{t+1} = f(x_t, u_t; β_t)`` around a nominal trajectory, for the hidden
+  block ``z = [δx (12), δu (4), δβ (6)]`` (nb = 22): ``F_t = [[A, B, Bβ], [0, I, 0],
+  [0, 0, I]]`` and ``c_t = [f(x̄_t, ū_t, β̄_t) ⊟ x̄_{t+1}; ū_t − ū_{t+1}; β̄_t − β̄_{t+1}]``.
+  The orientation is multiplicative: the nominal quaternion lives outside the Gaussian,
+  a 3-D rotation error ``δθ`` (``q = q̄ ⊗ exp(δθ)``) inside; ``⊟`` uses the sign-safe
+  quaternion log of :mod:`aerobat.geometry`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from aerobat.geometry import state_difference
+from aerobat.model.crude_dynamics import (
+    _right_jacobian_into,
+    crude_jacobians_into,
+    crude_step_into,
+)
+
+__all__ = ["NB", "SmootherResult", "linearise_crude", "rts_smoother", "dynamics_stats"]
+
+NB = 22
+"""Size of the hidden dynamic block: 12 error state, 4 sticks, 6 biases."""
+
+
+@njit(cache=True)
+def _chol_inv_logdet(P, Pinv):
+    """Pinv ← P⁻¹ via Cholesky (P symmetric positive definite); returns log|P|."""
+    L = np.linalg.cholesky(P)
+    n = P.shape[0]
+    ld = 0.0
+    for i in range(n):
+        ld += 2.0 * math.log(L[i, i])
+    Li = np.linalg.inv(L)
+    X = Li.T @ Li
+    for i in range(n):
+        for j in range(n):
+            Pinv[i, j] = 0.5 * (X[i, j] + X[j, i])
+    return ld
+
+
+@njit(cache=True)
+def _full_F(Fb, n, Fn):
+    nb = Fb.shape[0]
+    for i in range(n):
+        for j in range(n):
+            Fn[i, j] = 0.0
+        if i >= nb:
+            Fn[i, i] = 1.0
+    for i in range(nb):
+        for j in range(nb):
+            Fn[i, j] = Fb[i, j]
+
+
+@njit(cache=True)
+def _rts(m0, P0, F, c, q, obs_ptr, obs_a, obs_b, obs_r, obs_w,
+         blk_J, blk_h, blk_s, blk_ld, blk_d):
+    T = obs_ptr.shape[0] - 1
+    n = m0.shape[0]
+    nblk = blk_h.shape[1]
+    m = np.empty((T, n))
+    P = np.empty((T, n, n))
+    Pinv_pred = np.empty((T, n, n))
+    C = np.empty((max(T - 1, 0), n, n))
+    Fn = np.empty((n, n))
+    J = np.empty((n, n))
+    h = np.empty(n)
+    Lam = np.empty((n, n))
+    mp = m0.copy()
+    Pp = P0.copy()
+    loglik = 0.0
+    log2pi = math.log(2.0 * math.pi)
+    for t in range(T):
+        # ---- information of all observations at t
+        for i in range(n):
+            h[i] = 0.0
+            for j in range(n):
+                J[i, j] = 0.0
+        s = blk_s[t]
+        ld = blk_ld[t]
+        d = blk_d[t]
+        if d > 0:
+            for i in range(nblk):
+                h[i] += blk_h[t, i]
+                for j in range(nblk):
+                    J[i, j] += blk_J[t, i, j]
+        for k in range(obs_ptr[t], obs_ptr[t + 1]):
+            a = obs_a[k]
+            b = obs_b[k]
+            w = obs_w[k]
+            r = obs_r[k]
+            s += w * r * r
+            ld -= math.log(w)
+            d += 1
+            h[a] += w * r
+            J[a, a] += w
+            if b >= 0:
+                h[b] += w * r
+                J[b, b] += w
+                J[a, b] += w
+                J[b, a] += w
+        ldPp = _chol_inv_logdet(Pp, Pinv_pred[t])
+        if d > 0:
+            for i in range(n):
+                for j in range(n):
+                    Lam[i, j] = Pinv_pred[t, i, j] + J[i, j]
+            ldLam = _chol_inv_logdet(Lam, P[t])
+            g = h - J @ mp
+            dm = P[t] @ g
+            for i in range(n):
+                m[t, i] = mp[i] + dm[i]
+            quad = s - 2.0 * (mp @ h) + mp @ (J @ mp) - g @ dm
+            loglik -= 0.5 * (quad + ld + ldPp + ldLam + d * log2pi)
+        else:
+            m[t] = mp
+            P[t] = Pp
+        if t + 1 < T:
+            _full_F(F[t], n, Fn)
+            mp = Fn @ m[t] + c[t]
+            X = Fn @ P[t] @ Fn.T
+            for i in range(n):
+                for j in range(n):
+                    Pp[i, j] = 0.5 * (X[i, j] + X[j, i])
+                Pp[i, i] += q[t, i]
+    # ---- backward (RTS) pass; filtered arrays are overwritten by smoothed ones
+    for t in range(T - 2, -1, -1):
+        _full_F(F[t], n, Fn)
+        mp = Fn @ m[t] + c[t]
+        X = Fn @ P[t] @ Fn.T
+        for i in range(n):
+            for j in range(n):
+                Pp[i, j] = 0.5 * (X[i, j] + X[j, i])
+            Pp[i, i] += q[t, i]
+        G = P[t] @ Fn.T @ Pinv_pred[t + 1]
+        m[t] = m[t] + G @ (m[t + 1] - mp)
+        D = P[t + 1] - Pp
+        X = P[t] + G @ D @ G.T
+        for i in range(n):
+            for j in range(n):
+                P[t, i, j] = 0.5 * (X[i, j] + X[j, i])
+        C[t] = G @ P[t + 1]
+    return m, P, C, loglik
+
+
+class SmootherResult:
+    """Smoothed means ``m`` (T, n), covariances ``P`` (T, n, n), lag-one covariances
+    ``C`` (T−1, n, n) with ``C_t = Cov(e_t, e_{t+1})``, and ``loglik`` = log p(obs)."""
+
+    __slots__ = ("m", "P", "C", "loglik")
+
+    def __init__(self, m, P, C, loglik):
+        self.m, self.P, self.C, self.loglik = m, P, C, float(loglik)
+
+
+def rts_smoother(m0, P0, F, c, q, obs_ptr, obs_a, obs_b, obs_r, obs_w,
+                 blk_J=None, blk_h=None, blk_s=None, blk_ld=None, blk_d=None) -> SmootherResult:
+    """Run the compiled filter + RTS smoother (see the module docstring for the model).
+
+    Shapes: ``m0`` (n,), ``P0`` (n, n), ``F`` (T−1, nb, nb), ``c`` (T−1, n), ``q``
+    (T−1, n) or (n,) process variances, ``obs_ptr`` (T+1,) int64, ``obs_a``/``obs_b``
+    int64, ``obs_r``/``obs_w`` float64 (K,); block statistics ``blk_J`` (T, nblk,
+    nblk), ``blk_h`` (T, nblk), ``blk_s``/``blk_ld`` (T,), ``blk_d`` (T,) int64 (None:
+    no block observations).
+    """
+    m0 = np.ascontiguousarray(m0, float)
+    n = m0.shape[0]
+    T = int(np.asarray(obs_ptr).shape[0] - 1)
+    F = np.ascontiguousarray(F, float).reshape(max(T - 1, 0), *np.shape(F)[1:])
+    q = np.asarray(q, float)
+    if q.ndim == 1:
+        q = np.broadcast_to(q, (max(T - 1, 0), n))
+    if blk_J is None:
+        blk_J = np.zeros((T, 1, 1))
+        blk_h = np.zeros((T, 1))
+        blk_s = np.zeros(T)
+        blk_ld = np.zeros(T)
+        blk_d = np.zeros(T, np.int64)
+    m, P, C, ll = _rts(m0, np.ascontiguousarray(P0, float), F,
+                       np.ascontiguousarray(c, float).reshape(max(T - 1, 0), n),
+                       np.ascontiguousarray(q), np.ascontiguousarray(obs_ptr, np.int64),
+                       np.ascontiguousarray(obs_a, np.int64), np.ascontiguousarray(obs_b, np.int64),
+                       np.ascontiguousarray(obs_r, float), np.ascontiguousarray(obs_w, float),
+                       np.ascontiguousarray(blk_J, float), np.ascontiguousarray(blk_h, float),
+                       np.ascontiguousarray(blk_s, float), np.ascontiguousarray(blk_ld, float),
+                       np.ascontiguousarray(blk_d, np.int64))
+    return SmootherResult(m, P, C, ll)
+
+
+@njit(cache=True)
+def bias_jacobian_into(x, u, p, dt, bias, Bb):
+    """∂(next error state)/∂β (12, 6) of :func:`crude_step_into` at ``(x, u, β)``.
+
+    Linear biases act like body accelerations: ``∂v'/∂β_lin = dt R``, ``∂p'/∂β_lin =
+    dt² R``; angular ones like rate accelerations: ``∂ω'/∂β_ang = dt I``, ``∂δθ'/∂β_ang
+    = dt² J_r(dt ω')``.
+    """
+    for i in range(12):
+        for j in range(6):
+            Bb[i, j] = 0.0
+    q0, q1, q2, q3 = x[3], x[4], x[5], x[6]
+    R = np.empty((3, 3))
+    R[0, 0] = 1.0 - 2.0 * (q2 * q2 + q3 * q3)
+    R[0, 1] = 2.0 * (q1 * q2 - q0 * q3)
+    R[0, 2] = 2.0 * (q1 * q3 + q0 * q2)
+    R[1, 0] = 2.0 * (q1 * q2 + q0 * q3)
+    R[1, 1] = 1.0 - 2.0 * (q1 * q1 + q3 * q3)
+    R[1, 2] = 2.0 * (q2 * q3 - q0 * q1)
+    R[2, 0] = 2.0 * (q1 * q3 - q0 * q2)
+    R[2, 1] = 2.0 * (q2 * q3 + q0 * q1)
+    R[2, 2] = 1.0 - 2.0 * (q1 * q1 + q2 * q2)
+    w0 = x[10] + dt * (p[3] * x[10] + p[6] * u[0] + p[11] + bias[3])
+    w1 = x[11] + dt * (p[4] * x[11] + p[7] * u[1] + p[12] + bias[4])
+    w2 = x[12] + dt * (p[5] * x[12] + p[8] * u[2] + p[13] + bias[5])
+    Jr = np.empty((3, 3))
+    _right_jacobian_into(dt * w0, dt * w1, dt * w2, Jr)
+    for i in range(3):
+        for j in range(3):
+            Bb[6 + i, j] = dt * R[i, j]
+            Bb[i, j] = dt * dt * R[i, j]
+            Bb[3 + i, 3 + j] = dt * dt * Jr[i, j]
+        Bb[9 + i, 3 + i] = dt
+
+
+@njit(cache=True)
+def linearise_crude(xn, un, bn, p, dt):
+    """Block Jacobians ``F`` (T−1, 22, 22) and defects ``c`` (T−1, 22) of the hidden
+    dynamics around the nominal ``xn`` (T, 13), ``un`` (T, 4), ``bn`` (T, 6) (see the
+    module docstring); ``p`` (15,) crude parameters, ``dt`` s the hidden step."""
+    T = xn.shape[0]
+    F = np.zeros((T - 1, NB, NB))
+    c = np.zeros((T - 1, NB))
+    A = np.empty((12, 12))
+    B = np.empty((12, 4))
+    Bb = np.empty((12, 6))
+    xf = np.empty(13)
+    for t in range(T - 1):
+        crude_step_into(xn[t], un[t], p, dt, bn[t], xf)
+        crude_jacobians_into(xn[t], un[t], p, dt, bn[t], A, B)
+        bias_jacobian_into(xn[t], un[t], p, dt, bn[t], Bb)
+        for i in range(12):
+            for j in range(12):
+                F[t, i, j] = A[i, j]
+            for j in range(4):
+                F[t, i, 12 + j] = B[i, j]
+            for j in range(6):
+                F[t, i, 16 + j] = Bb[i, j]
+        for i in range(12, NB):
+            F[t, i, i] = 1.0
+        e = state_difference(xn[t + 1], xf)
+        for i in range(12):
+            c[t, i] = e[i]
+        for i in range(4):
+            c[t, 12 + i] = un[t, i] - un[t + 1, i]
+        for i in range(6):
+            c[t, 16 + i] = bn[t, i] - bn[t + 1, i]
+    return F, c
+
+
+@njit(cache=True)
+def dynamics_stats(F, c, m, P, C):
+    """Sum over t of ``diag E[(e_{t+1} − F_t e_t − c_t)(…)ᵀ]`` (n,) under the smoothed
+    marginals (the M-step of the process noise): ``(m_{t+1} − F m_t − c)² +
+    diag(P_{t+1} − 2 F C_t + F P_t Fᵀ)`` (identity beyond the F block)."""
+    T, n = m.shape
+    nb = F.shape[1]
+    out = np.zeros(n)
+    Fn = np.empty((n, n))
+    for t in range(T - 1):
+        _full_F(F[t], n, Fn)
+        r = m[t + 1] - Fn @ m[t] - c[t]
+        FC = Fn @ C[t]
+        FP = Fn @ P[t]
+        for i in range(n):
+            fpf = 0.0
+            if i < nb:
+                for k in range(n):
+                    fpf += FP[i, k] * Fn[i, k]
+            else:
+                fpf = P[t, i, i]
+            out[i] += r[i] * r[i] + P[t + 1, i, i] - 2.0 * FC[i, i] + fpf
+    return out
