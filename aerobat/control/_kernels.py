@@ -264,6 +264,276 @@ def _forward(alpha, Kg, kf, xnom, unom, xo, uo, x0, p, tv, xref, uref, wx, wu, w
 
 
 @njit(cache=True, fastmath=_FM)
+def _derivatives(xs, us, p, tv, xref, uref, wx, wu, wdu, u_prev0, use_du, Af, Bf, lx, lxx, lu):
+    """Cost gradient/Gauss-Newton Hessian and dynamics Jacobians along (xs, us)."""
+    T = us.shape[0]
+    nu = us.shape[1]
+    ndx = wx.shape[1]
+    na = nu if use_du else 0
+    e = np.empty(ndx)
+    J = np.empty((ndx, ndx))
+    We = np.empty(ndx)
+    for t in range(T + 1):
+        _diff(xref[t], xs[t], p, e)
+        _ddiff(xref[t], xs[t], p, J)
+        for i in range(ndx):
+            We[i] = wx[t, i] * e[i]
+        # lx = Jᵀ W e ; lxx = Jᵀ W J (rows of J are sparse: skip zeros)
+        for j in range(ndx):
+            lx[t, j] = 0.0
+            for b in range(ndx):
+                lxx[t, j, b] = 0.0
+        for i in range(ndx):
+            wi = wx[t, i]
+            for a in range(ndx):
+                ja = J[i, a]
+                if ja != 0.0:
+                    lx[t, a] += ja * We[i]
+                    c = ja * wi
+                    if c != 0.0:
+                        for b in range(ndx):
+                            lxx[t, a, b] += c * J[i, b]
+        if t < T:
+            for i in range(nu):
+                up = u_prev0[i] if t == 0 else us[t - 1, i]
+                lu[t, i] = wu[t, i] * (us[t, i] - uref[t, i])
+                if use_du:
+                    lu[t, i] += wdu[t, i] * (us[t, i] - up)
+                    lx[t, ndx + i] = -wdu[t, i] * (us[t, i] - up)
+            _jac(xs[t], us[t], t, p, tv, Af[t], Bf[t])
+        else:
+            for i in range(na):
+                lx[t, ndx + i] = 0.0
+
+
+
+@njit(cache=True, fastmath=_FM)
+def _backward(Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu, second, use_box, use_du,
+              k, Knew, knew):
+    """One Riccati sweep at regularisation ``mu``: gains into Knew, knew.
+
+    Returns (ok, ΔV₁, ΔV₂); ok False when a Cholesky factorisation fails.
+    """
+    T = us.shape[0]
+    nu = us.shape[1]
+    ndx = Af.shape[1]
+    na = nu if use_du else 0
+    n = ndx + na
+    Vx = np.empty(n)
+    Vxx = np.empty((n, n))
+    Qx = np.empty(n)
+    Qu = np.empty(nu)
+    Qxx = np.empty((n, n))
+    Qux = np.empty((nu, n))
+    Quu = np.empty((nu, nu))
+    Quur = np.empty((nu, nu))
+    L = np.empty((nu, nu))
+    P = np.empty((ndx, ndx))
+    G = np.empty((nu, ndx))
+    kk = np.empty(nu)
+    lo = np.empty(nu)
+    hi = np.empty(nu)
+    free = np.empty(nu, dtype=np.int64)
+    Lf = np.empty((nu, nu))
+    Hf = np.empty((nu, nu))
+    bcol = np.empty(nu)
+    scol = np.empty(nu)
+    fidx = np.empty(nu, dtype=np.int64)
+    kw = np.zeros(nu)
+    QK = np.empty((nu, n))
+    dV1 = 0.0
+    dV2 = 0.0
+    for i in range(n):
+        Vx[i] = lx[T, i]
+        for j in range(n):
+            Vxx[i, j] = 0.0
+    for i in range(ndx):
+        for j in range(ndx):
+            Vxx[i, j] = lxx[T, i, j]
+    for t in range(T - 1, -1, -1):
+        A = Af[t]
+        B = Bf[t]
+        # W = Aᵀ Vxx (A sparse: skip zeros); G = Bᵀ Vxx + Vpx  (row updates)
+        for i in range(ndx):
+            for j in range(ndx):
+                P[i, j] = 0.0
+        for m in range(ndx):
+            for i in range(ndx):
+                a_mi = A[m, i]
+                if a_mi != 0.0:
+                    for j in range(ndx):
+                        P[i, j] += a_mi * Vxx[m, j]
+        for a in range(nu):
+            if use_du:
+                for j in range(ndx):
+                    G[a, j] = Vxx[ndx + a, j]
+            else:
+                for j in range(ndx):
+                    G[a, j] = 0.0
+            for i in range(ndx):
+                b_ia = B[i, a]
+                if b_ia != 0.0:
+                    for j in range(ndx):
+                        G[a, j] += b_ia * Vxx[i, j]
+        # Qx = lx + Aᵀ Vx ; Qu = lu + Bᵀ Vx + Vp
+        for j in range(ndx):
+            Qx[j] = lx[t, j]
+        for m in range(ndx):
+            vm = Vx[m]
+            for j in range(ndx):
+                Qx[j] += A[m, j] * vm
+        for i in range(na):
+            Qx[ndx + i] = lx[t, ndx + i]
+        for a in range(nu):
+            s = lu[t, a]
+            for i in range(ndx):
+                s += B[i, a] * Vx[i]
+            if use_du:
+                s += Vx[ndx + a]
+            Qu[a] = s
+        # Qxx = lxx + (Aᵀ Vxx) A  (aug blocks from the Δu cost only)
+        for i in range(n):
+            for j in range(n):
+                Qxx[i, j] = 0.0
+        for i in range(ndx):
+            for j in range(ndx):
+                Qxx[i, j] = lxx[t, i, j]
+            for m in range(ndx):
+                w = P[i, m]
+                for j in range(ndx):
+                    Qxx[i, j] += w * A[m, j]
+        for i in range(na):
+            Qxx[ndx + i, ndx + i] = wdu[t, i]
+        # Qux = G A (state part), -diag(wdu) (aug part)
+        for a in range(nu):
+            for j in range(ndx):
+                Qux[a, j] = 0.0
+            for m in range(ndx):
+                g = G[a, m]
+                for j in range(ndx):
+                    Qux[a, j] += g * A[m, j]
+            for i in range(na):
+                Qux[a, ndx + i] = -wdu[t, a] if i == a else 0.0
+        # Quu = luu + G B + Bᵀ Vxp + Vpp
+        for a in range(nu):
+            for b in range(nu):
+                s = 0.0
+                for m in range(ndx):
+                    s += G[a, m] * B[m, b]
+                if use_du:
+                    for m in range(ndx):
+                        s += B[m, a] * Vxx[m, ndx + b]
+                    s += Vxx[ndx + a, ndx + b]
+                Quu[a, b] = s
+            Quu[a, a] += wu[t, a] + (wdu[t, a] if use_du else 0.0)
+        if second:
+            _hess(xs[t], us[t], t, p, tv, Vx, Qxx, Qux, Quu)
+        for a in range(nu):
+            for b in range(nu):
+                Quur[a, b] = 0.5 * (Quu[a, b] + Quu[b, a])
+            Quur[a, a] += mu
+        # ---- gains ----
+        if not _chol(Quur, L, nu):
+            return False, dV1, dV2
+        for a in range(nu):
+            bcol[a] = Qu[a]
+        _chol_solve(L, bcol, kk, nu)
+        for a in range(nu):
+            kk[a] = -kk[a]
+        nclamp = 0
+        if use_box:
+            for a in range(nu):
+                lo[a] = lb[t, a] - us[t, a]
+                hi[a] = ub[t, a] - us[t, a]
+                if kk[a] < lo[a] or kk[a] > hi[a]:
+                    nclamp += 1
+        if nclamp == 0:
+            for j in range(n):
+                for a in range(nu):
+                    bcol[a] = Qux[a, j]
+                _chol_solve(L, bcol, scol, nu)
+                for a in range(nu):
+                    Knew[t, a, j] = -scol[a]
+            for a in range(nu):
+                knew[t, a] = kk[a]
+        else:
+            for a in range(nu):
+                kw[a] = min(hi[a], max(lo[a], k[t, a]))
+            if not box_qp(Quur, Qu, lo, hi, kw, free, nu):
+                return False, dV1, dV2
+            nf = 0
+            for a in range(nu):
+                knew[t, a] = kw[a]
+                if free[a] == 1:
+                    fidx[nf] = a
+                    nf += 1
+            for a in range(nu):
+                for j in range(n):
+                    Knew[t, a, j] = 0.0
+            if nf > 0:
+                for a in range(nf):
+                    for b in range(nf):
+                        Hf[a, b] = Quur[fidx[a], fidx[b]]
+                if not _chol(Hf, Lf, nf):
+                    return False, dV1, dV2
+                for j in range(n):
+                    for a in range(nf):
+                        bcol[a] = Qux[fidx[a], j]
+                    _chol_solve(Lf, bcol, scol, nf)
+                    for a in range(nf):
+                        Knew[t, fidx[a], j] = -scol[a]
+        # ---- value function (Tassa 2012 form, valid for any K, k) ----
+        kt = knew[t]
+        Kt = Knew[t]
+        for a in range(nu):
+            s = 0.0
+            for b in range(nu):
+                s += Quu[a, b] * kt[b]
+            bcol[a] = s  # Quu k
+            dV1 += kt[a] * Qu[a]
+            dV2 += 0.5 * kt[a] * s
+        for j in range(n):
+            s = Qx[j]
+            for a in range(nu):
+                s += Kt[a, j] * (bcol[a] + Qu[a]) + Qux[a, j] * kt[a]
+            Vx[j] = s
+        # Vxx = Qxx + Kᵀ Quu K + Kᵀ Qux + Quxᵀ K.  With no clamped stick and
+        # μ = 0, K = −Quu⁻¹Qux makes this exactly Qxx + Quxᵀ K (half the work).
+        if nclamp == 0 and mu == 0.0:
+            for i in range(n):
+                for j in range(n):
+                    Vxx[i, j] = Qxx[i, j]
+                for a in range(nu):
+                    qa = Qux[a, i]
+                    for j in range(n):
+                        Vxx[i, j] += qa * Kt[a, j]
+            for i in range(n):
+                for j in range(i + 1, n):
+                    v = 0.5 * (Vxx[i, j] + Vxx[j, i])
+                    Vxx[i, j] = v
+                    Vxx[j, i] = v
+        else:
+            for a in range(nu):
+                for j in range(n):
+                    s = Qux[a, j]
+                    for b in range(nu):
+                        s += Quu[a, b] * Kt[b, j]
+                    QK[a, j] = s
+            for i in range(n):
+                for j in range(i, n):
+                    s = Qxx[i, j]
+                    for a in range(nu):
+                        s += Kt[a, i] * QK[a, j] + Qux[a, i] * Kt[a, j]
+                    Vxx[i, j] = s
+            for i in range(n):
+                for j in range(i + 1, n):
+                    v = 0.5 * (Vxx[i, j] + Vxx[j, i])
+                    Vxx[i, j] = v
+                    Vxx[j, i] = v
+    return True, dV1, dV2
+
+
+@njit(cache=True, fastmath=_FM)
 def _core(x0, xs_in, us_in, K_in, p, tv, xref, uref, wx, wu, wdu, u_prev0, lb, ub, opts,
           xs, us, K, k, hist, info):
     """Box-DDP / iLQR solve; see :func:`aerobat.control.ilqr.solve` for the contract.
@@ -302,32 +572,8 @@ def _core(x0, xs_in, us_in, K_in, p, tv, xref, uref, wx, wu, wdu, u_prev0, lb, u
     lxx = np.empty((T + 1, ndx, ndx))
     lu = np.empty((T, nu))
     e = np.empty(ndx)
-    J = np.empty((ndx, ndx))
-    We = np.empty(ndx)
     dxv = np.empty(n)
-    Vx = np.empty(n)
-    Vxx = np.empty((n, n))
-    Qx = np.empty(n)
-    Qu = np.empty(nu)
-    Qxx = np.empty((n, n))
-    Qux = np.empty((nu, n))
-    Quu = np.empty((nu, nu))
-    Quur = np.empty((nu, nu))
-    L = np.empty((nu, nu))
-    P = np.empty((ndx, ndx))
-    G = np.empty((nu, ndx))
-    kk = np.empty(nu)
-    lo = np.empty(nu)
-    hi = np.empty(nu)
-    free = np.empty(nu, dtype=np.int64)
-    Lf = np.empty((nu, nu))
-    Hf = np.empty((nu, nu))
-    bcol = np.empty(nu)
-    scol = np.empty(nu)
-    fidx = np.empty(nu, dtype=np.int64)
-    kw = np.zeros(nu)
     Knew = np.empty((T, nu, n))
-    QK = np.empty((nu, n))
     knew = np.empty((T, nu))
 
     # initial rollout: u = us_in + K_in (x - xs_in) from x0 (K_in = 0: open loop)
@@ -357,234 +603,10 @@ def _core(x0, xs_in, us_in, K_in, p, tv, xref, uref, wx, wu, wdu, u_prev0, lb, u
 
     it = 0
     while it < max_iter:
-        # ---------------- derivatives along (xs, us) ----------------
-        for t in range(T + 1):
-            _diff(xref[t], xs[t], p, e)
-            _ddiff(xref[t], xs[t], p, J)
-            for i in range(ndx):
-                We[i] = wx[t, i] * e[i]
-            # lx = Jᵀ W e ; lxx = Jᵀ W J (rows of J are sparse: skip zeros)
-            for j in range(ndx):
-                lx[t, j] = 0.0
-                for b in range(ndx):
-                    lxx[t, j, b] = 0.0
-            for i in range(ndx):
-                wi = wx[t, i]
-                for a in range(ndx):
-                    ja = J[i, a]
-                    if ja != 0.0:
-                        lx[t, a] += ja * We[i]
-                        c = ja * wi
-                        if c != 0.0:
-                            for b in range(ndx):
-                                lxx[t, a, b] += c * J[i, b]
-            if t < T:
-                for i in range(nu):
-                    up = u_prev0[i] if t == 0 else us[t - 1, i]
-                    lu[t, i] = wu[t, i] * (us[t, i] - uref[t, i])
-                    if use_du:
-                        lu[t, i] += wdu[t, i] * (us[t, i] - up)
-                        lx[t, ndx + i] = -wdu[t, i] * (us[t, i] - up)
-                _jac(xs[t], us[t], t, p, tv, Af[t], Bf[t])
-            else:
-                for i in range(na):
-                    lx[t, ndx + i] = 0.0
-
-        # ---------------- backward pass with LM regularisation ----------------
+        _derivatives(xs, us, p, tv, xref, uref, wx, wu, wdu, u_prev0, use_du, Af, Bf, lx, lxx, lu)
         while True:
-            ok = True
-            dV1 = 0.0
-            dV2 = 0.0
-            for i in range(n):
-                Vx[i] = lx[T, i]
-                for j in range(n):
-                    Vxx[i, j] = 0.0
-            for i in range(ndx):
-                for j in range(ndx):
-                    Vxx[i, j] = lxx[T, i, j]
-            for t in range(T - 1, -1, -1):
-                A = Af[t]
-                B = Bf[t]
-                # W = Aᵀ Vxx (A sparse: skip zeros); G = Bᵀ Vxx + Vpx  (row updates)
-                for i in range(ndx):
-                    for j in range(ndx):
-                        P[i, j] = 0.0
-                for m in range(ndx):
-                    for i in range(ndx):
-                        a_mi = A[m, i]
-                        if a_mi != 0.0:
-                            for j in range(ndx):
-                                P[i, j] += a_mi * Vxx[m, j]
-                for a in range(nu):
-                    if use_du:
-                        for j in range(ndx):
-                            G[a, j] = Vxx[ndx + a, j]
-                    else:
-                        for j in range(ndx):
-                            G[a, j] = 0.0
-                    for i in range(ndx):
-                        b_ia = B[i, a]
-                        if b_ia != 0.0:
-                            for j in range(ndx):
-                                G[a, j] += b_ia * Vxx[i, j]
-                # Qx = lx + Aᵀ Vx ; Qu = lu + Bᵀ Vx + Vp
-                for j in range(ndx):
-                    Qx[j] = lx[t, j]
-                for m in range(ndx):
-                    vm = Vx[m]
-                    for j in range(ndx):
-                        Qx[j] += A[m, j] * vm
-                for i in range(na):
-                    Qx[ndx + i] = lx[t, ndx + i]
-                for a in range(nu):
-                    s = lu[t, a]
-                    for i in range(ndx):
-                        s += B[i, a] * Vx[i]
-                    if use_du:
-                        s += Vx[ndx + a]
-                    Qu[a] = s
-                # Qxx = lxx + (Aᵀ Vxx) A  (aug blocks from the Δu cost only)
-                for i in range(n):
-                    for j in range(n):
-                        Qxx[i, j] = 0.0
-                for i in range(ndx):
-                    for j in range(ndx):
-                        Qxx[i, j] = lxx[t, i, j]
-                    for m in range(ndx):
-                        w = P[i, m]
-                        for j in range(ndx):
-                            Qxx[i, j] += w * A[m, j]
-                for i in range(na):
-                    Qxx[ndx + i, ndx + i] = wdu[t, i]
-                # Qux = G A (state part), -diag(wdu) (aug part)
-                for a in range(nu):
-                    for j in range(ndx):
-                        Qux[a, j] = 0.0
-                    for m in range(ndx):
-                        g = G[a, m]
-                        for j in range(ndx):
-                            Qux[a, j] += g * A[m, j]
-                    for i in range(na):
-                        Qux[a, ndx + i] = -wdu[t, a] if i == a else 0.0
-                # Quu = luu + G B + Bᵀ Vxp + Vpp
-                for a in range(nu):
-                    for b in range(nu):
-                        s = 0.0
-                        for m in range(ndx):
-                            s += G[a, m] * B[m, b]
-                        if use_du:
-                            for m in range(ndx):
-                                s += B[m, a] * Vxx[m, ndx + b]
-                            s += Vxx[ndx + a, ndx + b]
-                        Quu[a, b] = s
-                    Quu[a, a] += wu[t, a] + (wdu[t, a] if use_du else 0.0)
-                if second:
-                    _hess(xs[t], us[t], t, p, tv, Vx, Qxx, Qux, Quu)
-                for a in range(nu):
-                    for b in range(nu):
-                        Quur[a, b] = 0.5 * (Quu[a, b] + Quu[b, a])
-                    Quur[a, a] += mu
-                # ---- gains ----
-                if not _chol(Quur, L, nu):
-                    ok = False
-                    break
-                for a in range(nu):
-                    bcol[a] = Qu[a]
-                _chol_solve(L, bcol, kk, nu)
-                for a in range(nu):
-                    kk[a] = -kk[a]
-                nclamp = 0
-                if use_box:
-                    for a in range(nu):
-                        lo[a] = lb[t, a] - us[t, a]
-                        hi[a] = ub[t, a] - us[t, a]
-                        if kk[a] < lo[a] or kk[a] > hi[a]:
-                            nclamp += 1
-                if nclamp == 0:
-                    for j in range(n):
-                        for a in range(nu):
-                            bcol[a] = Qux[a, j]
-                        _chol_solve(L, bcol, scol, nu)
-                        for a in range(nu):
-                            Knew[t, a, j] = -scol[a]
-                    for a in range(nu):
-                        knew[t, a] = kk[a]
-                else:
-                    for a in range(nu):
-                        kw[a] = min(hi[a], max(lo[a], k[t, a]))
-                    if not box_qp(Quur, Qu, lo, hi, kw, free, nu):
-                        ok = False
-                        break
-                    nf = 0
-                    for a in range(nu):
-                        knew[t, a] = kw[a]
-                        if free[a] == 1:
-                            fidx[nf] = a
-                            nf += 1
-                    for a in range(nu):
-                        for j in range(n):
-                            Knew[t, a, j] = 0.0
-                    if nf > 0:
-                        for a in range(nf):
-                            for b in range(nf):
-                                Hf[a, b] = Quur[fidx[a], fidx[b]]
-                        if not _chol(Hf, Lf, nf):
-                            ok = False
-                            break
-                        for j in range(n):
-                            for a in range(nf):
-                                bcol[a] = Qux[fidx[a], j]
-                            _chol_solve(Lf, bcol, scol, nf)
-                            for a in range(nf):
-                                Knew[t, fidx[a], j] = -scol[a]
-                # ---- value function (Tassa 2012 form, valid for any K, k) ----
-                kt = knew[t]
-                Kt = Knew[t]
-                for a in range(nu):
-                    s = 0.0
-                    for b in range(nu):
-                        s += Quu[a, b] * kt[b]
-                    bcol[a] = s  # Quu k
-                    dV1 += kt[a] * Qu[a]
-                    dV2 += 0.5 * kt[a] * s
-                for j in range(n):
-                    s = Qx[j]
-                    for a in range(nu):
-                        s += Kt[a, j] * (bcol[a] + Qu[a]) + Qux[a, j] * kt[a]
-                    Vx[j] = s
-                # Vxx = Qxx + Kᵀ Quu K + Kᵀ Qux + Quxᵀ K.  With no clamped stick and
-                # μ = 0, K = −Quu⁻¹Qux makes this exactly Qxx + Quxᵀ K (half the work).
-                if nclamp == 0 and mu == 0.0:
-                    for i in range(n):
-                        for j in range(n):
-                            Vxx[i, j] = Qxx[i, j]
-                        for a in range(nu):
-                            qa = Qux[a, i]
-                            for j in range(n):
-                                Vxx[i, j] += qa * Kt[a, j]
-                    for i in range(n):
-                        for j in range(i + 1, n):
-                            v = 0.5 * (Vxx[i, j] + Vxx[j, i])
-                            Vxx[i, j] = v
-                            Vxx[j, i] = v
-                else:
-                    for a in range(nu):
-                        for j in range(n):
-                            s = Qux[a, j]
-                            for b in range(nu):
-                                s += Quu[a, b] * Kt[b, j]
-                            QK[a, j] = s
-                    for i in range(n):
-                        for j in range(i, n):
-                            s = Qxx[i, j]
-                            for a in range(nu):
-                                s += Kt[a, i] * QK[a, j] + Qux[a, i] * Kt[a, j]
-                            Vxx[i, j] = s
-                    for i in range(n):
-                        for j in range(i + 1, n):
-                            v = 0.5 * (Vxx[i, j] + Vxx[j, i])
-                            Vxx[i, j] = v
-                            Vxx[j, i] = v
+            ok, dV1, dV2 = _backward(Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu,
+                                     second, use_box, use_du, k, Knew, knew)
             if ok:
                 break
             mu = max(mu_min, mu * mu_inc)
