@@ -1,0 +1,316 @@
+"""Autonomous flight (§5–6.3): receding-horizon DDP on a target, flying the world.
+
+:func:`fly` takes a :class:`Target` (states x* (N+1, 13) and sticks u* (N, 4) at the
+controller's period, optional per-step biases β_t (N+1, 6) of the time-varying model
+f_t = f + β_t), a crude model (:class:`~aerobat.model.crude_dynamics.CrudeModelParams`)
+and the 20 reward weights, and flies the :class:`~aerobat.sim.world.World` (wind,
+turbulence and the onboard EKF on by default) through the :class:`~aerobat.plant.Plant`
+interface with :class:`~aerobat.control.RecedingHorizonController` (20 Hz, 2 s horizon by
+default). The controller sees only ``world.state_estimate()``; the truth is read only to
+evaluate the flight afterwards.
+
+A flight ends when the target ends (plus ``FlightConfig.tail_s`` of holding its last
+point), when the world reports a crash / envelope exit / non-finite state, or when the
+flight is *aborted*: the estimated position strays more than ``abort_position_m`` from
+the target (the safety pilot's take-over; a diverged flight), or the estimate is
+non-finite. The cause and time are in :attr:`FlightResult.events` and
+:attr:`FlightResult.cause`.
+
+Metrics (true state at the control ticks, over the flown part):
+
+* ``rms_pos_m``: RMS position error to ``reference`` (default the target) at equal
+  time index, m; ``rms_att_rad``: RMS geodesic attitude error to it, rad;
+* ``rms_hover_dev_m``: RMS distance from ``hover_point`` (default the target's first
+  position), m -- for in-place maneuvers the measure that favours neither target;
+* ``mean_abs_collective``: mean |u_4| of the sticks sent (normalised stick units).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from aerobat.control import RecedingHorizonConfig, RecedingHorizonController, crude_helicopter
+from aerobat.control.reward import RewardWeights, tracking_cost
+from aerobat.logs import FlightLog
+from aerobat.model.crude_dynamics import BIAS_DIM, CrudeModelParams
+from aerobat.plant import Event
+from aerobat.sim.wind import WindConfig
+from aerobat.sim.world import World, WorldConfig
+
+__all__ = ["FLIGHT_WIND", "FlightConfig", "FlightResult", "Target", "fly", "attitude_errors"]
+
+FLIGHT_WIND = WindConfig(steady_mps=(1.0, 0.5, 0.0), turbulence=0.3, altitude_m=25.0)
+"""Default weather of autonomous flights: the demonstrations' (1.1 m/s breeze, 0.3 m/s
+rms Dryden turbulence), so that controller and pilot fly in the same conditions."""
+
+
+@dataclass(frozen=True, eq=False)
+class Target:
+    """What the controller tracks, at its own period ``dt`` s.
+
+    ``x`` (N+1, 13) target states, ``u`` (N, 4) target sticks (u*_t held over
+    [t, t+dt)), ``biases`` (N+1, 6) β_t of the time-varying model (None: zeros, the plain
+    crude model), ``name`` and ``kind`` ("learned", "hand-coded", "intended", ...).
+    """
+
+    x: np.ndarray
+    u: np.ndarray
+    dt: float
+    biases: np.ndarray | None = None
+    name: str = ""
+    kind: str = ""
+
+    def __post_init__(self) -> None:
+        x = np.ascontiguousarray(self.x, dtype=float)
+        u = np.ascontiguousarray(self.u, dtype=float)
+        if x.ndim != 2 or x.shape[1] != 13 or x.shape[0] < 2:
+            raise ValueError(f"Target.x: expected shape (N+1, 13) with N >= 1, got {x.shape}")
+        if u.shape != (x.shape[0] - 1, 4):
+            raise ValueError(f"Target.u: expected shape ({x.shape[0] - 1}, 4), got {u.shape}")
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(u))):
+            raise ValueError("Target.x/u: non-finite values")
+        if not (math.isfinite(self.dt) and self.dt > 0):
+            raise ValueError(f"Target.dt: {self.dt} must be > 0")
+        object.__setattr__(self, "x", x)
+        object.__setattr__(self, "u", u)
+        if self.biases is not None:
+            b = np.ascontiguousarray(self.biases, dtype=float)
+            if b.shape != (x.shape[0], BIAS_DIM) or not np.all(np.isfinite(b)):
+                raise ValueError(f"Target.biases: expected finite shape ({x.shape[0]}, 6), "
+                                 f"got {b.shape}")
+            object.__setattr__(self, "biases", b)
+
+    @property
+    def steps(self) -> int:
+        """N control steps."""
+        return self.u.shape[0]
+
+    @property
+    def t(self) -> np.ndarray:
+        """Times (N+1,) s from the start."""
+        return np.arange(self.x.shape[0]) * self.dt
+
+    @classmethod
+    def from_arrays(cls, x, u, dt: float, biases=None, name: str = "", kind: str = ""):
+        """From x (N+1, 13) with u of N or N+1 rows (a last row is dropped) and biases of
+        N+1 or N rows (the last is repeated)."""
+        x = np.asarray(x, float)
+        u = np.asarray(u, float)
+        if u.ndim == 2 and u.shape[0] == x.shape[0]:
+            u = u[:-1]
+        if biases is not None:
+            biases = np.asarray(biases, float)
+            if biases.ndim == 2 and biases.shape[0] == x.shape[0] - 1:
+                biases = np.vstack([biases, biases[-1:]])
+        return cls(x, u, float(dt), biases, name, kind)
+
+
+@dataclass(frozen=True)
+class FlightConfig:
+    """How an autonomous flight is flown.
+
+    ``rate_hz``/``horizon_s``/``iterations_per_tick``/``cold_iterations``: the
+    receding-horizon controller (paper: 20 Hz over 2 s); ``wind``, ``estimator`` and
+    ``world_dt``: the world (:class:`WorldConfig`); ``abort_position_m``: abort when the
+    estimated position is further than this from the target, m; ``tail_s``: seconds of
+    holding the target's last point after its end.
+    """
+
+    rate_hz: float = 20.0
+    horizon_s: float = 2.0
+    iterations_per_tick: int = 1
+    cold_iterations: int = 50
+    wind: WindConfig = FLIGHT_WIND
+    estimator: str = "ekf"
+    world_dt: float = 0.01
+    abort_position_m: float = 15.0
+    tail_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.abort_position_m) and self.abort_position_m > 0):
+            raise ValueError(f"FlightConfig.abort_position_m: {self.abort_position_m} must be "
+                             "> 0")
+        if not (math.isfinite(self.tail_s) and self.tail_s >= 0):
+            raise ValueError(f"FlightConfig.tail_s: {self.tail_s} must be >= 0")
+        sub = (1.0 / self.rate_hz) / self.world_dt
+        if abs(sub - round(sub)) > 1e-9 or round(sub) < 1:
+            raise ValueError(f"FlightConfig.rate_hz: the period 1/{self.rate_hz} s is not a "
+                             f"multiple of world_dt={self.world_dt} s")
+
+    def receding(self) -> RecedingHorizonConfig:
+        return RecedingHorizonConfig(rate_hz=self.rate_hz, horizon_s=self.horizon_s,
+                                     iterations_per_tick=self.iterations_per_tick,
+                                     cold_iterations=self.cold_iterations)
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["wind"] = self.wind.to_dict()
+        return d
+
+
+@dataclass(frozen=True, eq=False)
+class FlightResult:
+    """One autonomous flight and its measures (module docstring; SI units).
+
+    ``status``: "completed", "crashed" (the world ended the flight: ground contact,
+    envelope exit or non-finite state) or "aborted" (divergence from the target);
+    ``cause`` one line, ``end_time_s`` when it ended; ``events`` the world's and the
+    controller's events (fallbacks) and the abort; ``log`` the world's flight log at the
+    simulation rate (``x`` the estimate, ``extras["x_true"]`` the truth);
+    ``x_true`` (n+1, 13) the truth at the control ticks, ``u`` (n, 4) the sticks sent.
+    """
+
+    name: str
+    status: str
+    cause: str
+    end_time_s: float
+    events: tuple[Event, ...]
+    log: FlightLog
+    x_true: np.ndarray
+    u: np.ndarray
+    rms_pos_m: float
+    rms_att_rad: float
+    rms_hover_dev_m: float
+    max_pos_m: float
+    mean_abs_collective: float
+    n_fallbacks: int
+    tick_ms_median: float
+    config: dict = field(default_factory=dict)
+
+    @property
+    def crashed(self) -> bool:
+        """The world ended the flight (ground, envelope, non-finite)."""
+        return self.status == "crashed"
+
+    @property
+    def failed(self) -> bool:
+        """The flight did not complete (crashed or aborted)."""
+        return self.status != "completed"
+
+    def summary(self) -> dict:
+        """JSON-serialisable measures (no arrays)."""
+        return {"name": self.name, "status": self.status, "cause": self.cause,
+                "end_time_s": self.end_time_s, "crashed": self.crashed, "failed": self.failed,
+                "rms_pos_m": self.rms_pos_m, "rms_att_rad": self.rms_att_rad,
+                "rms_hover_dev_m": self.rms_hover_dev_m, "max_pos_m": self.max_pos_m,
+                "mean_abs_collective": self.mean_abs_collective,
+                "n_fallbacks": self.n_fallbacks, "tick_ms_median": self.tick_ms_median,
+                "events": [{"t": e.t, "kind": e.kind, "message": e.message}
+                           for e in self.events]}
+
+
+def attitude_errors(qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
+    """Geodesic angles (T,) rad between unit quaternions ``qa``, ``qb`` (T, 4); sign-safe."""
+    c = np.abs(np.sum(np.asarray(qa) * np.asarray(qb), axis=1))
+    return 2.0 * np.arccos(np.clip(c, 0.0, 1.0))
+
+
+def _rms(a: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(a * a))) if a.size else math.nan
+
+
+def fly(target: Target, model: CrudeModelParams, weights: RewardWeights, *,
+        config: FlightConfig | None = None, seed: int = 0,
+        reference: np.ndarray | None = None, hover_point=None,
+        x0: np.ndarray | None = None,
+        progress: Callable[[int, int], None] | None = None) -> FlightResult:
+    """Fly ``target`` autonomously on a fresh :class:`World` seeded ``seed``.
+
+    ``model``: the crude model the controller plans with (with ``target.biases`` it is
+    the time-varying model). ``weights``: the 20 reward weights. ``reference`` (M, 13):
+    what the flight is judged against at equal time index (default ``target.x``; e.g.
+    the pilot's intended trajectory resampled to the control rate); ``hover_point`` (3,)
+    m NED (default the reference's first position). ``x0`` (13,): the start state
+    (default ``target.x[0]``; the world's hidden states start at hover trim).
+    ``progress(k, n)`` is called after every tick.
+    """
+    cfg = config or FlightConfig()
+    if abs(target.dt - 1.0 / cfg.rate_hz) > 1e-9:
+        raise ValueError(f"target.dt: {target.dt} s, but the controller runs at "
+                         f"{cfg.rate_hz} Hz")
+    if not isinstance(model, CrudeModelParams):
+        raise ValueError(f"model: expected CrudeModelParams, got {type(model).__name__}")
+    N = target.steps
+    n_tail = int(round(cfg.tail_s * cfg.rate_hz))
+    n_ticks = N + n_tail
+    ref = target.x if reference is None else np.asarray(reference, float)
+    if ref.ndim != 2 or ref.shape[1] != 13:
+        raise ValueError(f"reference: expected shape (M, 13), got {ref.shape}")
+    hp = ref[0, 0:3] if hover_point is None else np.asarray(hover_point, float)
+
+    biases = target.biases if target.biases is not None else np.zeros((N + 1, BIAS_DIM))
+    dyn = crude_helicopter(model, dt=target.dt, biases=biases)
+    cost = tracking_cost(target.x, target.u, weights, u_prev=target.u[0])
+    ctrl = RecedingHorizonController(dyn, cost, cfg.receding(), u_lower=-np.ones(4),
+                                     u_upper=np.ones(4))
+    duration = n_ticks * target.dt
+    wc = WorldConfig(wind=cfg.wind, estimator=cfg.estimator, dt=cfg.world_dt,
+                     max_duration_s=duration + 5.0)
+    world = World(wc, seed=seed)
+    start = target.x[0] if x0 is None else np.asarray(x0, float)
+    world.reset(start, seed=seed)
+    ctrl.reset()
+
+    xs_true = [world.true_state()]
+    us: list[np.ndarray] = []
+    tick_s: list[float] = []
+    extra_events: list[Event] = []
+    status, cause = "completed", ""
+    for k in range(n_ticks):
+        x_est = world.state_estimate()
+        i = min(k, N)
+        if not np.all(np.isfinite(x_est)):
+            status, cause = "aborted", f"non-finite state estimate at t={world.time:.2f} s"
+            extra_events.append(Event(world.time, "abort", cause))
+            break
+        dev = float(np.linalg.norm(x_est[0:3] - target.x[i, 0:3]))
+        if dev > cfg.abort_position_m:
+            status = "aborted"
+            cause = (f"diverged: estimated position {dev:.1f} m from the target "
+                     f"(> {cfg.abort_position_m:g} m) at t={world.time:.2f} s")
+            extra_events.append(Event(world.time, "abort", cause))
+            break
+        t0 = time.perf_counter()
+        ctrl.tick(x_est, index=i, t=world.time)
+        u = ctrl.policy(x_est)
+        tick_s.append(time.perf_counter() - t0)
+        res = world.step(u, target.dt)
+        ctrl.apply(u)
+        us.append(np.asarray(u, float))
+        xs_true.append(world.true_state())
+        if progress is not None:
+            progress(k + 1, n_ticks)
+        if not res.ok:
+            status, cause = "crashed", res.message or res.status.name.lower()
+            break
+    events = tuple(sorted(list(world.events) + list(ctrl.events) + extra_events,
+                          key=lambda e: e.t))
+    log = world.to_log(maneuver=target.name, source="autonomous", smooth=False)
+    info = dict(log.info)
+    info["autonomous"] = {"status": status, "cause": cause, "target_kind": target.kind,
+                          "config": cfg.to_dict()}
+    log = dataclasses.replace(log, info=info)
+    X = np.array(xs_true)
+    U = np.array(us) if us else np.zeros((0, 4))
+    n = min(X.shape[0], ref.shape[0])
+    # a crash step ends mid-period: its last true state is where the flight ended
+    dp = np.linalg.norm(X[:n, 0:3] - ref[:n, 0:3], axis=1)
+    att = attitude_errors(X[:n, 3:7], ref[:n, 3:7])
+    hov = np.linalg.norm(X[:, 0:3] - hp[None], axis=1)
+    return FlightResult(
+        name=target.name, status=status, cause=cause, end_time_s=float(world.time),
+        events=events, log=log, x_true=X, u=U, rms_pos_m=_rms(dp), rms_att_rad=_rms(att),
+        rms_hover_dev_m=_rms(hov), max_pos_m=float(dp.max()) if dp.size else math.nan,
+        mean_abs_collective=float(np.mean(np.abs(U[:, 3]))) if U.size else math.nan,
+        n_fallbacks=sum(1 for e in ctrl.events if e.kind == "fallback"),
+        tick_ms_median=float(np.median(tick_s) * 1e3) if tick_s else math.nan,
+        config={"flight": cfg.to_dict(), "seed": int(seed), "target_kind": target.kind,
+                "weights": weights.to_dict()},
+    )
+

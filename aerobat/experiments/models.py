@@ -1,0 +1,88 @@
+"""The crude model the experiments fly with: a flight corpus, the §3 fit, an on-disk cache.
+
+:func:`crude_model` generates the pilot's flight corpus (:func:`aerobat.pilot.corpus.corpus`:
+hover sweeps, forward flight, aerobatics), fits the paper's crude model on the logged state
+*estimate* (paper features, lagged criterion, 20 Hz; as ``benchmarks/model.py``'s
+"learned" model) and caches both under ``$AEROBAT_CACHE`` (default ``~/.cache/aerobat``):
+the model as ``models/crude-<key>.json`` (:mod:`aerobat.model.io`) and the corpus as
+``corpus/<key>/segment_*.npz`` (``t, x, u`` and the ``x_true`` extra only; the corpus is
+needed again by the model-improvement refits). ``<key>`` hashes the corpus length, seed,
+fit options and the package version; delete the folder to force a rebuild after
+changing the world or the pilot.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+from pathlib import Path
+
+from aerobat import __version__
+from aerobat.logs import FlightLog, load, save
+from aerobat.model.fit import BodyAccelModel, FitOptions, fit_model
+from aerobat.model.io import load_model, save_model
+
+__all__ = ["DEFAULT_FIT", "cache_dir", "corpus_logs", "crude_model", "strip"]
+
+DEFAULT_FIT = FitOptions(features="paper", criterion="lagged", states="estimate", dt=0.05)
+"""The experiments' model fit: paper features, lagged criterion, on the estimate, 20 Hz."""
+
+
+def cache_dir() -> Path:
+    """``$AEROBAT_CACHE`` or ``~/.cache/aerobat``."""
+    env = os.environ.get("AEROBAT_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "aerobat"
+
+
+def _key(minutes: float, seed: int, options: FitOptions | None) -> str:
+    d = {"minutes": float(minutes), "seed": int(seed), "version": __version__,
+         "fit": None if options is None else options.to_dict()}
+    return hashlib.blake2b(json.dumps(d, sort_keys=True).encode(), digest_size=8).hexdigest()
+
+
+def strip(log: FlightLog) -> FlightLog:
+    """The log with only the ``x_true`` extra (what fitting and evaluation need)."""
+    ex = {k: v for k, v in log.extras.items() if k == "x_true"}
+    return dataclasses.replace(log, extras=ex)
+
+
+def corpus_logs(minutes: float = 6.0, seed: int = 0, *, cache: bool = True,
+                progress=None) -> list[FlightLog]:
+    """The pilot's flight corpus of about ``minutes`` min (cached, stripped: :func:`strip`)."""
+    d = cache_dir() / "corpus" / _key(minutes, seed, None)
+    files = sorted(d.glob("segment_*.npz")) if cache and d.is_dir() else []
+    if files and (d / "complete").exists():
+        return [load(f) for f in files]
+    from aerobat.pilot.corpus import corpus
+
+    if progress:
+        progress(f"generating a {minutes:g}-minute flight corpus (seed {seed})")
+    logs = [strip(lg) for lg in corpus(minutes, seed)]
+    if cache:
+        d.mkdir(parents=True, exist_ok=True)
+        for i, lg in enumerate(logs):
+            save(lg, d / f"segment_{i:03d}.npz")
+        (d / "complete").write_text("ok\n")
+    return logs
+
+
+def crude_model(minutes: float = 6.0, seed: int = 0, options: FitOptions | None = None, *,
+                cache: bool = True, progress=None) -> BodyAccelModel:
+    """The crude model fitted on :func:`corpus_logs` (cached as JSON)."""
+    opts = options or DEFAULT_FIT
+    path = cache_dir() / "models" / f"crude-{_key(minutes, seed, opts)}.json"
+    if cache and path.exists():
+        try:
+            return load_model(path)
+        except ValueError:
+            pass
+    logs = corpus_logs(minutes, seed, cache=cache, progress=progress)
+    if progress:
+        progress(f"fitting the crude model on {len(logs)} corpus flights")
+    res = fit_model(logs, opts, names=[f"corpus[{i}]" for i in range(len(logs))])
+    if cache:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        save_model(res.model, path)
+    return res.model

@@ -1,0 +1,66 @@
+"""Autonomous flight on the world: a hover holds; crashes and divergence are reported."""
+
+import numpy as np
+
+from aerobat.experiments.autonomous import FlightConfig, Target, attitude_errors, fly
+from aerobat.geometry import hover_state, quat_from_euler
+
+
+def hover_target(model, seconds=3.0, z=-25.0, dt=0.05):
+    N = int(round(seconds / dt))
+    x = np.tile(hover_state((0.0, 0.0, z)), (N + 1, 1))
+    return Target(x, np.tile(model.hover_controls(), (N, 1)), dt, name="hover", kind="test")
+
+
+def test_hover_holds_in_wind_with_the_ekf(model, weights):
+    r = fly(hover_target(model), model, weights, seed=3)
+    assert r.status == "completed" and not r.crashed and r.cause == ""
+    assert r.end_time_s == 3.0
+    assert r.rms_pos_m < 1.0 and r.max_pos_m < 2.0
+    # the log: estimate in x, truth in extras, 100 Hz, and our truth samples match it
+    assert r.log.extras["x_true"].shape == r.log.x.shape
+    assert np.allclose(r.log.extras["x_true"][::5], r.x_true)
+    assert r.log.info["estimator"] == "ekf"
+    # metrics against an independent recomputation
+    dp = np.linalg.norm(r.x_true[:, :3] - np.array([0.0, 0.0, -25.0]), axis=1)
+    assert np.isclose(r.rms_hover_dev_m, np.sqrt(np.mean(dp ** 2)))
+    assert np.isclose(r.mean_abs_collective, np.mean(np.abs(r.u[:, 3])))
+
+
+def test_crash_is_detected_with_time_and_cause(model, weights):
+    # a target that descends at 4 m/s from 3 m into the ground
+    dt, N = 0.05, 60
+    t = np.arange(N + 1) * dt
+    x = np.tile(hover_state((0.0, 0.0, -3.0)), (N + 1, 1))
+    x[:, 2] = -3.0 + 4.0 * t
+    x[:, 9] = 4.0
+    r = fly(Target(x, np.tile(model.hover_controls(), (N, 1)), dt, name="descent"),
+            model, weights, seed=0)
+    assert r.status == "crashed" and r.crashed and r.failed
+    crash = [e for e in r.events if e.kind == "crash"]
+    assert len(crash) == 1
+    # the truth reached the ground (z = 0, NED) at the reported time
+    assert 0.0 < r.end_time_s < N * dt and abs(crash[0].t - r.end_time_s) < 1e-9
+    assert r.x_true[-1, 2] >= -0.5
+    assert "crash" in r.cause and f"{r.end_time_s:.2f}" in r.cause
+
+
+def test_divergence_aborts(model, weights):
+    # the target rolls to 90 degrees instantly and stays there: the helicopter falls away
+    dt, N = 0.05, 80
+    x = np.tile(hover_state((0.0, 0.0, -40.0)), (N + 1, 1))
+    x[5:, 3:7] = quat_from_euler(np.pi / 2, 0.0, 0.0)
+    cfg = FlightConfig(abort_position_m=3.0)
+    r = fly(Target(x, np.tile(model.hover_controls(), (N, 1)), dt), model, weights,
+            config=cfg, seed=0)
+    assert r.status == "aborted" and r.failed and not r.crashed
+    ab = [e for e in r.events if e.kind == "abort"]
+    assert len(ab) == 1 and "diverged" in ab[0].message
+    est = r.log.x[-1, :3]
+    assert np.linalg.norm(est - x[min(int(round(r.end_time_s / dt)), N), :3]) > 3.0
+
+
+def test_attitude_errors_sign_safe():
+    q = np.array([[1.0, 0, 0, 0], [0.0, 1, 0, 0]])
+    assert np.allclose(attitude_errors(q, -q), 0.0)
+    assert np.isclose(attitude_errors(q[:1], q[1:])[0], np.pi)
