@@ -1,0 +1,430 @@
+"""Trajectory learning (paper §4.3): alternate one EM iteration (extended Kalman smoother
+E-step, diagonal-covariance M-step), the d's in closed form and the time warping of every
+demonstration against the most likely hidden trajectory.
+
+:func:`learn_trajectory` is the entry point (FlightLogs or :class:`~.model.Demo`s in, a
+:class:`~.learned.LearnedTrajectory` out).  :func:`em_noise_update` is the M-step alone,
+usable on any linear-Gaussian chain of :func:`~.eks.rts_smoother` (tests drive it so).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Callable, Sequence
+
+import numpy as np
+from numba import njit
+
+from aerobat.geometry import state_difference_batch, state_retract_batch
+from aerobat.model.crude_dynamics import CrudeModelParams
+from aerobat.trajectory.align import band_around, d_from_tau, viterbi_warp_banded
+from aerobat.trajectory.eks import NB, dynamics_stats, linearise_crude, rts_smoother
+from aerobat.trajectory.learned import LearnedTrajectory
+from aerobat.trajectory.model import Demo, LearnOptions, prepare_demo, prior_blocks
+
+__all__ = ["learn_trajectory", "em_noise_update", "Observations", "build_observations",
+           "OBS_VAR_FLOOR", "PROC_VAR_FLOOR"]
+
+OBS_VAR_FLOOR = 1e-8
+PROC_VAR_FLOOR = 1e-12
+
+
+class TooFewDemonstrations(ValueError):
+    """Fewer than two usable demonstrations."""
+
+
+# ----------------------------------------------------------------------------------------
+# observations in CSR form
+
+class Observations:
+    """Scalar observations sorted by hidden step (see :func:`~.eks.rts_smoother`), with
+    their component ``dim`` (0..21, :data:`~.model.OBS_NAMES`), demo index ``k`` and
+    precision without the noise variance ``scale`` (the demo weight): ``w = scale / var``."""
+
+    __slots__ = ("ptr", "t", "a", "b", "r", "scale", "dim", "k")
+
+    def __init__(self, ptr, t, a, b, r, scale, dim, k):
+        self.ptr, self.t, self.a, self.b, self.r = ptr, t, a, b, r
+        self.scale, self.dim, self.k = scale, dim, k
+
+    def precision(self, var: np.ndarray) -> np.ndarray:
+        return self.scale / var[self.dim]
+
+
+def build_observations(demos: Sequence[Demo], taus, weights, xn, un, bn, dn, drift: bool,
+                       H: int) -> Observations:
+    """Residuals of every included demonstration sample against the nominal at its hidden
+    step: state ``y ⊟ (x̄ + δ̄^k)`` (12), sticks (4), observed biases (6)."""
+    parts = []
+    for k, (d, tau) in enumerate(zip(demos, taus, strict=True)):
+        if weights[k] <= 0:
+            continue
+        ok = np.all(np.isfinite(d.x), axis=1)
+        j = np.where(ok)[0]
+        tj = tau[j]
+        xr = np.ascontiguousarray(xn[tj])
+        e = state_difference_batch(xr, np.ascontiguousarray(d.x[j]))
+        e[:, 0:3] -= dn[k, tj]
+        ru = d.u[j] - un[tj]
+        rb = d.b[j] - bn[tj]
+        R = np.concatenate([e, ru, rb], axis=1)           # (n, 22)
+        fin = np.isfinite(R)
+        dims = np.broadcast_to(np.arange(22), R.shape)
+        tt = np.broadcast_to(tj[:, None], R.shape)
+        bidx = np.full(R.shape, -1, np.int64)
+        if drift:
+            bidx[:, 0:3] = NB + 3 * k + np.arange(3)
+        parts.append((tt[fin], dims[fin], bidx[fin], R[fin], np.full(fin.sum(), k)))
+    if not parts:
+        raise TooFewDemonstrations("demonstrations: none left to learn from")
+    t = np.concatenate([p[0] for p in parts]).astype(np.int64)
+    order = np.argsort(t, kind="stable")
+    t = t[order]
+    dim = np.concatenate([p[1] for p in parts]).astype(np.int64)[order]
+    b = np.concatenate([p[2] for p in parts]).astype(np.int64)[order]
+    r = np.concatenate([p[3] for p in parts])[order]
+    kk = np.concatenate([p[4] for p in parts]).astype(np.int64)[order]
+    scale = np.asarray(weights, float)[kk]
+    ptr = np.searchsorted(t, np.arange(H + 1), side="left").astype(np.int64)
+    return Observations(ptr, t, dim.copy(), b, r, scale, dim, kk)
+
+
+def em_noise_update(res, F, c, obs: Observations, n_obs_dims: int):
+    """M-step: diagonal process variances (n,) and observation variances (n_obs_dims,).
+
+    ``res`` is the :class:`~.eks.SmootherResult` of the chain ``F``, ``c`` and scalar
+    observations ``obs`` (``r = e_a (+ e_b) + v``, ``Var v = var[dim] / scale``).  The
+    process update is ``mean_t diag E[(e_{t+1} − F e_t − c)²]``; the observation update
+    ``Σ scale · E[(r − e_a − e_b)²] / count`` per component.
+    """
+    T = res.m.shape[0]
+    q = dynamics_stats(F, c, res.m, res.P, res.C) / max(T - 1, 1)
+    t, a, b = obs.t, obs.a, obs.b
+    has_b = b >= 0
+    bb = np.where(has_b, b, 0)
+    mu = res.m[t, a] + np.where(has_b, res.m[t, bb], 0.0)
+    var = res.P[t, a, a] + np.where(has_b, 2.0 * res.P[t, a, bb] + res.P[t, bb, bb], 0.0)
+    e2 = obs.scale * ((obs.r - mu) ** 2 + var)
+    num = np.bincount(obs.dim, weights=e2, minlength=n_obs_dims)
+    cnt = np.bincount(obs.dim, minlength=n_obs_dims)
+    R = np.where(cnt > 0, num / np.maximum(cnt, 1), np.nan)
+    return q, R
+
+
+# ----------------------------------------------------------------------------------------
+# time-warp costs
+
+@njit(cache=True)
+def _band_costs(x, u, b, xn, un, bn, dk, var, lo, hi, W):
+    """c(j, t) (N, W) for t = lo[j] + w < hi[j]: −log N(y_j; ẑ_t + δ̄_t, diag var); +inf
+    outside the band; a masked sample costs 0 everywhere."""
+    N = x.shape[0]
+    out = np.full((N, W), np.inf)
+    l2pi = math.log(2.0 * math.pi)
+    for j in range(N):
+        if not np.isfinite(x[j, 0]):
+            for w in range(hi[j] - lo[j]):
+                out[j, w] = 0.0
+            continue
+        const = 0.0
+        for i in range(12):
+            const += 0.5 * (l2pi + math.log(var[i]))
+        for i in range(4):
+            const += 0.5 * (l2pi + math.log(var[12 + i]))
+        hasb = np.isfinite(b[j, 0])
+        if hasb:
+            for i in range(6):
+                const += 0.5 * (l2pi + math.log(var[16 + i]))
+        qa0, qa1, qa2, qa3 = x[j, 3], x[j, 4], x[j, 5], x[j, 6]
+        for w in range(hi[j] - lo[j]):
+            t = lo[j] + w
+            s = 0.0
+            for i in range(3):
+                r = x[j, i] - xn[t, i] - dk[t, i]
+                s += r * r / var[i]
+            # δθ = log(q̄⁻¹ q), sign-safe
+            p0, p1, p2, p3 = xn[t, 3], -xn[t, 4], -xn[t, 5], -xn[t, 6]
+            r0 = p0 * qa0 - p1 * qa1 - p2 * qa2 - p3 * qa3
+            r1 = p0 * qa1 + p1 * qa0 + p2 * qa3 - p3 * qa2
+            r2 = p0 * qa2 - p1 * qa3 + p2 * qa0 + p3 * qa1
+            r3 = p0 * qa3 + p1 * qa2 - p2 * qa1 + p3 * qa0
+            if r0 < 0.0:
+                r0, r1, r2, r3 = -r0, -r1, -r2, -r3
+            nv = math.sqrt(r1 * r1 + r2 * r2 + r3 * r3)
+            f = 2.0 * math.atan2(nv, r0) / nv if nv > 1e-12 else 2.0
+            s += (f * r1) ** 2 / var[3] + (f * r2) ** 2 / var[4] + (f * r3) ** 2 / var[5]
+            for i in range(6):
+                r = x[j, 7 + i] - xn[t, 7 + i]
+                s += r * r / var[6 + i]
+            for i in range(4):
+                r = u[j, i] - un[t, i]
+                s += r * r / var[12 + i]
+            if hasb:
+                for i in range(6):
+                    r = b[j, i] - bn[t, i]
+                    s += r * r / var[16 + i]
+            out[j, w] = 0.5 * s + const
+    return out
+
+
+def _warp(d: Demo, xn, un, bn, dk, var, band, log_d):
+    lo = np.ascontiguousarray(band[:, 0])
+    hi = np.ascontiguousarray(band[:, 1])
+    W = int(np.max(hi - lo))
+    cost = _band_costs(d.x, d.u, d.b, xn, un, bn, dk, var, lo, hi, W)
+    return viterbi_warp_banded(cost, log_d, lo)
+
+
+# ----------------------------------------------------------------------------------------
+# helpers
+
+def _initial_nominal(demos, taus, weights, H):
+    """Per-step average of the aligned demonstrations (quaternions sign-aligned, then
+    normalised), gaps filled by linear interpolation over the hidden index."""
+    S = np.zeros((H, 17))
+    cnt = np.zeros(H)
+    for d, tau, w in zip(demos, taus, weights, strict=True):
+        if w <= 0:
+            continue
+        ok = np.all(np.isfinite(d.x), axis=1) & np.all(np.isfinite(d.u), axis=1)
+        tj = tau[ok]
+        q = d.x[ok, 3:7].copy()
+        sgn = np.sign(np.sum(S[tj, 3:7] * q, axis=1))
+        q *= np.where(sgn < 0, -1.0, 1.0)[:, None]
+        vals = np.concatenate([d.x[ok, 0:3], q, d.x[ok, 7:13], d.u[ok]], axis=1)
+        np.add.at(S, tj, vals)
+        np.add.at(cnt, tj, 1.0)
+    have = cnt > 0
+    idx = np.arange(H)
+    S[have] /= cnt[have, None]
+    # make quaternions sign-continuous along the observed steps before interpolating
+    qh = S[have, 3:7]
+    for i in range(1, qh.shape[0]):
+        if np.dot(qh[i], qh[i - 1]) < 0:
+            qh[i] = -qh[i]
+    S[have, 3:7] = qh
+    out = np.empty((H, 17))
+    for c in range(17):
+        out[:, c] = np.interp(idx, idx[have], S[have, c])
+    out[:, 3:7] /= np.linalg.norm(out[:, 3:7], axis=1, keepdims=True)
+    return np.ascontiguousarray(out[:, :13]), np.ascontiguousarray(out[:, 13:17])
+
+
+def _as_demos(demos, rate_hz, params, names):
+    out = []
+    for i, d in enumerate(demos):
+        name = names[i] if names is not None else f"demo {i}"
+        if isinstance(d, Demo):
+            out.append(d)
+        else:  # a FlightLog (duck-typed: t, x, u)
+            try:
+                t, x, u = d.t, d.x, d.u
+            except AttributeError:
+                raise ValueError(f"{name}: expected a FlightLog or Demo, got "
+                                 f"{type(d).__name__}") from None
+            out.append(prepare_demo(t, x, u, rate_hz, params, name))
+    return out
+
+
+def _params_of(model) -> CrudeModelParams:
+    if isinstance(model, CrudeModelParams):
+        return model
+    if model is None:
+        return CrudeModelParams()
+    to = getattr(model, "to_crude_params", None)
+    if to is None:
+        raise ValueError(f"model: expected a BodyAccelModel or CrudeModelParams, got "
+                         f"{type(model).__name__}")
+    return to()
+
+
+def _log_tau(tau, log_d):
+    steps = np.diff(tau)
+    return float(np.sum(log_d[steps - 1]))
+
+
+# ----------------------------------------------------------------------------------------
+# the learning loop
+
+def learn_trajectory(demos: Sequence, model=None, priors: Sequence = (),
+                     options: LearnOptions | None = None, *, names: Sequence[str] | None = None,
+                     progress: Callable[[dict], None] | None = None) -> LearnedTrajectory:
+    """Learn the intended trajectory, the alignments and f_t = f + β_t from demonstrations.
+
+    Args:
+        demos: FlightLogs (decimated to ``options.rate_hz``; missing samples masked) or
+            :class:`~.model.Demo`s already on the grid; at least two.
+        model: the crude model (a paper-form ``BodyAccelModel`` or ``CrudeModelParams``;
+            default coefficients if None).
+        priors: :class:`~aerobat.maneuvers.priors.Annotation`s in hidden time (s from the
+            start) and world coordinates.
+        options: :class:`~.model.LearnOptions`.
+        names: labels of the demonstrations for messages.
+        progress: called after every iteration with a dict (iteration, max_iter,
+            loglik, changed samples, excluded demos).
+
+    Raises:
+        ValueError: fewer than two demonstrations, or bad input (one line).
+    """
+    opts = options or LearnOptions()
+    params = _params_of(model)
+    p = params.to_array()
+    if len(demos) < 2:
+        raise TooFewDemonstrations(f"demonstrations: need at least 2, got {len(demos)}")
+    D = _as_demos(demos, opts.rate_hz, p, names)
+    names = [d.name or f"demo {i}" for i, d in enumerate(D)]
+    for d in D:
+        if d.n < 3 or np.sum(np.all(np.isfinite(d.x), axis=1)) < 3:
+            raise ValueError(f"{d.name}: field 'x': fewer than 3 usable samples at "
+                             f"{opts.rate_hz:g} Hz")
+    M = len(D)
+    Ns = np.array([d.n for d in D])
+    H = int(round(opts.hidden_factor * Ns.mean()))
+    if np.any(Ns > H):
+        k = int(np.argmax(Ns))
+        raise ValueError(f"{D[k].name}: {Ns[k]} samples is longer than the hidden trajectory "
+                         f"({H} steps); demonstrations of very different lengths need a "
+                         "larger hidden_factor")
+    if np.any(3 * (Ns - 1) < H // 3):
+        k = int(np.argmin(Ns))
+        warnings.warn(f"{D[k].name}: much shorter ({Ns[k]} samples) than the others",
+                      stacklevel=2)
+    dt = opts.dt_hidden
+    t_hidden = np.arange(H) * dt
+    n = NB + (3 * M if opts.drift else 0)
+    weights = np.ones(M)
+    messages: list[str] = []
+
+    taus = [band_around(None, H, 0, n=int(N))[:, 0].copy() for N in Ns]
+    xn, un = _initial_nominal(D, taus, weights, H)
+    bn = np.zeros((H, 6))
+    dn = np.zeros((M, H, 3))
+    mu0_x, mu0_u = xn[0].copy(), un[0].copy()
+
+    var_obs = np.asarray(opts.obs_std) ** 2
+    q = np.zeros(n)
+    q[:NB] = np.asarray(opts.proc_std) ** 2 * dt
+    if opts.drift:
+        q[NB:] = opts.drift_walk_mps ** 2 * dt
+    s0 = np.asarray(opts.init_std)
+    P0d = np.concatenate([np.repeat(s0[:4] ** 2, 3), np.full(4, s0[4] ** 2),
+                          np.full(6, s0[5] ** 2), np.full(n - NB, opts.drift_std_m ** 2)])
+    P0 = np.diag(P0d)
+    log_ds = [np.log(np.full(3, 1.0 / 3.0)) for _ in range(M)]
+    half = max(2, int(round(opts.band_s * opts.rate_hz * opts.hidden_factor)))
+    trace, changed_trace = [], []
+    res = F = c = None
+    converged = False
+    it_done = 0
+
+    def e_step():
+        nonlocal res, F, c
+        obs = build_observations(D, taus, weights, xn, un, bn, dn, opts.drift, H)
+        F, c = linearise_crude(xn, un, bn, p, dt)
+        cf = np.zeros((H - 1, n))
+        cf[:, :NB] = c
+        F_, c_ = F, cf
+        m0 = np.zeros(n)
+        m0[:12] = state_difference_batch(np.ascontiguousarray(xn[:1]), mu0_x[None])[0]
+        m0[12:16] = mu0_u - un[0]
+        m0[16:22] = -bn[0]
+        if opts.drift:
+            m0[NB:] = -dn[:, 0, :].reshape(-1)
+        J, h, s, ld, dd = prior_blocks(priors, t_hidden, xn)
+        r = rts_smoother(m0, P0, F_, c_, q, obs.ptr, obs.a, obs.b, obs.r,
+                         obs.precision(var_obs), J, h, s, ld, dd)
+        return r, obs, F_, c_
+
+    def retract(r):
+        nonlocal xn, un, bn, dn
+        xn = state_retract_batch(xn, np.ascontiguousarray(r.m[:, :12]))
+        un = un + r.m[:, 12:16]
+        bn = bn + r.m[:, 16:22]
+        if opts.drift:
+            dn = dn + r.m[:, NB:].reshape(H, M, 3).transpose(1, 0, 2)
+
+    def m_step(r, obs, F_, c_):
+        nonlocal var_obs, q
+        if not opts.learn_noise:
+            return
+        qn, Rn = em_noise_update(r, F_, c_, obs, 22)
+        var_obs = np.where(np.isfinite(Rn), np.maximum(Rn, OBS_VAR_FLOOR), var_obs)
+        q[:NB] = np.maximum(qn[:NB], PROC_VAR_FLOOR)
+        if opts.drift and opts.learn_drift:
+            qd = qn[NB:].reshape(M, 3)[weights > 0].mean(axis=0)
+            q[NB:] = np.tile(np.maximum(qd, PROC_VAR_FLOOR), M)
+
+    # warm-up: E/M passes with the initial (linear) alignment, relinearising each time
+    for _ in range(opts.warmup_passes):
+        r, obs, F_, c_ = e_step()
+        m_step(r, obs, F_, c_)
+        retract(r)
+
+    nll = np.zeros(M)
+    for it in range(opts.max_iter):
+        r, obs, F_, c_ = e_step()
+        ll = r.loglik + sum(_log_tau(taus[k], log_ds[k]) for k in range(M) if weights[k] > 0)
+        trace.append(ll)
+        m_step(r, obs, F_, c_)
+        retract(r)
+        # d's in closed form, then the time warping against the most likely z
+        changed = 0
+        new_taus = []
+        for k in range(M):
+            log_ds[k] = np.log(d_from_tau(taus[k], opts.d_prior_count))
+            hw = half if it > 0 else max(half, H // 4)
+            band = band_around(taus[k], H, hw)
+            wr = _warp(D[k], xn, un, bn, dn[k], var_obs, band, log_ds[k])
+            changed += int(np.sum(wr.tau != taus[k])) if weights[k] > 0 else 0
+            nll[k] = wr.neg_log_lik / D[k].n
+            new_taus.append(wr.tau)
+        taus = new_taus
+        changed_trace.append(changed)
+        # outliers: mean NLL per sample far above the others'
+        inc = np.where(weights > 0)[0]
+        if inc.size > 2:
+            for k in inc:
+                others = nll[np.setdiff1d(inc, [k])]
+                med = np.median(others)
+                mad = 1.4826 * np.median(np.abs(others - med))
+                if nll[k] - med > max(opts.outlier_nats, 6.0 * mad) and np.sum(weights > 0) > 2:
+                    weights[k] = 0.0
+                    msg = (f"{names[k]}: excluded as an outlier (mean negative log-likelihood "
+                           f"{nll[k]:.1f} nats/sample vs median {med:.1f} of the others; "
+                           "another maneuver or badly flown?)")
+                    messages.append(msg)
+                    warnings.warn(msg, stacklevel=2)
+        it_done = it + 1
+        if progress is not None:
+            progress({"iteration": it_done, "max_iter": opts.max_iter, "loglik": ll,
+                      "changed": changed, "excluded": int(np.sum(weights <= 0))})
+        if changed == 0 and it_done >= opts.min_iter:
+            converged = True
+            break
+
+    # final smoothing pass with the final alignment and noise
+    r, obs, F_, c_ = e_step()
+    ll = r.loglik + sum(_log_tau(taus[k], log_ds[k]) for k in range(M) if weights[k] > 0)
+    trace.append(ll)
+    std = np.sqrt(np.maximum(np.einsum("tii->ti", r.P[:, :NB, :NB]), 0.0))
+    retract(r)
+    if not converged:
+        messages.append(f"alignments still changing after {opts.max_iter} iterations")
+    inc = weights > 0
+    H_end = int(max(taus[k][-1] for k in range(M) if inc[k])) + 1
+    return LearnedTrajectory(
+        t=t_hidden[:H_end], x=xn[:H_end], u=un[:H_end], bias=bn[:H_end],
+        std=std[:H_end], drift=dn[:, :H_end], params=p, dt=dt,
+        taus=taus, d=np.exp(np.array(log_ds)), weights=weights,
+        demo_t=[d.t for d in D], demo_x=[d.x for d in D], demo_u=[d.u for d in D],
+        demo_b=[d.b for d in D], names=names, obs_var=var_obs, proc_var=q[:NB] / dt,
+        drift_walk_var=(q[NB:NB + 3] / dt if opts.drift else np.zeros(3)),
+        loglik=np.array(trace), changed=np.array(changed_trace, np.int64),
+        iterations=it_done, converged=converged, messages=messages,
+        options=opts.to_dict(), priors=[_describe(a) for a in priors])
+
+
+def _describe(a) -> dict:
+    return {"prior": a.prior.describe(), "t_start": float(a.t_start), "t_end": float(a.t_end),
+            "std": float(a.std), "label": a.label}

@@ -1,0 +1,300 @@
+"""The learned trajectory: container, time-varying model f_t = f + β_t, NPZ file.
+
+:class:`LearnedTrajectory` holds the hidden trajectory (times ``t`` (H,) s from 0, states
+``x`` (H, 13), sticks ``u`` (H, 4), biases ``bias`` (H, 6) m/s² body / rad/s², smoothed
+standard deviations ``std`` (H, 22) of ``[δx (12), δu (4), δβ (6)]``), per demonstration
+the drift ``drift`` (M, H, 3) m, alignment ``taus[k]`` (N_k,) (hidden step of every
+sample), step probabilities ``d`` (M, 3), weight (0 = excluded), the aligned
+demonstration samples on the learning grid (NaN = masked) and the EM record.
+
+File format ``aerobat.learned_trajectory/1`` (``.npz``, written atomically, read with
+``allow_pickle=False``); keys:
+
+==================  =====================================================================
+``format``          0-d unicode, ``"aerobat.learned_trajectory/1"``
+``meta``            0-d unicode JSON: ``names``, ``options``, ``priors``, ``messages``,
+                    ``iterations``, ``converged``, ``dt`` (hidden step, s)
+``t``               (H,) s        ``x`` (H, 13)     ``u`` (H, 4)     ``bias`` (H, 6)
+``std``             (H, 22)       ``drift`` (M, H, 3) m
+``params``          (15,) crude-model parameters (:class:`CrudeModelParams` layout)
+``tau``             (ΣN,) int64 concatenated alignments; ``offsets`` (M+1,) int64
+``d``               (M, 3)        ``weights`` (M,)
+``demo_t``          (ΣN,) s       ``demo_x`` (ΣN, 13)  ``demo_u`` (ΣN, 4)  ``demo_b`` (ΣN, 6)
+``obs_var``         (22,)  observation variances   ``proc_var`` (22,) per second
+``drift_walk_var``  (3,) m²/s     ``loglik`` (I,) joint log-likelihood per iteration
+``changed``         (I−1,) int64 samples whose alignment changed per iteration
+==================  =====================================================================
+
+Any other or missing key, a wrong shape or dtype, or non-finite values where they are not
+allowed is a :class:`LearnedFileError` naming the file and the field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from aerobat.io_utils import atomic_write
+from aerobat.model.crude_dynamics import (
+    BIAS_DIM,
+    CrudeModelParams,
+    crude_jacobians,
+    crude_rollout,
+    crude_step,
+)
+
+__all__ = ["FORMAT", "LearnedTrajectory", "LearnedFileError", "TimeVaryingModel", "save", "load"]
+
+FORMAT = "aerobat.learned_trajectory/1"
+_META = ("names", "options", "priors", "messages", "iterations", "converged", "dt")
+
+
+class LearnedFileError(ValueError):
+    """An invalid learned-trajectory file or container; one line naming the field."""
+
+
+@dataclasses.dataclass(frozen=True)
+class TimeVaryingModel:
+    """f_t(x, u) = crude f(x, u; β_t) at step ``dt`` s, with analytic error-state Jacobians.
+
+    ``params`` :class:`CrudeModelParams`, ``bias`` (H, 6) β_t.  :meth:`dynamics` gives the
+    controller's :func:`aerobat.control.problem.crude_helicopter` with the same biases.
+    """
+
+    params: CrudeModelParams
+    dt: float
+    bias: np.ndarray
+
+    def step(self, t: int, x, u) -> np.ndarray:
+        """Next 13-state from ``x`` (13,) under ``u`` (4,) at step ``t``."""
+        return crude_step(x, u, self.params, self.dt, self.bias[t])
+
+    def jacobians(self, t: int, x, u):
+        """``(A (12, 12), B (12, 4))`` of :meth:`step` in error coordinates."""
+        return crude_jacobians(x, u, self.params, self.dt, self.bias[t])
+
+    def rollout(self, x0, us) -> np.ndarray:
+        """Open-loop (T+1, 13) from ``x0`` under ``us`` (T, 4) with β_0..β_{T−1}."""
+        T = np.asarray(us).shape[0]
+        return crude_rollout(x0, us, self.params, self.dt, self.bias[:T])
+
+    def dynamics(self):
+        """The solver's dynamics object (``aerobat.control.crude_helicopter``)."""
+        from aerobat.control.problem import crude_helicopter
+
+        return crude_helicopter(self.params, self.dt, np.ascontiguousarray(self.bias))
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class LearnedTrajectory:
+    """Output of :func:`aerobat.trajectory.em.learn_trajectory` (module docstring)."""
+
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    bias: np.ndarray
+    std: np.ndarray
+    drift: np.ndarray
+    params: np.ndarray
+    dt: float
+    taus: list
+    d: np.ndarray
+    weights: np.ndarray
+    demo_t: list
+    demo_x: list
+    demo_u: list
+    demo_b: list
+    names: list
+    obs_var: np.ndarray
+    proc_var: np.ndarray
+    drift_walk_var: np.ndarray
+    loglik: np.ndarray
+    changed: np.ndarray
+    iterations: int
+    converged: bool
+    messages: list
+    options: dict
+    priors: list
+
+    def __post_init__(self) -> None:
+        _validate(self, "learned trajectory")
+
+    @property
+    def n_demos(self) -> int:
+        return len(self.taus)
+
+    @property
+    def crude_params(self) -> CrudeModelParams:
+        return CrudeModelParams.from_array(self.params)
+
+    def model(self) -> TimeVaryingModel:
+        """f_t = f + β_t along the hidden grid (step :attr:`dt`)."""
+        return TimeVaryingModel(self.crude_params, self.dt, self.bias)
+
+    def resampled(self, rate_hz: float = 20.0):
+        """``(t, x, u, bias)`` every m-th hidden step for a controller grid at ``rate_hz``
+        (``1 / (rate_hz · dt)`` must be an integer m); β is an acceleration, unchanged."""
+        m = 1.0 / (rate_hz * self.dt)
+        if abs(m - round(m)) > 1e-6 or round(m) < 1:
+            raise ValueError(f"rate_hz: {rate_hz} Hz is not the hidden rate "
+                             f"{1 / self.dt:g} Hz divided by an integer")
+        m = int(round(m))
+        return self.t[::m], self.x[::m], self.u[::m], self.bias[::m]
+
+    def controller_model(self, rate_hz: float = 20.0) -> TimeVaryingModel:
+        """f_t at the controller's step ``1 / rate_hz`` s with the biases of :meth:`resampled`."""
+        _, _, _, b = self.resampled(rate_hz)
+        return TimeVaryingModel(self.crude_params, 1.0 / rate_hz, b)
+
+    def aligned(self, k: int):
+        """Demonstration k aligned to the hidden time: ``(t_hidden (N,), x (N, 13), u (N, 4))``
+        with its drift removed from the positions (masked samples stay NaN)."""
+        tau = self.taus[k]
+        tau_c = np.minimum(tau, self.t.size - 1)
+        x = self.demo_x[k].copy()
+        x[:, 0:3] -= self.drift[k, tau_c]
+        return tau * self.dt, x, self.demo_u[k]
+
+
+def _fail(where: str, field: str, problem: str) -> LearnedFileError:
+    return LearnedFileError(f"{where}: field {field!r}: {problem}")
+
+
+def _arr(where, name, a, shape, finite=True, dtype=np.float64):
+    if not isinstance(a, np.ndarray) or a.dtype != dtype:
+        raise _fail(where, name, f"expected a {np.dtype(dtype).name} array")
+    if a.ndim != len(shape) or any(s is not None and s != d for s, d in zip(shape, a.shape,
+                                                                          strict=True)):
+        want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
+        raise _fail(where, name, f"shape {a.shape}, expected {want}")
+    if finite and dtype == np.float64 and not np.all(np.isfinite(a)):
+        raise _fail(where, name, "non-finite values")
+
+
+def _validate(lt: LearnedTrajectory, where: str) -> None:
+    H = lt.t.shape[0] if isinstance(lt.t, np.ndarray) else -1
+    _arr(where, "t", lt.t, (None,))
+    if H < 2 or not np.all(np.diff(lt.t) > 0):
+        raise _fail(where, "t", "needs >= 2 strictly increasing times")
+    _arr(where, "x", lt.x, (H, 13))
+    if np.max(np.abs(np.linalg.norm(lt.x[:, 3:7], axis=1) - 1.0)) > 1e-6:
+        raise _fail(where, "x", "quaternions are not unit")
+    _arr(where, "u", lt.u, (H, 4))
+    _arr(where, "bias", lt.bias, (H, BIAS_DIM))
+    _arr(where, "std", lt.std, (H, 22))
+    M = len(lt.taus)
+    if M < 2:
+        raise _fail(where, "tau", f"needs >= 2 demonstrations, got {M}")
+    _arr(where, "drift", lt.drift, (M, H, 3))
+    _arr(where, "params", lt.params, (15,))
+    if not (np.isfinite(lt.dt) and lt.dt > 0):
+        raise _fail(where, "dt", f"{lt.dt} must be > 0")
+    _arr(where, "d", lt.d, (M, 3))
+    if np.any(lt.d < 0) or np.any(np.abs(lt.d.sum(axis=1) - 1.0) > 1e-9):
+        raise _fail(where, "d", "rows must be probabilities summing to 1")
+    _arr(where, "weights", lt.weights, (M,))
+    for name in ("demo_t", "demo_x", "demo_u", "demo_b"):
+        if len(getattr(lt, name)) != M:
+            raise _fail(where, name, f"{len(getattr(lt, name))} entries for {M} demonstrations")
+    if len(lt.names) != M:
+        raise _fail(where, "names", f"{len(lt.names)} names for {M} demonstrations")
+    for k in range(M):
+        tau = lt.taus[k]
+        _arr(where, "tau", tau, (None,), dtype=np.int64)
+        N = tau.shape[0]
+        st = np.diff(tau)
+        if N < 1 or tau[0] != 0 or np.any((st < 1) | (st > 3)):
+            raise _fail(where, "tau", f"demonstration {k}: must start at 0 with steps 1..3")
+        _arr(where, "demo_t", lt.demo_t[k], (N,))
+        _arr(where, "demo_x", lt.demo_x[k], (N, 13), finite=False)
+        _arr(where, "demo_u", lt.demo_u[k], (N, 4), finite=False)
+        _arr(where, "demo_b", lt.demo_b[k], (N, 6), finite=False)
+    _arr(where, "obs_var", lt.obs_var, (22,))
+    _arr(where, "proc_var", lt.proc_var, (22,))
+    _arr(where, "drift_walk_var", lt.drift_walk_var, (3,))
+    _arr(where, "loglik", lt.loglik, (None,))
+    _arr(where, "changed", lt.changed, (None,), dtype=np.int64)
+
+
+def save(lt: LearnedTrajectory, path: str | os.PathLike) -> Path:
+    """Write ``lt`` to ``path`` (NPZ, atomically); returns the path."""
+    offsets = np.concatenate([[0], np.cumsum([t.shape[0] for t in lt.taus])]).astype(np.int64)
+    meta = {"names": list(lt.names), "options": lt.options, "priors": list(lt.priors),
+            "messages": list(lt.messages), "iterations": int(lt.iterations),
+            "converged": bool(lt.converged), "dt": float(lt.dt)}
+    arrays = {
+        "format": np.array(FORMAT), "meta": np.array(json.dumps(meta, allow_nan=False)),
+        "t": lt.t, "x": lt.x, "u": lt.u, "bias": lt.bias, "std": lt.std, "drift": lt.drift,
+        "params": lt.params, "tau": np.concatenate(lt.taus).astype(np.int64),
+        "offsets": offsets, "d": lt.d, "weights": lt.weights,
+        "demo_t": np.concatenate(lt.demo_t), "demo_x": np.concatenate(lt.demo_x),
+        "demo_u": np.concatenate(lt.demo_u), "demo_b": np.concatenate(lt.demo_b),
+        "obs_var": lt.obs_var, "proc_var": lt.proc_var, "drift_walk_var": lt.drift_walk_var,
+        "loglik": lt.loglik, "changed": lt.changed,
+    }
+    return atomic_write(path, lambda f: np.savez(f, **arrays))
+
+
+_KEYS = ("format", "meta", "t", "x", "u", "bias", "std", "drift", "params", "tau", "offsets",
+         "d", "weights", "demo_t", "demo_x", "demo_u", "demo_b", "obs_var", "proc_var",
+         "drift_walk_var", "loglik", "changed")
+
+
+def load(path: str | os.PathLike) -> LearnedTrajectory:
+    """Read and validate a learned-trajectory file (errors: ``"<path>: field '…': …"``)."""
+    name = os.fspath(path)
+    if not os.path.exists(name):
+        raise FileNotFoundError(f"{name}: no such learned-trajectory file")
+    try:
+        with np.load(name, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise LearnedFileError(f"{name}: not a readable NPZ file ({type(exc).__name__})") from None
+    unknown = sorted(set(data) - set(_KEYS))
+    if unknown:
+        raise _fail(name, unknown[0], "unknown key")
+    missing = [k for k in _KEYS if k not in data]
+    if missing:
+        raise _fail(name, missing[0], "missing")
+    fmt = data["format"]
+    if fmt.shape != () or fmt.dtype.kind != "U" or str(fmt) != FORMAT:
+        raise _fail(name, "format", f"expected {FORMAT!r}, got {fmt!r}")
+    try:
+        meta = json.loads(str(data["meta"]))
+    except json.JSONDecodeError:
+        raise _fail(name, "meta", "not valid JSON") from None
+    if not isinstance(meta, dict) or sorted(meta) != sorted(_META):
+        raise _fail(name, "meta", f"expected a JSON object with keys {list(_META)}")
+    off = data["offsets"]
+    _arr(name, "offsets", off, (None,), dtype=np.int64)
+    tau = data["tau"]
+    _arr(name, "tau", tau, (None,), dtype=np.int64)
+    if off.size < 3 or off[0] != 0 or off[-1] != tau.size or np.any(np.diff(off) < 1):
+        raise _fail(name, "offsets", "must split 'tau' into >= 2 non-empty demonstrations")
+    for key in ("demo_t", "demo_x", "demo_u", "demo_b"):
+        if data[key].shape[0] != tau.size:
+            raise _fail(name, key, f"{data[key].shape[0]} rows, expected {tau.size}")
+
+    def split(a):
+        return [a[off[k]:off[k + 1]].copy() for k in range(off.size - 1)]
+
+    try:
+        return LearnedTrajectory(
+            t=data["t"], x=data["x"], u=data["u"], bias=data["bias"], std=data["std"],
+            drift=data["drift"], params=data["params"], dt=float(meta["dt"]), taus=split(tau),
+            d=data["d"], weights=data["weights"], demo_t=split(data["demo_t"]),
+            demo_x=split(data["demo_x"]), demo_u=split(data["demo_u"]),
+            demo_b=split(data["demo_b"]), names=list(meta["names"]),
+            obs_var=data["obs_var"], proc_var=data["proc_var"],
+            drift_walk_var=data["drift_walk_var"], loglik=data["loglik"],
+            changed=data["changed"], iterations=int(meta["iterations"]),
+            converged=bool(meta["converged"]), messages=list(meta["messages"]),
+            options=meta["options"], priors=list(meta["priors"]))
+    except LearnedFileError as exc:
+        msg = str(exc).split(": ", 1)[1]
+        raise LearnedFileError(f"{name}: {msg}") from None
