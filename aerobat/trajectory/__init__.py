@@ -1,0 +1,1 @@
+"""Trajectory learning from multiple demonstrations (paper §4; learning side)."""
