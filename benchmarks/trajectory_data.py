@@ -1,0 +1,72 @@
+"""Cached inputs of the trajectory benchmarks: demonstrations, intended trajectories, a model.
+
+Everything is cached under ``~/.cache/aerobat/trajectory_bench/`` (``$AEROBAT_TRAJ_BENCH``
+overrides), keyed by the arguments, so the quality and speed benchmarks do not fly the
+pilot or fit the model again:
+
+- ``demos/<maneuver>-n<N>-s<seed>-<rate>hz/demo_*.npz`` (+ ``evaluation_only/intended.npz``)
+  via :func:`aerobat.pilot.demonstrate.write_demonstrations`;
+- ``model-<minutes>min-s<seed>-dt<dt>.json``: a paper-form crude model fitted
+  (:func:`aerobat.model.fit.fit_model`, one-step) on :func:`aerobat.pilot.corpus.corpus`.
+
+Run ``python benchmarks/trajectory_data.py flips rolls tictoc loop`` to fill the cache.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+CACHE = Path(os.environ.get("AEROBAT_TRAJ_BENCH",
+                            Path.home() / ".cache" / "aerobat" / "trajectory_bench"))
+
+
+def demos(maneuver: str, n: int = 5, seed: int = 0, rate_hz: float = 50.0):
+    """(list[FlightLog], IntendedTrajectory) of ``maneuver``: cached, else flown by the pilot."""
+    from aerobat.logs import load
+    from aerobat.pilot import intended as intended_io
+    from aerobat.pilot.demonstrate import (
+        DemoConfig,
+        demonstrations,
+        intended_for,
+        write_demonstrations,
+    )
+
+    d = CACHE / "demos" / f"{maneuver}-n{n}-s{seed}-{rate_hz:g}hz"
+    files = sorted(d.glob("demo_*.npz"))
+    ip = d / "evaluation_only" / "intended.npz"
+    if len(files) == n and ip.exists():
+        return [load(f) for f in files], intended_io.load(ip)
+    intended = intended_for(maneuver)
+    logs = demonstrations(intended, n, seed, DemoConfig(rate_hz=rate_hz))
+    write_demonstrations(logs, d, intended=intended)
+    return logs, intended
+
+
+def crude_model(minutes: float = 10.0, seed: int = 0, dt: float = 0.02):
+    """A paper-form :class:`BodyAccelModel` fitted on a pilot corpus (cached JSON)."""
+    from aerobat.model.fit import FitOptions, fit_model
+    from aerobat.model.io import load_model, save_model
+
+    path = CACHE / f"model-{minutes:g}min-s{seed}-dt{dt:g}.json"
+    if path.exists():
+        return load_model(path)
+    from aerobat.pilot.corpus import corpus
+
+    logs = corpus(minutes, seed)
+    res = fit_model(logs, FitOptions(features="paper", dt=dt))
+    CACHE.mkdir(parents=True, exist_ok=True)
+    save_model(res.model, path)
+    return res.model
+
+
+if __name__ == "__main__":
+    for name in sys.argv[1:] or ["flips", "rolls", "tictoc", "loop"]:
+        t0 = time.perf_counter()
+        if name == "model":
+            crude_model()
+        else:
+            demos(name)
+        print(f"{name}: {time.perf_counter() - t0:.1f} s", flush=True)
