@@ -129,6 +129,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_model_commands(sub)
 
+    from aerobat.pilot.cli import add_commands as add_pilot_commands
+
+    add_pilot_commands(sub)
+
     p_log = sub.add_parser("log", help="inspect and convert flight logs",
                            description="Inspect and convert aerobat flight logs (.npz).")
     log_sub = p_log.add_subparsers(dest="log_command", required=True, metavar="LOGCOMMAND")

@@ -42,6 +42,7 @@ from aerobat.pilot.demonstrate import (
     hover_intended,
     intended_for,
     planner_available,
+    record_streams,
     resample,
 )
 from aerobat.pilot.expert import DEFAULT, PilotConfig, fly
@@ -77,6 +78,8 @@ class CorpusConfig:
     use_planner: bool = True
     plan_cache_dir: str | None = None
     rate_hz: float = 100.0
+    estimator: str = "ekf"
+    x_stream: str = "smoother"
 
     def __post_init__(self) -> None:
         for name in ("segment_s", "min_segment_s", "f_min_hz", "f_max_hz", "max_distance_m",
@@ -195,19 +198,24 @@ def _excitation_length(duration_s: float, dt: float, pilot: PilotConfig) -> int:
     return int(np.ceil(duration_s / ((1.0 - pilot.warp_amplitude_max) * dt))) + 10
 
 
-def corpus(minutes: float, seed: int = 0, config: CorpusConfig | None = None) -> list[FlightLog]:
+def corpus(minutes: float, seed: int = 0, config: CorpusConfig | None = None, *,
+           progress=None) -> list[FlightLog]:
     """A flight corpus of about ``minutes`` min of flight (module docstring), seeded.
 
     Returns one :class:`FlightLog` per segment (source ``"corpus"``; ``x`` the world's state
     estimate, ``u`` the sticks, extras ``x_true``, ``wind``, ``excitation`` (T, 4) the added
     stick signal, ``truth_*``; ``info["corpus"]`` = {kind, index, stick, speed_mps,
     maneuver}). Segment lengths are plan lengths; the pilot's warp changes them slightly.
+    ``x`` and the estimator extras as for demonstrations (``config.estimator``,
+    ``config.x_stream``, :func:`aerobat.pilot.demonstrate.record_streams`);
+    ``progress(done, total)`` is called after each segment.
     """
     config = config or CorpusConfig()
+    demo_cfg = config_to_demo(config)  # validates estimator and x_stream
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed: expected an int >= 0, got {seed!r}")
     sched = segment_schedule(minutes, config)
-    world = _make_world(config_to_demo(config), config.segment_s)
+    world = _make_world(demo_cfg, config.segment_s)
     dt = world.config.dt
     use_plans = config.use_planner and planner_available()
     n_fwd = n_aero = 0
@@ -268,7 +276,9 @@ def corpus(minutes: float, seed: int = 0, config: CorpusConfig | None = None) ->
         info["corpus"] = desc
         info["corpus_seed"] = int(seed)
         log = dataclasses.replace(log, extras=ex, info=info)
-        logs.append(resample(log, config.rate_hz))
+        logs.append(resample(record_streams(log, config.x_stream), config.rate_hz))
+        if progress is not None:
+            progress(idx + 1, len(sched))
     return logs
 
 
@@ -277,7 +287,8 @@ def config_to_demo(config: CorpusConfig):
     from aerobat.pilot.demonstrate import DemoConfig
 
     return DemoConfig(pilot=config.pilot, wind=config.wind, estimate=config.estimate,
-                      rate_hz=config.rate_hz)
+                      rate_hz=config.rate_hz, estimator=config.estimator,
+                      x_stream=config.x_stream)
 
 
 def write_corpus(logs, out_dir) -> list[Path]:
@@ -297,6 +308,6 @@ def write_corpus(logs, out_dir) -> list[Path]:
 
 
 def corpus_to_dir(minutes: float, seed: int, out_dir,
-                  config: CorpusConfig | None = None) -> list[Path]:
+                  config: CorpusConfig | None = None, *, progress=None) -> list[Path]:
     """The CLI's ``aerobat corpus --minutes M --seed S --out DIR``."""
-    return write_corpus(corpus(minutes, seed, config), out_dir)
+    return write_corpus(corpus(minutes, seed, config, progress=progress), out_dir)

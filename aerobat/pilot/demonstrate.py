@@ -10,11 +10,17 @@ Seeding: ``SeedSequence(seed)`` is spawned into one child per demonstration; eac
 is spawned again into the pilot's generator and the world's seed (wind, estimate
 noise). Demonstration ``i`` depends only on ``(seed, i)`` and the configuration.
 
-What a log records (see :class:`aerobat.pilot.expert.PilotFlight`): ``x`` the state
-estimate (for now the world's default estimate model, :mod:`aerobat.sim.estimate_noise`;
-pass ``record=`` to substitute the estimation stage's smoother output), ``u`` the
-pilot's sticks, extras ``x_true``, ``wind`` and the evaluation-only ``truth_*`` streams,
-``info["truth"]`` (time warp amplitude, rotation errors, phases) and ``info["pilot"]``.
+What a log records (see :class:`aerobat.pilot.expert.PilotFlight`), with the default
+``DemoConfig(estimator="ekf", x_stream="smoother")``: ``x`` the post-flight RTS smoother's
+13-state (the world's sensors run through :func:`aerobat.estimation.estimate_flight`, as the
+paper's logs were), extras ``x_filter`` (T, 13) the onboard EKF's real-time estimate (what
+the pilot's world reported in flight), ``P_filter_diag`` / ``P_smoother_diag`` (T, 12)
+variances, the raw sensor streams ``imu.*`` / ``vision.*``, ``u`` the pilot's sticks,
+``x_true``, ``wind`` and the evaluation-only ``truth_*`` streams (``truth_tau_s`` the
+pilot's plan clock, ``truth_drift_m`` the drift of its position target), ``info["truth"]``
+(time-warp amplitude, rotation errors, phases), ``info["pilot"]`` and ``info["x_stream"]``.
+``x_stream="filter"`` keeps the EKF stream as ``x``; ``estimator="noise"`` / ``"perfect"``
+record the world's fast estimate model or the truth (no sensors, no smoother).
 """
 
 from __future__ import annotations
@@ -42,13 +48,19 @@ from aerobat.sim.wind import WindConfig
 __all__ = ["DEFAULT_WIND", "DemoConfig", "Deviation", "demonstrations", "write_demonstrations",
            "demonstrate_to_dir", "intended_for", "hover_intended", "forward_intended",
            "intended_from_sticks", "default_plan_cache", "deviation", "dtw_path",
-           "planner_available", "resample"]
+           "planner_available", "resample", "record_streams", "EVALUATION_DIR",
+           "deviation_table", "markdown_table"]
 
 START_POSITION = (0.0, 0.0, -25.0)
 """Default start of a demonstration, m NED (25 m above the ground plane)."""
 
 DEFAULT_WIND = WindConfig(steady_mps=(1.0, 0.5, 0.0), turbulence=0.3, altitude_m=25.0)
 """Default demonstration weather: 1.1 m/s steady breeze and 0.3 m/s rms Dryden turbulence."""
+
+ESTIMATORS = ("ekf", "noise", "perfect")
+"""Choices of ``DemoConfig.estimator`` (the world's, :class:`aerobat.sim.world.WorldConfig`)."""
+X_STREAMS = ("smoother", "filter")
+"""Choices of ``DemoConfig.x_stream``."""
 
 Recorder = Callable[[FlightLog], FlightLog]
 """Hook for the estimation stage: maps the world's log to the log to record."""
@@ -59,14 +71,19 @@ class DemoConfig:
     """Everything but the seed that defines a set of demonstrations.
 
     ``pilot`` the :class:`PilotConfig`; ``wind`` the world's :class:`WindConfig`;
-    ``estimate`` the world's estimate-noise model (None: the truth); ``rate_hz`` the log
-    rate, Hz (the world runs at 100 Hz; other rates must divide 100 and are decimated).
+    ``estimator`` the world's estimator (``"ekf"``: sensors + onboard EKF + post-flight
+    smoother; ``"noise"``: the fast model ``estimate``, None = the truth; ``"perfect"``);
+    ``x_stream`` what the log's ``x`` is with the EKF (``"smoother"`` or ``"filter"``, the
+    other kept as an extra); ``rate_hz`` the log rate, Hz (the world runs at 100 Hz; other
+    rates must divide 100 and are decimated).
     """
 
     pilot: PilotConfig = DEFAULT
     wind: WindConfig = DEFAULT_WIND
     estimate: EstimateNoiseConfig | None = field(default_factory=EstimateNoiseConfig)
     rate_hz: float = 100.0
+    estimator: str = "ekf"
+    x_stream: str = "smoother"
 
     def __post_init__(self) -> None:
         if not isinstance(self.pilot, PilotConfig):
@@ -76,23 +93,32 @@ class DemoConfig:
         m = 100.0 / r if r > 0 else 0.0
         if not (np.isfinite(r) and r > 0 and abs(m - round(m)) < 1e-9 and m >= 1):
             raise ValueError(f"DemoConfig.rate_hz: {self.rate_hz} Hz must divide 100 Hz")
+        if self.estimator not in ESTIMATORS:
+            raise ValueError(f"DemoConfig.estimator: {self.estimator!r}, expected one of "
+                             f"{', '.join(ESTIMATORS)}")
+        if self.x_stream not in X_STREAMS:
+            raise ValueError(f"DemoConfig.x_stream: {self.x_stream!r}, expected one of "
+                             f"{', '.join(X_STREAMS)}")
 
     def to_dict(self) -> dict:
         return {"pilot": self.pilot.to_dict(), "wind": self.wind.to_dict(),
                 "estimate": None if self.estimate is None else self.estimate.to_dict(),
-                "rate_hz": float(self.rate_hz)}
+                "rate_hz": float(self.rate_hz), "estimator": self.estimator,
+                "x_stream": self.x_stream}
 
     @classmethod
     def from_dict(cls, d: dict) -> DemoConfig:
         """Inverse of :meth:`to_dict`; unknown keys raise ValueError."""
-        unknown = sorted(set(d) - {"pilot", "wind", "estimate", "rate_hz"})
+        unknown = sorted(set(d) - {"pilot", "wind", "estimate", "rate_hz", "estimator",
+                                   "x_stream"})
         if unknown:
             raise ValueError(f"DemoConfig: unknown key(s) {unknown}")
         est = d.get("estimate", EstimateNoiseConfig().to_dict())
         return cls(pilot=PilotConfig.from_dict(d.get("pilot", {})),
                    wind=WindConfig.from_dict(d["wind"]) if "wind" in d else DEFAULT_WIND,
                    estimate=None if est is None else EstimateNoiseConfig.from_dict(est),
-                   rate_hz=d.get("rate_hz", 100.0))
+                   rate_hz=d.get("rate_hz", 100.0), estimator=d.get("estimator", "ekf"),
+                   x_stream=d.get("x_stream", "smoother"))
 
 
 # --------------------------------------------------------------------------------------
@@ -171,20 +197,25 @@ def default_plan_cache() -> Path:
     return Path(env) if env else Path.home() / ".cache" / "aerobat" / "plans"
 
 
-def intended_for(maneuver: str, rate_hz: float = 100.0,
+def intended_for(maneuver: str, rate_hz: float | None = None,
                  cache_dir=None) -> IntendedTrajectory:
-    """The intended trajectory of a library maneuver, from the planner's cache
-    (:func:`aerobat.pilot.planner.plan_cached` in ``cache_dir``, default
-    :func:`default_plan_cache`); without the planner only ``"hover"`` (trimmed,
-    :func:`hover_intended`) is available."""
+    """The intended trajectory of a library maneuver at the planner's rate ``rate_hz``
+    (default the planner's, 50 Hz): the plan shipped with the package
+    (:mod:`aerobat.pilot.shipped`) if its cache key is the current one, else the planner's
+    cache (:func:`aerobat.pilot.planner.plan_cached` in ``cache_dir``, default
+    :func:`default_plan_cache`; planned on a miss, minutes for an aerobatic maneuver);
+    without the planner only ``"hover"`` (trimmed, :func:`hover_intended`) is available."""
     if planner_available():
-        from aerobat.pilot import planner
+        from aerobat.pilot import planner, shipped
 
+        traj = shipped.load_current(maneuver, rate_hz=rate_hz)
+        if traj is not None:
+            return traj
         return planner.plan_cached(maneuver, cache_dir or default_plan_cache(), rate_hz=rate_hz)
     if maneuver == "hover":
         from aerobat import maneuvers as M
 
-        return hover_intended(M.get("hover").duration, rate_hz)
+        return hover_intended(M.get("hover").duration, rate_hz or 100.0)
     raise ValueError(f"maneuver: {maneuver!r} needs the planner (aerobat.pilot.planner), "
                      "which is not installed; available without it: 'hover'")
 
@@ -209,7 +240,7 @@ def resample(log: FlightLog, rate_hz: float) -> FlightLog:
 def _make_world(config: DemoConfig, duration_s: float):
     from aerobat.sim.world import World, WorldConfig
 
-    wc = WorldConfig(wind=config.wind, estimate=config.estimate,
+    wc = WorldConfig(wind=config.wind, estimate=config.estimate, estimator=config.estimator,
                      max_duration_s=max(60.0, 2.0 * duration_s + 10.0))
     return World(wc, seed=0)
 
@@ -224,16 +255,41 @@ def _child_seeds(seed: int, n: int):
     return out
 
 
+def record_streams(log: FlightLog, x_stream: str = "smoother") -> FlightLog:
+    """The log to record from a world log: with the EKF's smoother stream present and
+    ``x_stream="smoother"``, ``x`` becomes ``extras["x_smoother"]`` and the onboard
+    filter's stream moves to ``extras["x_filter"]``; otherwise ``x`` stays (filter,
+    noise model or truth). ``info["x_stream"]`` names what ``x`` is."""
+    ex = dict(log.extras)
+    info = dict(log.info)
+    if x_stream == "smoother" and "x_smoother" in ex:
+        ex["x_filter"] = np.asarray(log.x)
+        x = ex.pop("x_smoother")
+        info["x_stream"] = "smoother"
+        return dataclasses.replace(log, x=x, extras=ex, info=info)
+    if "x_smoother" in ex or info.get("estimator") == "ekf":
+        info["x_stream"] = "filter"
+    else:
+        info["x_stream"] = str(info.get("estimator", "unknown"))
+    return dataclasses.replace(log, info=info)
+
+
+Progress = Callable[[int, int], None]
+"""Progress hook ``progress(done, total)``, called after each flight."""
+
+
 def demonstrations(maneuver: str | IntendedTrajectory, n: int = 5, seed: int = 0,
                    config: DemoConfig | None = None, *,
-                   record: Recorder | None = None) -> list[FlightLog]:
+                   record: Recorder | None = None,
+                   progress: Progress | None = None) -> list[FlightLog]:
     """``n`` demonstrations of ``maneuver`` (a library name, see :func:`intended_for`, or an
     :class:`IntendedTrajectory`) flown by the synthetic expert, seeded from ``seed``.
 
     Each is a :class:`FlightLog` at ``config.rate_hz`` (source ``"pilot"``, seed = the
     world seed of that flight; ``info["demo_index"]``, ``info["demo_seed"]``). A
     demonstration that crashes is kept, marked ``info["truth"]["completed"] = False``.
-    ``record`` (optional) post-processes each world log (the estimation-stage hook).
+    ``x`` per ``config.x_stream`` (:func:`record_streams`); ``record`` (optional)
+    post-processes each log (the estimation-stage hook); ``progress(i + 1, n)`` after each.
     """
     config = config or DemoConfig()
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
@@ -252,27 +308,42 @@ def demonstrations(maneuver: str | IntendedTrajectory, n: int = 5, seed: int = 0
         info = dict(log.info)
         info.update(demo_index=i, demo_seed=int(seed), config=config.to_dict())
         log = dataclasses.replace(log, info=info)
-        log = resample(log, config.rate_hz)
+        log = resample(record_streams(log, config.x_stream), config.rate_hz)
         if record is not None:
             log = record(log)
         logs.append(log)
+        if progress is not None:
+            progress(i + 1, n)
     return logs
+
+
+EVALUATION_DIR = "evaluation_only"
+"""Sub-folder of a demonstrations folder holding the pilot's ground truth (``intended.npz``):
+for evaluation code only, never an input of the learning side."""
 
 
 def write_demonstrations(logs: Sequence[FlightLog], out_dir, *,
                          intended: IntendedTrajectory | None = None) -> list[Path]:
-    """Write ``demo_000.npz`` … (flight logs), ``intended.npz`` (ground truth, if given)
-    and ``manifest.json`` into ``out_dir`` (created), each atomically; returns the paths."""
+    """Write ``demo_000.npz`` … (flight logs), ``manifest.json`` and, if given, the intended
+    trajectory (ground truth) as ``evaluation_only/intended.npz`` into ``out_dir``
+    (created), each atomically; returns the paths. The logs' metadata also carry the
+    pilot's true warp and drift (``extras["truth_*"]``, ``info["truth"]``): evaluation only.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = [save(log, out / f"demo_{i:03d}.npz") for i, log in enumerate(logs)]
+    rel = f"{EVALUATION_DIR}/intended.npz"
     if intended is not None:
-        paths.append(intended_io.save(intended, out / "intended.npz"))
+        (out / EVALUATION_DIR).mkdir(exist_ok=True)
+        paths.append(intended_io.save(intended, out / rel))
     manifest = {
         "format": "aerobat.demonstrations/1",
         "maneuver": logs[0].maneuver if logs else "",
         "demonstrations": [p.name for p in paths if p.name.startswith("demo_")],
-        "intended": "intended.npz" if intended is not None else None,
+        "intended": rel if intended is not None else None,
+        "note": "x is the recorded state estimate; x_true, truth_* and the intended "
+                "trajectory are ground truth for evaluation only",
+        "x_stream": logs[0].info.get("x_stream", "") if logs else "",
         "durations_s": [float(lg.duration) for lg in logs],
         "completed": [bool(lg.info.get("truth", {}).get("completed", True)) for lg in logs],
     }
@@ -281,10 +352,11 @@ def write_demonstrations(logs: Sequence[FlightLog], out_dir, *,
 
 
 def demonstrate_to_dir(maneuver: str, n: int, seed: int, out_dir,
-                       config: DemoConfig | None = None) -> list[Path]:
+                       config: DemoConfig | None = None, *,
+                       progress: Progress | None = None) -> list[Path]:
     """The CLI's ``aerobat demonstrate MANEUVER --n N --seed S --out DIR``."""
     intended = intended_for(maneuver)
-    logs = demonstrations(intended, n, seed, config)
+    logs = demonstrations(intended, n, seed, config, progress=progress)
     logs = [dataclasses.replace(lg, maneuver=maneuver) for lg in logs]
     return write_demonstrations(logs, out_dir, intended=intended)
 

@@ -10,8 +10,9 @@ How the pilot flies an :class:`~aerobat.pilot.intended.IntendedTrajectory`
 1. **Time warp** (:mod:`aerobat.pilot.timewarp`): the pilot's own clock
    ``tau(t)``, smooth, monotone, locally 10-25 % fast or slow.
 2. **Feed-forward**: the intended sticks played at ``tau(t)`` (linear
-   interpolation between plan samples): ``u_ff(t) = u_plan(tau(t))``. This is
-   the "learned stick pattern" of a skilled pilot.
+   interpolation between plan samples, each placed at the middle of the world steps it
+   is held for): ``u_ff(t) = u_plan(tau(t))``. This is the "learned stick pattern" of a
+   skilled pilot.
 3. **Over/under-rotation**: in each aerobatic phase, with probability
    ``rotation_error_prob``, the rotation part of the feed-forward (cyclic and
    tail sticks, relative to the hover-trim sticks) is scaled by a factor
@@ -366,6 +367,10 @@ def fly(intended: IntendedTrajectory, world, rng: np.random.Generator,
     Kplan = np.ascontiguousarray(intended.K[:, :, :12]) * c.plan_gain_scale  # rigid columns
     alpha = c.plan_gain_weight if np.any(Kplan != 0.0) else 0.0
     dt_plan = intended.dt
+    # the plan holds u[k] over [t_k, t_k+1) (one plan step = several world steps): the pilot's
+    # smooth stick pattern places u[k] mid-way through its world steps, so its mean over
+    # the hold equals u[k] to second order (0 when plan and world rates agree)
+    u_shift = 0.5 * max(0.0, dt_plan - dt)
     if excitation is not None:
         excitation = np.asarray(excitation, float)
         if excitation.ndim != 2 or excitation.shape[1] != 4:
@@ -387,7 +392,7 @@ def fly(intended: IntendedTrajectory, world, rng: np.random.Generator,
     speed = 1.0
     while True:
         tk = tau[k]
-        w_aero[k], r_t[k] = _plan_at(t_plan, X, U, w_plan, r_plan, tk, xr, uf)
+        w_aero[k], r_t[k] = _plan_at(t_plan, X, U, w_plan, r_plan, tk, u_shift, xr, uf)
         xr[0:3] += drift[k]
         xr[7:13] *= speed  # the warped plan's own kinematics (chain rule)
         diff = state_difference(xr, world.true_state())
@@ -468,10 +473,10 @@ def p_noise_w(n: np.ndarray, q: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def _plan_at(t, X, U, w, r, tau, xr, uf):
+def _plan_at(t, X, U, w, r, tau, shift, xr, uf):
     """Plan state (13,) into ``xr`` and sticks (4,) into ``uf`` at plan time ``tau`` (linear;
-    nlerp in the quaternion; sticks linear between their sample times); returns the
-    aerobatic weight and rotation scale there."""
+    nlerp in the quaternion; sticks linear between their sample times shifted by ``shift``
+    s); returns the aerobatic weight and rotation scale there."""
     n = t.shape[0]
     if tau <= t[0]:
         i, f = 0, 0.0
@@ -493,17 +498,20 @@ def _plan_at(t, X, U, w, r, tau, xr, uf):
     nq = np.sqrt(nq)
     for m in range(3, 7):
         xr[m] /= nq
-    # sticks: u[k] at t[k], k < n - 1, held after the last
+    # sticks: u[k] placed at t[k] + shift, k < n - 1, linear between, held outside
     nu = U.shape[0]
-    tu = tau
+    tu = tau - shift
     if tu >= t[nu - 1]:
         for m in range(4):
             uf[m] = U[nu - 1, m]
+    elif tu <= t[0] or nu < 2:
+        for m in range(4):
+            uf[m] = U[0, m]
     else:
-        iu = i if i < nu - 1 else nu - 2
+        iu = np.searchsorted(t, tu, side="right") - 1
+        if iu > nu - 2:
+            iu = nu - 2
         fu = (tu - t[iu]) / (t[iu + 1] - t[iu])
-        if fu < 0.0:
-            fu = 0.0
         for m in range(4):
             uf[m] = (1.0 - fu) * U[iu, m] + fu * U[iu + 1, m]
     return (1.0 - f) * w[i] + f * w[i + 1], (1.0 - f) * r[i] + f * r[i + 1]

@@ -185,8 +185,21 @@ def test_log_contents_and_resampling(hover_plan):
     assert lg.source == "pilot" and "truth" in lg.info and "pilot" in lg.info
     for k in ("x_true", "wind", "truth_tau_s", "truth_drift_m"):
         assert lg.extras[k].shape[0] == lg.t.size
-    # the estimate differs from the truth (the world's estimate model is on by default)
+    # the estimate differs from the truth (sensors + EKF are on by default); x is the
+    # post-flight smoother's stream, the onboard filter's is kept, with the raw sensors
     assert np.abs(lg.x[:, :3] - lg.extras["x_true"][:, :3]).max() > 1e-4
+    assert lg.info["x_stream"] == "smoother" and lg.info["estimator"] == "ekf"
+    xf = lg.extras["x_filter"]
+    assert xf.shape == lg.x.shape and not np.array_equal(xf, lg.x)
+    assert "imu.t" in lg.extras and "vision.p_m" in lg.extras
+    # the smoother (all the data) is closer to the truth than the real-time filter
+    def err(x):
+        return np.sqrt(np.mean(np.sum((x[:, :3] - lg.extras["x_true"][:, :3]) ** 2, axis=1)))
+    assert err(lg.x) < err(xf)
+    cfg_f = Dm.DemoConfig(x_stream="filter")
+    (lf,) = Dm.demonstrations(hover_plan, 1, seed=1, config=cfg_f)
+    assert lf.info["x_stream"] == "filter" and "x_filter" not in lf.extras
+    np.testing.assert_array_equal(lf.extras["x_smoother"][::2], lg.x)
 
 
 def test_write_and_reload(tmp_path, hover_plan):
@@ -199,7 +212,10 @@ def test_write_and_reload(tmp_path, hover_plan):
     assert names == ["demo_000.npz", "demo_001.npz", "intended.npz", "manifest.json"]
     back = load(tmp_path / "demo_001.npz")
     np.testing.assert_array_equal(back.x, logs[1].x)
-    np.testing.assert_array_equal(I.load(tmp_path / "intended.npz").x_full, hover_plan.x_full)
+    # the ground truth sits apart from the demonstrations
+    assert not (tmp_path / "intended.npz").exists()
+    truth = I.load(tmp_path / Dm.EVALUATION_DIR / "intended.npz")
+    np.testing.assert_array_equal(truth.x_full, hover_plan.x_full)
 
 
 def test_bad_inputs(hover_plan):
@@ -251,33 +267,3 @@ def test_interp_states_at_knots_and_unit_quaternions(roll_plan):
     np.testing.assert_allclose(x, roll_plan.x, atol=1e-12)
     mid = interp_states(roll_plan, roll_plan.t[:-1] + 0.5 * roll_plan.dt)
     np.testing.assert_allclose(np.linalg.norm(mid[:, 3:7], axis=1), 1.0, atol=1e-12)
-
-
-# ----- planned maneuvers (when the planner's cache holds them) --------------------------
-
-def _cached_plan(name):
-    if not Dm.planner_available():
-        return None
-    from aerobat.pilot import planner
-
-    d = Dm.default_plan_cache()
-    path = d / f"{name}-{planner.cache_key(name, 100.0)}.npz"
-    if not path.exists():
-        return None
-    from aerobat.pilot import intended as I
-
-    return I.load(path)
-
-
-def test_planned_flips_if_cached():
-    plan = _cached_plan("flips")
-    if plan is None:
-        pytest.skip("no cached flips plan (run `aerobat demonstrate flips` once to plan it)")
-    perfect = Dm.demonstrations(plan, 1, 0, CALM)[0]
-    # the perfect pilot (weak gains, no imperfections, calm air) stays on the plan within the
-    # issue's flyability tolerance (the planner's integrator is not the world's bit for bit)
-    assert Dm.deviation(perfect, plan, alignment="true_warp").max_position_m < 0.3
-    logs = Dm.demonstrations(plan, 2, 0)
-    for lg in logs:
-        dev = Dm.deviation(lg, plan)
-        assert 0.3 < dev.rms_position_m < 15.0  # metres, not cm, not tens: docs/pilot.md

@@ -1,0 +1,203 @@
+"""Command-line commands of the pilot stage: ``demonstrate`` and ``corpus``.
+
+:func:`add_commands` registers both on an ``argparse`` subparsers object; each sets
+``func`` to its handler ``handler(args) -> int``. Bad input raises :class:`ValueError`
+with one line listing the valid choices, which the ``aerobat`` entry point prints and
+turns into exit status 2. Long work shows a rich progress bar on stderr.
+
+::
+
+    aerobat demonstrate MANEUVER [--n 5] [--seed 0] --out DIR [--rate HZ]
+        [--wind N E D] [--turbulence SIGMA] [--estimator ekf|noise|perfect]
+        [--x-stream smoother|filter]
+    aerobat corpus --minutes M [--seed 0] --out DIR [--rate HZ] [--wind N E D]
+        [--turbulence SIGMA] [--segment-s S]
+
+``demonstrate`` writes ``DIR/demo_000.npz`` … (flight logs: ``x`` the smoother stream,
+extras ``x_filter``, the raw ``imu.*`` / ``vision.*`` sensors, the truth streams
+``x_true`` and ``truth_tau_s`` / ``truth_drift_m`` (the pilot's true warp and drift),
+``info["truth"]``), ``DIR/manifest.json`` and, apart, the ground truth of the intent
+``DIR/evaluation_only/intended.npz`` (for evaluation code only).
+``corpus`` writes ``DIR/segment_000.npz`` … and ``DIR/manifest.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+
+import numpy as np
+
+__all__ = ["add_commands", "cmd_demonstrate", "cmd_corpus", "valid_rates"]
+
+
+def valid_rates() -> list[int]:
+    """Log rates (Hz) a demonstration can be written at: the divisors of the world's 100 Hz."""
+    return [r for r in range(100, 0, -1) if 100 % r == 0]
+
+
+def _rate(value: float) -> float:
+    ok = valid_rates()
+    if not (np.isfinite(value) and value > 0 and abs(100.0 / value - round(100.0 / value)) < 1e-9):
+        raise ValueError(f"--rate: {value:g} Hz is not a divisor of the world's 100 Hz; "
+                         f"valid: {', '.join(map(str, ok))}")
+    return float(value)
+
+
+def _wind(args):
+    from aerobat.sim.wind import WindConfig
+
+    if not np.all(np.isfinite(args.wind)):
+        raise ValueError(f"--wind: expected three finite numbers (m/s N E D), got {args.wind}")
+    if not (np.isfinite(args.turbulence) and args.turbulence >= 0):
+        raise ValueError(f"--turbulence: must be a finite sigma >= 0 m/s, got {args.turbulence}")
+    from aerobat.pilot.demonstrate import DEFAULT_WIND
+
+    return WindConfig(steady_mps=tuple(float(v) for v in args.wind),
+                      turbulence=float(args.turbulence), altitude_m=DEFAULT_WIND.altitude_m)
+
+
+def _seed(value: int) -> int:
+    if value < 0:
+        raise ValueError(f"--seed: expected an int >= 0, got {value}")
+    return int(value)
+
+
+@contextlib.contextmanager
+def _progress(description: str, total: int):
+    """A rich progress bar on stderr; yields ``update(done, total)``."""
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        SpinnerColumn,
+        TextColumn,
+        TimeElapsedColumn,
+    )
+
+    console = Console(stderr=True)
+    with Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
+                  MofNCompleteColumn(), TimeElapsedColumn(), console=console,
+                  transient=False, disable=not console.is_terminal) as bar:
+        task = bar.add_task(description, total=total)
+
+        def update(done: int, tot: int) -> None:
+            bar.update(task, completed=done, total=tot)
+
+        yield update
+
+
+def _intended(name: str):
+    """The intended trajectory, with a spinner while it is planned (cache miss)."""
+    from rich.console import Console
+
+    from aerobat.pilot import shipped
+    from aerobat.pilot.demonstrate import intended_for
+
+    if shipped.load_current(name) is not None:
+        return intended_for(name)
+    console = Console(stderr=True)
+    with console.status(f"planning the intended trajectory of {name} (not shipped; cached "
+                        "after the first time) ..."):
+        return intended_for(name)
+
+
+def cmd_demonstrate(args: argparse.Namespace) -> int:
+    from aerobat import maneuvers as M
+    from aerobat.pilot.demonstrate import (
+        ESTIMATORS,
+        X_STREAMS,
+        DemoConfig,
+        demonstrations,
+        write_demonstrations,
+    )
+
+    try:
+        name = M.get(args.maneuver).name
+    except ValueError:
+        raise ValueError(f"unknown maneuver {args.maneuver!r}; valid: "
+                         f"{', '.join(M.MANEUVERS)}") from None
+    if args.n < 1:
+        raise ValueError(f"--n: expected a number of demonstrations >= 1, got {args.n}")
+    if args.estimator not in ESTIMATORS:
+        raise ValueError(f"--estimator: {args.estimator!r}; valid: {', '.join(ESTIMATORS)}")
+    if args.x_stream not in X_STREAMS:
+        raise ValueError(f"--x-stream: {args.x_stream!r}; valid: {', '.join(X_STREAMS)}")
+    config = DemoConfig(wind=_wind(args), rate_hz=_rate(args.rate), estimator=args.estimator,
+                        x_stream=args.x_stream)
+    seed = _seed(args.seed)
+    intended = _intended(name)
+    with _progress(f"demonstrations of {name}", args.n) as update:
+        logs = demonstrations(intended, args.n, seed, config, progress=update)
+    import dataclasses
+
+    logs = [dataclasses.replace(lg, maneuver=name) for lg in logs]
+    paths = write_demonstrations(logs, args.out, intended=intended)
+    crashed = sum(not lg.info["truth"]["completed"] for lg in logs)
+    print(f"{len(logs)} demonstrations of {name} ({', '.join(f'{lg.duration:.1f}' for lg in logs)}"
+          f" s; {crashed} ended early) written to {args.out}/ "
+          f"({len(paths)} files; ground truth in {args.out}/evaluation_only/)")
+    return 0
+
+
+def cmd_corpus(args: argparse.Namespace) -> int:
+    from aerobat.pilot.corpus import CorpusConfig, corpus, segment_schedule, write_corpus
+
+    if not (np.isfinite(args.minutes) and args.minutes > 0):
+        raise ValueError(f"--minutes: must be a positive number of minutes, got {args.minutes}")
+    config = CorpusConfig(wind=_wind(args), rate_hz=_rate(args.rate), segment_s=args.segment_s)
+    seed = _seed(args.seed)
+    n = len(segment_schedule(args.minutes, config))
+    with _progress(f"corpus, {args.minutes:g} min", n) as update:
+        logs = corpus(args.minutes, seed, config, progress=update)
+    write_corpus(logs, args.out)
+    kinds: dict[str, int] = {}
+    for lg in logs:
+        k = lg.info["corpus"]["kind"]
+        kinds[k] = kinds.get(k, 0) + 1
+    total = sum(lg.duration for lg in logs)
+    print(f"corpus of {total / 60:.1f} min in {len(logs)} segments "
+          f"({', '.join(f'{v} {k}' for k, v in kinds.items())}) written to {args.out}/")
+    return 0
+
+
+def _weather_args(p: argparse.ArgumentParser) -> None:
+    from aerobat.pilot.demonstrate import DEFAULT_WIND
+
+    p.add_argument("--wind", type=float, nargs=3, default=tuple(DEFAULT_WIND.steady_mps),
+                   metavar=("N", "E", "D"),
+                   help="steady wind, m/s world NED (default %(default)s)")
+    p.add_argument("--turbulence", type=float, default=DEFAULT_WIND.turbulence,
+                   help="Dryden turbulence sigma, m/s (default %(default)s)")
+    p.add_argument("--rate", type=float, default=100.0,
+                   help="log rate, Hz, a divisor of the world's 100 Hz (default 100)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--out", required=True, help="output folder (created)")
+
+
+def add_commands(subparsers) -> None:
+    """Register ``demonstrate`` and ``corpus`` on ``subparsers``."""
+    p = subparsers.add_parser(
+        "demonstrate", help="fly demonstrations of a maneuver with the synthetic expert",
+        description="The synthetic expert pilot flies MANEUVER N times in the world (wind and "
+        "turbulence on), each seeded; writes the flight logs and, apart, the intended "
+        "trajectory (evaluation only). `aerobat maneuvers` lists the maneuvers.")
+    p.add_argument("maneuver", help="library maneuver name (see `aerobat maneuvers`)")
+    p.add_argument("--n", type=int, default=5, help="number of demonstrations (default 5)")
+    _weather_args(p)
+    p.add_argument("--estimator", default="ekf",
+                   help="world estimator (default ekf: sensors, onboard EKF, smoother)")
+    p.add_argument("--x-stream", default="smoother",
+                   help="which EKF stream is the log's x (default smoother)")
+    p.set_defaults(func=cmd_demonstrate)
+
+    p = subparsers.add_parser(
+        "corpus", help="fly a flight corpus for model learning",
+        description="Hover with each stick swept, forward flight at several speeds and "
+        "aerobatic flight, flown by the synthetic expert (paper section 3).")
+    p.add_argument("--minutes", type=float, required=True, help="corpus length, min")
+    p.add_argument("--segment-s", type=float, default=30.0,
+                   help="segment length, s (default 30)")
+    _weather_args(p)
+    p.set_defaults(func=cmd_corpus)
