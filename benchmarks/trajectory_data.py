@@ -23,8 +23,13 @@ CACHE = Path(os.environ.get("AEROBAT_TRAJ_BENCH",
                             Path.home() / ".cache" / "aerobat" / "trajectory_bench"))
 
 
-def demos(maneuver: str, n: int = 5, seed: int = 0, rate_hz: float = 50.0):
-    """(list[FlightLog], IntendedTrajectory) of ``maneuver``: cached, else flown by the pilot."""
+def demos(maneuver: str, n: int = 5, seed: int = 0, rate_hz: float = 50.0,
+          completed_only: bool = True):
+    """(list[FlightLog], IntendedTrajectory) of ``maneuver``: cached, else flown by the pilot.
+
+    With ``completed_only`` the pilot flies demonstrations 0, 1, 2, ... of ``seed`` (each
+    depends only on (seed, index)) until ``n`` did not crash, at most ``4 n`` flights; the
+    first ``n`` completed ones are returned (fewer if the pilot crashed too often)."""
     from aerobat.logs import load
     from aerobat.pilot import intended as intended_io
     from aerobat.pilot.demonstrate import (
@@ -34,13 +39,25 @@ def demos(maneuver: str, n: int = 5, seed: int = 0, rate_hz: float = 50.0):
         write_demonstrations,
     )
 
-    d = CACHE / "demos" / f"{maneuver}-n{n}-s{seed}-{rate_hz:g}hz"
+    tag = "-completed" if completed_only else ""
+    d = CACHE / "demos" / f"{maneuver}-n{n}-s{seed}-{rate_hz:g}hz{tag}"
     files = sorted(d.glob("demo_*.npz"))
     ip = d / "evaluation_only" / "intended.npz"
-    if len(files) == n and ip.exists():
+    if files and ip.exists() and (d / "manifest.json").exists():
         return [load(f) for f in files], intended_io.load(ip)
     intended = intended_for(maneuver)
-    logs = demonstrations(intended, n, seed, DemoConfig(rate_hz=rate_hz))
+    cfg = DemoConfig(rate_hz=rate_hz)
+    if not completed_only:
+        logs = demonstrations(intended, n, seed, cfg)
+    else:
+        m = n
+        while True:
+            logs = demonstrations(intended, m, seed, cfg)
+            ok = [lg for lg in logs if lg.info.get("truth", {}).get("completed", True)]
+            if len(ok) >= n or m >= 4 * n:
+                logs = ok[:n]
+                break
+            m = min(4 * n, m + n)
     write_demonstrations(logs, d, intended=intended)
     return logs, intended
 

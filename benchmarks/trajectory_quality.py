@@ -3,7 +3,8 @@
 Run: ``python benchmarks/trajectory_quality.py [--quick] [--maneuvers flips rolls tictoc loop]
 [--n 5] [--seed 0]``.
 
-Per maneuver: ``n`` demonstrations by the synthetic pilot at 50 Hz
+Per maneuver: the first ``n`` completed (not crashed) demonstrations by the synthetic pilot
+at 50 Hz (``demo_indices`` in the JSON say which of seed ``seed``'s flights)
 (:func:`aerobat.pilot.demonstrate.demonstrations`, cached by ``benchmarks/trajectory_data.py``;
 the recorded ``x`` is the post-flight smoother's estimate) and a paper-form crude model fitted
 on a pilot corpus (cached under ``~/.cache/aerobat/trajectory_bench/``). Candidates:
@@ -139,7 +140,9 @@ def run_maneuver(name, n, seed, model, options, log=print) -> dict:
     res["best_demo"] = dm[ib]
     res["mean_demo"] = {k: float(np.mean([m[k] for m in dm])) for k in dm[0]}
     pair, vs = alignment_errors(lt, logs, demos, ref_t, ref_x, options.rate_hz)
-    out = {"n_demos": len(logs), "learn_seconds": t_learn, "baselines_seconds": t_base,
+    out = {"n_demos": len(logs),
+           "demo_indices": [int(lg.info.get("demo_index", -1)) for lg in logs],
+           "learn_seconds": t_learn, "baselines_seconds": t_base,
            "iterations": int(lt.iterations), "converged": bool(lt.converged),
            "excluded": int(np.sum(lt.weights <= 0)), "best_demo_index": ib,
            "priors": PRIORS.get(name, []),
