@@ -308,17 +308,52 @@ def _derivatives(xs, us, p, tv, xref, uref, wx, wu, wdu, u_prev0, use_du, Af, Bf
 
 
 @njit(cache=True, fastmath=_FM)
+def _chol_inv(L, Linv, Qinv, n):
+    """Qinv = (L Lᵀ)⁻¹ (leading n block) from the Cholesky factor L; Linv is scratch."""
+    for j in range(n):
+        Linv[j, j] = 1.0 / L[j, j]
+        for i in range(j + 1, n):
+            s = 0.0
+            for k in range(j, i):
+                s -= L[i, k] * Linv[k, j]
+            Linv[i, j] = s / L[i, i]
+    for i in range(n):
+        for j in range(i, n):
+            s = 0.0
+            for k in range(j, n):
+                s += Linv[k, i] * Linv[k, j]
+            Qinv[i, j] = s
+            Qinv[j, i] = s
+
+
+@njit(cache=True, fastmath=_FM)
 def _backward(Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu, second, use_box, use_du,
               k, Knew, knew):
     """One Riccati sweep at regularisation ``mu``: gains into Knew, knew.
 
     Returns (ok, ΔV₁, ΔV₂); ok False when a Cholesky factorisation fails.
+
+    Structure used (z = [δx; u_prev] the augmented state, n = ndx + na): the next
+    augmented state is [A δx + B δu; δu], so with F = [A B] (ndx × (ndx+nu)) and V'
+    partitioned into Vss (ndx×ndx), Vsp (ndx×na), Vpp (na×na), vs, vp:
+    H = Fᵀ Vss F gives Qxx (state block) and the Bᵀ·A / Bᵀ·B parts of Qux and Quu;
+    Y = Fᵀ [Vss Vsp] is formed once from the nonzeros of F (rows of F are sparse for
+    the helicopter: about half its entries are structural zeros); only the upper
+    triangles of the symmetric H and Vxx are computed.
     """
     T = us.shape[0]
     nu = us.shape[1]
     ndx = Af.shape[1]
     na = nu if use_du else 0
     n = ndx + na
+    nz = ndx + nu
+    fv = np.empty((ndx, nz))
+    fc = np.empty((ndx, nz), dtype=np.int64)
+    cnt = np.empty(ndx, dtype=np.int64)
+    Y = np.empty((nz, n))
+    Yt = np.empty((ndx, nz))
+    H = np.empty((nz, nz))
+    g = np.empty(nz)
     Vx = np.empty(n)
     Vxx = np.empty((n, n))
     Qx = np.empty(n)
@@ -328,8 +363,8 @@ def _backward(Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu, second, u
     Quu = np.empty((nu, nu))
     Quur = np.empty((nu, nu))
     L = np.empty((nu, nu))
-    P = np.empty((ndx, ndx))
-    G = np.empty((nu, ndx))
+    Linv = np.empty((nu, nu))
+    Qinv = np.empty((nu, nu))
     kk = np.empty(nu)
     lo = np.empty(nu)
     hi = np.empty(nu)
@@ -353,78 +388,79 @@ def _backward(Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu, second, u
     for t in range(T - 1, -1, -1):
         A = Af[t]
         B = Bf[t]
-        # W = Aᵀ Vxx (A sparse: skip zeros); G = Bᵀ Vxx + Vpx  (row updates)
+        # nonzeros of F = [A B], row by row
+        for r in range(ndx):
+            c = 0
+            for j in range(ndx):
+                v = A[r, j]
+                if v != 0.0:
+                    fv[r, c] = v
+                    fc[r, c] = j
+                    c += 1
+            for j in range(nu):
+                v = B[r, j]
+                if v != 0.0:
+                    fv[r, c] = v
+                    fc[r, c] = ndx + j
+                    c += 1
+            cnt[r] = c
+        # Y = Fᵀ [Vss Vsp] (nz × n);  g = Fᵀ vs
+        for c in range(nz):
+            g[c] = 0.0
+            for j in range(n):
+                Y[c, j] = 0.0
+        for r in range(ndx):
+            vr = Vx[r]
+            for q in range(cnt[r]):
+                c = fc[r, q]
+                f = fv[r, q]
+                g[c] += f * vr
+                for j in range(n):
+                    Y[c, j] += f * Vxx[r, j]
+        # H = Fᵀ Vss F, upper triangle: H[c, d] = Σ_r F[r, c] (Vss F)[r, d], (Vss F)[r, d] = Y[d, r]
+        for r in range(ndx):
+            for d in range(nz):
+                Yt[r, d] = Y[d, r]
+        for c in range(nz):
+            for d in range(c, nz):
+                H[c, d] = 0.0
+        for r in range(ndx):
+            for q in range(cnt[r]):
+                c = fc[r, q]
+                f = fv[r, q]
+                for d in range(c, nz):
+                    H[c, d] += f * Yt[r, d]
+        # Q blocks
         for i in range(ndx):
-            for j in range(ndx):
-                P[i, j] = 0.0
-        for m in range(ndx):
-            for i in range(ndx):
-                a_mi = A[m, i]
-                if a_mi != 0.0:
-                    for j in range(ndx):
-                        P[i, j] += a_mi * Vxx[m, j]
+            Qx[i] = lx[t, i] + g[i]
+            for j in range(i, ndx):
+                v = lxx[t, i, j] + H[i, j]
+                Qxx[i, j] = v
+                Qxx[j, i] = v
+            for j in range(na):
+                Qxx[i, ndx + j] = 0.0
+                Qxx[ndx + j, i] = 0.0
+        for a in range(na):
+            Qx[ndx + a] = lx[t, ndx + a]
+            for b in range(na):
+                Qxx[ndx + a, ndx + b] = 0.0
+            Qxx[ndx + a, ndx + a] = wdu[t, a]
         for a in range(nu):
-            if use_du:
-                for j in range(ndx):
-                    G[a, j] = Vxx[ndx + a, j]
-            else:
-                for j in range(ndx):
-                    G[a, j] = 0.0
-            for i in range(ndx):
-                b_ia = B[i, a]
-                if b_ia != 0.0:
-                    for j in range(ndx):
-                        G[a, j] += b_ia * Vxx[i, j]
-        # Qx = lx + Aᵀ Vx ; Qu = lu + Bᵀ Vx + Vp
-        for j in range(ndx):
-            Qx[j] = lx[t, j]
-        for m in range(ndx):
-            vm = Vx[m]
-            for j in range(ndx):
-                Qx[j] += A[m, j] * vm
-        for i in range(na):
-            Qx[ndx + i] = lx[t, ndx + i]
-        for a in range(nu):
-            s = lu[t, a]
-            for i in range(ndx):
-                s += B[i, a] * Vx[i]
+            s = lu[t, a] + g[ndx + a]
             if use_du:
                 s += Vx[ndx + a]
             Qu[a] = s
-        # Qxx = lxx + (Aᵀ Vxx) A  (aug blocks from the Δu cost only)
-        for i in range(n):
-            for j in range(n):
-                Qxx[i, j] = 0.0
-        for i in range(ndx):
+            # Qux state part: (Bᵀ Vss A)[a, j] = H[j, ndx+a];  + (Vps A)[a, j] = Y[j, ndx+a]
             for j in range(ndx):
-                Qxx[i, j] = lxx[t, i, j]
-            for m in range(ndx):
-                w = P[i, m]
-                for j in range(ndx):
-                    Qxx[i, j] += w * A[m, j]
-        for i in range(na):
-            Qxx[ndx + i, ndx + i] = wdu[t, i]
-        # Qux = G A (state part), -diag(wdu) (aug part)
-        for a in range(nu):
-            for j in range(ndx):
-                Qux[a, j] = 0.0
-            for m in range(ndx):
-                g = G[a, m]
-                for j in range(ndx):
-                    Qux[a, j] += g * A[m, j]
-            for i in range(na):
-                Qux[a, ndx + i] = -wdu[t, a] if i == a else 0.0
-        # Quu = luu + G B + Bᵀ Vxp + Vpp
-        for a in range(nu):
-            for b in range(nu):
-                s = 0.0
-                for m in range(ndx):
-                    s += G[a, m] * B[m, b]
+                Qux[a, j] = H[j, ndx + a] + (Y[j, ndx + a] if use_du else 0.0)
+            for j in range(na):
+                Qux[a, ndx + j] = -wdu[t, a] if j == a else 0.0
+            for b in range(a, nu):
+                s = H[ndx + a, ndx + b]
                 if use_du:
-                    for m in range(ndx):
-                        s += B[m, a] * Vxx[m, ndx + b]
-                    s += Vxx[ndx + a, ndx + b]
+                    s += Y[ndx + b, ndx + a] + Y[ndx + a, ndx + b] + Vxx[ndx + a, ndx + b]
                 Quu[a, b] = s
+                Quu[b, a] = s
             Quu[a, a] += wu[t, a] + (wdu[t, a] if use_du else 0.0)
         if second:
             _hess(xs[t], us[t], t, p, tv, Vx, Qxx, Qux, Quu)
@@ -435,11 +471,12 @@ def _backward(Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu, second, u
         # ---- gains ----
         if not _chol(Quur, L, nu):
             return False, dV1, dV2
+        _chol_inv(L, Linv, Qinv, nu)
         for a in range(nu):
-            bcol[a] = Qu[a]
-        _chol_solve(L, bcol, kk, nu)
-        for a in range(nu):
-            kk[a] = -kk[a]
+            s = 0.0
+            for b in range(nu):
+                s -= Qinv[a, b] * Qu[b]
+            kk[a] = s
         nclamp = 0
         if use_box:
             for a in range(nu):
@@ -447,15 +484,17 @@ def _backward(Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu, second, u
                 hi[a] = ub[t, a] - us[t, a]
                 if kk[a] < lo[a] or kk[a] > hi[a]:
                     nclamp += 1
+        Kt = Knew[t]
+        kt = knew[t]
         if nclamp == 0:
-            for j in range(n):
-                for a in range(nu):
-                    bcol[a] = Qux[a, j]
-                _chol_solve(L, bcol, scol, nu)
-                for a in range(nu):
-                    Knew[t, a, j] = -scol[a]
             for a in range(nu):
-                knew[t, a] = kk[a]
+                kt[a] = kk[a]
+                for j in range(n):
+                    Kt[a, j] = 0.0
+                for b in range(nu):
+                    qi = -Qinv[a, b]
+                    for j in range(n):
+                        Kt[a, j] += qi * Qux[b, j]
         else:
             for a in range(nu):
                 kw[a] = min(hi[a], max(lo[a], k[t, a]))
@@ -463,13 +502,13 @@ def _backward(Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu, second, u
                 return False, dV1, dV2
             nf = 0
             for a in range(nu):
-                knew[t, a] = kw[a]
+                kt[a] = kw[a]
                 if free[a] == 1:
                     fidx[nf] = a
                     nf += 1
             for a in range(nu):
                 for j in range(n):
-                    Knew[t, a, j] = 0.0
+                    Kt[a, j] = 0.0
             if nf > 0:
                 for a in range(nf):
                     for b in range(nf):
@@ -481,10 +520,8 @@ def _backward(Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu, second, u
                         bcol[a] = Qux[fidx[a], j]
                     _chol_solve(Lf, bcol, scol, nf)
                     for a in range(nf):
-                        Knew[t, fidx[a], j] = -scol[a]
+                        Kt[fidx[a], j] = -scol[a]
         # ---- value function (Tassa 2012 form, valid for any K, k) ----
-        kt = knew[t]
-        Kt = Knew[t]
         for a in range(nu):
             s = 0.0
             for b in range(nu):
@@ -497,21 +534,16 @@ def _backward(Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu, second, u
             for a in range(nu):
                 s += Kt[a, j] * (bcol[a] + Qu[a]) + Qux[a, j] * kt[a]
             Vx[j] = s
-        # Vxx = Qxx + Kᵀ Quu K + Kᵀ Qux + Quxᵀ K.  With no clamped stick and
-        # μ = 0, K = −Quu⁻¹Qux makes this exactly Qxx + Quxᵀ K (half the work).
+        # Vxx = Qxx + Kᵀ Quu K + Kᵀ Qux + Quxᵀ K (upper triangle, mirrored).  With no
+        # clamped stick and μ = 0, K = −Quu⁻¹Qux makes this exactly Qxx + Quxᵀ K.
         if nclamp == 0 and mu == 0.0:
             for i in range(n):
-                for j in range(n):
+                for j in range(i, n):
                     Vxx[i, j] = Qxx[i, j]
                 for a in range(nu):
                     qa = Qux[a, i]
-                    for j in range(n):
+                    for j in range(i, n):
                         Vxx[i, j] += qa * Kt[a, j]
-            for i in range(n):
-                for j in range(i + 1, n):
-                    v = 0.5 * (Vxx[i, j] + Vxx[j, i])
-                    Vxx[i, j] = v
-                    Vxx[j, i] = v
         else:
             for a in range(nu):
                 for j in range(n):
@@ -521,15 +553,15 @@ def _backward(Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu, second, u
                     QK[a, j] = s
             for i in range(n):
                 for j in range(i, n):
-                    s = Qxx[i, j]
-                    for a in range(nu):
-                        s += Kt[a, i] * QK[a, j] + Qux[a, i] * Kt[a, j]
-                    Vxx[i, j] = s
-            for i in range(n):
-                for j in range(i + 1, n):
-                    v = 0.5 * (Vxx[i, j] + Vxx[j, i])
-                    Vxx[i, j] = v
-                    Vxx[j, i] = v
+                    Vxx[i, j] = Qxx[i, j]
+                for a in range(nu):
+                    ka = Kt[a, i]
+                    qa = Qux[a, i]
+                    for j in range(i, n):
+                        Vxx[i, j] += ka * QK[a, j] + qa * Kt[a, j]
+        for i in range(n):
+            for j in range(i + 1, n):
+                Vxx[j, i] = Vxx[i, j]
     return True, dV1, dV2
 
 
