@@ -129,6 +129,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_model_commands(sub)
 
+    from aerobat.estimation.cli import add_commands as add_estimation_commands
+    from aerobat.viz.cli import add_commands as add_viz_commands
+
+    add_estimation_commands(sub)
+    add_viz_commands(sub)
+
     from aerobat.pilot.cli import add_commands as add_pilot_commands
 
     add_pilot_commands(sub)

@@ -78,7 +78,8 @@ from numba import njit
 __all__ = ["EkfConfig", "Measurements", "FilterHistory", "FilterResult", "OnlineFilter",
            "run_filter", "initial_covariance", "nominal_from_x13", "x13_from_nominal",
            "NOMINAL_DIM", "ERROR_DIM", "propagate_nominal", "transition_matrix",
-           "mag_jacobian", "camera_jacobian", "propagate_step"]
+           "mag_jacobian", "camera_jacobian", "propagate_step", "extrapolated_estimates",
+           "MAX_EXTRAPOLATION_S"]
 
 NOMINAL_DIM = 16
 ERROR_DIM = 15
@@ -840,10 +841,15 @@ def _check_init(x0, P0):
     return x0, P0
 
 
+MAX_EXTRAPOLATION_S = 0.1
+"""Longest extrapolation (s) of an estimate past its IMU sample (:meth:`OnlineFilter.estimate`)."""
+
+
 def _tau(t: float, t_sample: float) -> float:
     tau = float(t) - t_sample
-    if not (-1e-12 <= tau <= 0.1):
-        raise ValueError(f"t: {t} s must lie within 0.1 s after the IMU sample used "
+    if not (-1e-12 <= tau <= MAX_EXTRAPOLATION_S):
+        raise ValueError(f"t: {t} s must lie within {MAX_EXTRAPOLATION_S} s after the IMU "
+                         f"sample used "
                          f"({t_sample} s)")
     return max(tau, 0.0)
 
@@ -867,6 +873,28 @@ def _extrapolated(x16, P15, gyro, accel, tau, cfg):
     ph = x[10:13] * tau
     _quat_mul_exp4(x[3], x[4], x[5], x[6], ph[0], ph[1], ph[2], out[3:7])
     return out, P
+
+
+def extrapolated_estimates(res: FilterResult, gyro: np.ndarray, accel: np.ndarray,
+                           idx: np.ndarray, tau: np.ndarray,
+                           config: EkfConfig | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Estimates of ``res`` at samples ``idx`` (K,) extrapolated by ``tau`` (K,) s each
+    (0 <= tau <= :data:`MAX_EXTRAPOLATION_S`) with that sample's reading ``gyro[idx]``,
+    ``accel[idx]`` held, exactly as :meth:`OnlineFilter.update_at`. Returns
+    ``(x13 (K, 13), P12 (K, 12, 12))``."""
+    cfg = (config or EkfConfig()).pack()
+    idx = np.asarray(idx, dtype=np.int64)
+    tau = np.asarray(tau, dtype=float)
+    if idx.shape != tau.shape or idx.ndim != 1:
+        raise ValueError(f"idx, tau: expected equal (K,) shapes, got {idx.shape}, {tau.shape}")
+    if tau.size and not (tau.min() >= 0.0 and tau.max() <= MAX_EXTRAPOLATION_S):
+        raise ValueError(f"tau: must lie in [0, {MAX_EXTRAPOLATION_S}] s")
+    X = np.empty((idx.shape[0], 13))
+    C = np.empty((idx.shape[0], 12, 12))
+    for k in range(idx.shape[0]):
+        i = int(idx[k])
+        X[k], C[k] = _extrapolated(res.x[i], res.P[i], gyro[i], accel[i], float(tau[k]), cfg)
+    return X, C
 
 
 class OnlineFilter:
@@ -979,10 +1007,13 @@ class OnlineFilter:
                   t_out: np.ndarray) -> tuple[FilterResult, np.ndarray, np.ndarray]:
         """:meth:`update`, then the onboard estimates at times ``t_out`` (K,) s.
 
-        Each is the latest IMU sample at or before ``t`` (this segment's or the
-        previous one's), extrapolated to ``t`` as in :meth:`estimate` -- e.g. the
-        World's simulation knots inside the segment.  Returns ``(result,
-        x13 (K, 13), P12 (K, 12, 12))``."""
+        Each is the latest IMU sample strictly before ``t`` (this segment's or the
+        previous one's; at ``t`` itself only for the flight's first sample), extrapolated
+        to ``t`` as in :meth:`estimate` -- e.g. the World's simulation knots inside the
+        segment. Strictly before: a sample falling exactly on a knot reads the sticks
+        applied from that knot on, so the world delivers it with the next segment; the
+        rule makes the estimate at a knot independent of how the flight is segmented.
+        Returns ``(result, x13 (K, 13), P12 (K, 12, 12))``."""
         prev = (self._last_t, self._last_x, self._last_P, self._last_gyro, self._last_accel)
         res = self.update(meas)
         t_out = np.atleast_1d(np.asarray(t_out, dtype=float))
@@ -990,7 +1021,9 @@ class OnlineFilter:
         X = np.empty((t_out.shape[0], 13))
         C = np.empty((t_out.shape[0], 12, 12))
         for k, t in enumerate(t_out):
-            i = int(np.searchsorted(res.t, t, side="right")) - 1
+            i = int(np.searchsorted(res.t, t, side="left")) - 1
+            if i < 0 and math.isnan(prev[0]) and res.t.shape[0] and t == res.t[0]:
+                i = 0
             if i >= 0:
                 X[k], C[k] = _extrapolated(res.x[i], res.P[i], g[i], acc[i],
                                            _tau(t, float(res.t[i])), self._cfg)

@@ -3,7 +3,9 @@
 Learning side (no ``aerobat.sim``).  :func:`estimate_flight` is what a log
 re-estimation (``aerobat estimate LOG``) or the World's end-of-flight export
 needs: the onboard filter stream (causal: at a log time ``t`` the estimate of
-the latest IMU sample ``<= t``) and the post-flight smoother stream
+the latest IMU sample ``< t`` extrapolated to ``t`` with that sample's reading held,
+exactly what :meth:`OnlineFilter.update_at` gives the World's controller at its
+simulation knots) and the post-flight smoother stream
 (interpolated), both with covariances, plus :func:`log_extras` naming them as
 FlightLog extras.  :func:`align_initial_state` gives a starting state from the
 first second of data (TRIAD on the mean accelerometer and magnetometer
@@ -18,9 +20,11 @@ from typing import NamedTuple
 import numpy as np
 
 from aerobat.estimation.ekf import (
+    MAX_EXTRAPOLATION_S,
     EkfConfig,
     FilterResult,
     Measurements,
+    extrapolated_estimates,
     nominal_from_x13,
     run_filter,
 )
@@ -34,7 +38,8 @@ __all__ = ["LogEstimates", "estimate_flight", "log_extras", "align_initial_state
 class LogEstimates(NamedTuple):
     """Estimates at the log times ``t`` (T,) s.
 
-    ``x_filter`` (T, 13) onboard filter (causal), ``P_filter`` (T, 12, 12);
+    ``x_filter`` (T, 13) onboard filter (causal: the latest IMU sample strictly before
+    each log time, extrapolated to it as the onboard filter does), ``P_filter`` (T, 12, 12);
     ``x_smoother`` (T, 13), ``P_smoother`` (T, 12, 12) (covariances of the error
     ``[δp, δθ, δv, δω]`` of the nearest IMU sample); ``filter`` / ``smoother``
     the full IMU-rate results.
@@ -49,9 +54,11 @@ class LogEstimates(NamedTuple):
     smoother: SmootherResult
 
 
-def causal_index(t_query: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Index of the latest sample of ``t`` (N,) at or before each ``t_query`` (clamped to 0)."""
-    return np.clip(np.searchsorted(t, t_query, side="right") - 1, 0, len(t) - 1)
+def causal_index(t_query: np.ndarray, t: np.ndarray, strict: bool = False) -> np.ndarray:
+    """Index of the latest sample of ``t`` (N,) at or before each ``t_query`` (strictly
+    before with ``strict``; clamped to 0)."""
+    side = "left" if strict else "right"
+    return np.clip(np.searchsorted(t, t_query, side=side) - 1, 0, len(t) - 1)
 
 
 def align_initial_state(meas: Measurements, duration_s: float = 1.0,
@@ -97,6 +104,8 @@ def estimate_flight(meas: Measurements, t_log: np.ndarray, x0: np.ndarray | None
     ``meas`` the sensor streams, ``t_log`` (T,) s the log's times, ``x0`` (16,)
     initial nominal state at the first IMU sample (default
     :func:`align_initial_state`), ``P0`` (15, 15) (default from ``config``).
+    Log times before the first IMU sample get that sample's estimate; a log time more
+    than ``MAX_EXTRAPOLATION_S`` (0.1 s) after the latest IMU sample raises ValueError.
     """
     meas = Measurements(*meas).validated()
     t_log = np.asarray(t_log, dtype=float)
@@ -108,9 +117,16 @@ def estimate_flight(meas: Measurements, t_log: np.ndarray, x0: np.ndarray | None
         x0 = align_initial_state(meas, config=config)
     res = run_filter(meas, x0, P0, config, keep_history=True)
     sm = rts_smooth(res.history, config)
-    i = causal_index(t_log, res.t)
+    i = causal_index(t_log, res.t, strict=True)  # as OnlineFilter.update_at
+    gap = t_log - res.t[i]
+    if np.any(gap > MAX_EXTRAPOLATION_S):
+        k = int(np.argmax(gap > MAX_EXTRAPOLATION_S))
+        raise ValueError(f"t_log: {t_log[k]} s is {gap[k]:.3f} s after the latest IMU sample "
+                         f"(at most {MAX_EXTRAPOLATION_S} s)")
+    cfg = config or EkfConfig()
+    x_f, P_f = extrapolated_estimates(res, meas.gyro, meas.accel, i, np.maximum(gap, 0.0), cfg)
     j = np.clip(np.searchsorted(res.t, t_log), 0, len(res.t) - 1)
-    return LogEstimates(t=t_log, x_filter=res.x13[i], P_filter=res.P12[i],
+    return LogEstimates(t=t_log, x_filter=x_f, P_filter=P_f,
                         x_smoother=resample_x13(t_log, sm.t, sm.x13), P_smoother=sm.P12[j],
                         filter=res, smoother=sm)
 

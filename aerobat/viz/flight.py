@@ -74,3 +74,11 @@ def plot_flight(t, x, u, *, reference=None, title: str = "", x_true=None, origin
     if title:
         fig.suptitle(title)
     return fig
+
+
+def plot_flight_log(log, *, title: str = ""):
+    """:func:`plot_flight` of a :class:`aerobat.logs.FlightLog`: its ``x`` and ``u``, the
+    truth ``extras["x_true"]`` drawn thin if present; returns the Figure."""
+    name = log.maneuver or log.source
+    return plot_flight(log.t, log.x, log.u, x_true=log.extras.get("x_true"),
+                       title=title or f"{name} flight ({log.duration:.1f} s)")
