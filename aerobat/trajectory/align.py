@@ -54,7 +54,8 @@ class WarpResult(NamedTuple):
 
 @njit(cache=True)
 def _viterbi_banded_kernel(cost_band, neg_log_d, lo):
-    """Banded Viterbi (module docstring). Returns (tau, total, ok); ok False if infeasible."""
+    """Banded Viterbi (module docstring). Returns (tau, total, status): 0 ok, 1 infeasible,
+    2 a NaN or -inf cost."""
     N, W = cost_band.shape
     inf = np.inf
     back = np.zeros((N, W), np.int8)
@@ -62,8 +63,13 @@ def _viterbi_banded_kernel(cost_band, neg_log_d, lo):
     cur = np.full(W, inf)
     tau = np.zeros(N, np.int64)
     w0 = -lo[0]
+    for j in range(N):
+        for w in range(W):
+            c = cost_band[j, w]
+            if c != c or c == -inf:
+                return tau, inf, 2
     if w0 < 0 or w0 >= W:
-        return tau, inf, False
+        return tau, inf, 1
     prev[w0] = cost_band[0, w0]
     for j in range(1, N):
         shift = lo[j] - lo[j - 1]
@@ -95,14 +101,14 @@ def _viterbi_banded_kernel(cost_band, neg_log_d, lo):
             total = prev[w]
             wbest = w
     if wbest < 0:
-        return tau, inf, False
+        return tau, inf, 1
     tau[N - 1] = lo[N - 1] + wbest
     w = wbest
     for j in range(N - 1, 0, -1):
         s = back[j, w]
         tau[j - 1] = tau[j] - s
         w = tau[j - 1] - lo[j - 1]
-    return tau, total, True
+    return tau, total, 0
 
 
 def _neg_log_d(log_d) -> np.ndarray:
@@ -138,13 +144,13 @@ def viterbi_warp_banded(cost_band, log_d, band_lo) -> WarpResult:
     lo = np.ascontiguousarray(band_lo, dtype=np.int64)
     if lo.shape != (N,):
         raise ValueError(f"band_lo: shape {lo.shape}, expected ({N},)")
-    if np.isnan(cost_band).any() or np.isneginf(cost_band).any():
-        raise ValueError("cost_band: NaN or -inf cost (use +inf for forbidden cells)")
     nld = _neg_log_d(log_d)
-    if not (lo[0] <= 0 < lo[0] + W) or not np.isfinite(cost_band[0, -lo[0]]):
-        raise ValueError("band: row 0 must allow hidden step 0 with a finite cost (tau[0] = 0)")
-    tau, total, ok = _viterbi_banded_kernel(cost_band, nld, lo)
-    if not ok:
+    if not (lo[0] <= 0 < lo[0] + W):
+        raise ValueError("band: row 0 must allow hidden step 0 (tau[0] = 0)")
+    tau, total, status = _viterbi_banded_kernel(cost_band, nld, lo)
+    if status == 2:
+        raise ValueError("cost_band: NaN or -inf cost (use +inf for forbidden cells)")
+    if status != 0:
         raise ValueError(
             f"band: infeasible, no alignment of {N} samples with steps in {{1,2,3}} "
             f"(allowed by log_d) stays inside the band with finite cost; widen the band")
