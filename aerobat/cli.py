@@ -128,6 +128,9 @@ def build_parser() -> argparse.ArgumentParser:
     from aerobat.model.cli import add_commands as add_model_commands
 
     add_model_commands(sub)
+    from aerobat.experiments.cli import add_commands as add_experiment_commands
+
+    add_experiment_commands(sub)
 
     from aerobat.estimation.cli import add_commands as add_estimation_commands
     from aerobat.viz.cli import add_commands as add_viz_commands

@@ -208,22 +208,26 @@ class TuningResult:
 
 
 def _log_ratios(auto: np.ndarray, expert: np.ndarray, active: np.ndarray,
-                eps: float) -> np.ndarray:
+                eps: float, one_sided: np.ndarray | None = None) -> np.ndarray:
     r = np.log((auto + eps) / (expert + eps))
+    if one_sided is not None:
+        r = np.where(one_sided & (r < 0), 0.0, r)
     return np.where(active, r, 0.0)
 
 
 def next_weights(weights: RewardWeights, autonomous: np.ndarray, expert: np.ndarray, *,
-                 step: float = 2.0, active: np.ndarray | None = None, eps: float = 1e-12):
+                 step: float = 2.0, active: np.ndarray | None = None, eps: float = 1e-12,
+                 one_sided: np.ndarray | None = None):
     """One move of the procedure: ``(new weights, index moved, factor, log-ratios)``.
 
     The feature with the largest ``|log(a_i / e_i)|`` among ``active`` (bool (20,),
     default all) gets its weight multiplied by ``step`` if ``a_i > e_i`` (more error or
-    control use than the expert), divided by it otherwise."""
+    control use than the expert), divided by it otherwise; for ``one_sided`` features
+    (bool (20,)) having less than the expert is no difference."""
     a = np.asarray(autonomous, float)
     e = np.asarray(expert, float)
     act = np.ones(len(HELI_FEATURES), bool) if active is None else np.asarray(active, bool)
-    r = _log_ratios(a, e, act, eps)
+    r = _log_ratios(a, e, act, eps, one_sided)
     i = int(np.argmax(np.abs(r)))
     f = step if r[i] > 0 else 1.0 / step
     return weights.with_value(i, weights.values[i] * f), i, f, r
@@ -232,6 +236,7 @@ def next_weights(weights: RewardWeights, autonomous: np.ndarray, expert: np.ndar
 def tune_weights(fly: Callable[[RewardWeights], np.ndarray], expert: np.ndarray,
                  initial: RewardWeights, *, max_trials: int = 8, step: float = 2.0,
                  tolerance: float = 1.5, active: Sequence[str] | None = None,
+                 one_sided: Sequence[str] = (),
                  log: Callable[[Trial], None] | None = None, eps: float = 1e-12
                  ) -> TuningResult:
     """The trial-by-trial procedure of §5.2 (module docstring).
@@ -240,7 +245,9 @@ def tune_weights(fly: Callable[[RewardWeights], np.ndarray], expert: np.ndarray,
     :class:`FloatingPointError` for a failed flight: that trial's weights are discarded
     and the last move is undone with half the step); ``expert`` (20,) the
     demonstrations' feature averages; ``active`` the feature names that may be moved
-    (default all with a non-zero expert average); ``log(trial)`` is called after each.
+    (default all with a non-zero expert average); ``one_sided`` the names for which an
+    autonomous average *below* the expert's is not a difference (e.g. tracking errors,
+    when the goal is to fly better than the expert); ``log(trial)`` is called after each.
     """
     e = np.asarray(expert, float)
     if e.shape != (len(HELI_FEATURES),) or not np.all(np.isfinite(e)) or np.any(e < 0):
@@ -254,6 +261,10 @@ def tune_weights(fly: Callable[[RewardWeights], np.ndarray], expert: np.ndarray,
         if bad:
             raise ValueError(f"active: unknown feature(s) {sorted(bad)}")
         act = np.array([n in active for n in HELI_FEATURES])
+    bad = set(one_sided) - set(HELI_FEATURES)
+    if bad:
+        raise ValueError(f"one_sided: unknown feature(s) {sorted(bad)}")
+    os_ = np.array([n in one_sided for n in HELI_FEATURES])
     w = initial
     trials: list[Trial] = []
     best_i, best_worst, best_w = -1, math.inf, initial
@@ -284,7 +295,7 @@ def tune_weights(fly: Callable[[RewardWeights], np.ndarray], expert: np.ndarray,
             w = w_new
             continue
         a = np.asarray(a, float)
-        r = _log_ratios(a, e, act, eps)
+        r = _log_ratios(a, e, act, eps, os_)
         worst = float(np.max(np.abs(r)))
         if worst < best_worst:
             best_i, best_worst, best_w = k, worst, w
@@ -295,7 +306,7 @@ def tune_weights(fly: Callable[[RewardWeights], np.ndarray], expert: np.ndarray,
             if log:
                 log(tr)
             break
-        w_new, i, f, _ = next_weights(w, a, e, step=step, active=act, eps=eps)
+        w_new, i, f, _ = next_weights(w, a, e, step=step, active=act, eps=eps, one_sided=os_)
         tr = Trial(k, named(w.values), named(a), named(r), worst, HELI_FEATURES[i], f,
                    "more than the expert" if f > 1 else "less than the expert")
         trials.append(tr)

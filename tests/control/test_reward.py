@@ -159,3 +159,14 @@ def test_weights_round_trip_and_cost():
         RewardWeights(-np.ones(20))
     n = RewardWeights.from_named({"north": 5.0}, default=1.0)
     assert n.values[0] == 5.0 and n.values[1] == 1.0
+
+
+def test_one_sided_features_below_the_expert_are_no_difference():
+    w = RewardWeights(np.ones(20))
+    auto = np.ones(20)
+    auto[0] = 0.01  # far less position error than the expert
+    auto[12] = 2.0  # twice the expert's lateral stick use
+    os_ = np.zeros(20, bool)
+    os_[0] = True
+    _, i, f, r = next_weights(w, auto, np.ones(20), one_sided=os_)
+    assert i == 12 and f == 2.0 and r[0] == 0.0

@@ -1,0 +1,224 @@
+"""``aerobat experiment NAME --out DIR [--quick] [--seed S] [--baseline-only]``.
+
+Experiments (each writes ``metrics.json``, PNG figures and ``report.md`` into DIR;
+metric keys in docs/experiments.md):
+
+* ``flips-rolls`` (Figure 5a–b): in-place flips and rolls, hand-coded baseline vs the
+  learned trajectory with the time-varying model;
+* ``tic-toc`` (Figure 5c): the hand-coded attempt and the learned one, over the expert's
+  demonstrations;
+* ``model-improvement`` (§6.3 on a single maneuver, ``--maneuver``, default flips): fly,
+  add the flight's data, refit, learn, fly again; RMS position error per round.
+
+The learned arm needs trajectory learning (aerobat.trajectory); without it the
+experiment stops with a clear message (``--baseline-only`` runs the demonstrations and
+the hand-coded arm alone and says so in the report).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from aerobat.io_utils import atomic_write_json, atomic_write_text
+
+__all__ = ["EXPERIMENTS", "add_commands", "run_experiment"]
+
+FORMAT = "aerobat.experiment/1"
+
+EXPERIMENTS = {
+    "flips-rolls": ("flips", "rolls"),
+    "tic-toc": ("tictoc",),
+    "model-improvement": None,
+}
+"""Experiment name → maneuvers (model-improvement: from ``--maneuver``)."""
+
+
+def _settings(quick: bool, seed: int) -> dict:
+    if quick:
+        return {"n_demos": 2, "seeds": [seed], "tuning_trials": 1, "rounds": 1}
+    return {"n_demos": 5, "seeds": [seed + k for k in range(5)], "tuning_trials": 6,
+            "rounds": 2}
+
+
+def _fmt(v, unit: str = "", nd: int = 2) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "–"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, list):
+        return ", ".join(_fmt(x, "", nd) for x in v) + (f" {unit}" if unit else "")
+    return f"{v:.{nd}f}{(' ' + unit) if unit else ''}"
+
+
+def _report(name: str, metrics: dict, figures: list[str], settings: dict,
+            notes: list[str]) -> str:
+    lines = [f"# Experiment `{name}`", "",
+             f"Settings: {settings['n_demos']} demonstrations, world seeds "
+             f"{settings['seeds']}, {settings['tuning_trials']} §5.2 tuning trials per arm; "
+             "wind 1.1 m/s steady + 0.3 m/s rms turbulence, onboard EKF (the controller sees "
+             "only the estimate), receding-horizon DDP at 20 Hz over 2 s.", ""]
+    lines += [f"- {n}" for n in notes]
+    if notes:
+        lines.append("")
+    lines += ["Metrics (docs/experiments.md defines every key): RMS position error to the "
+              "pilot's intended trajectory (true state; autonomous flights at equal time "
+              "index, demonstrations aligned with the pilot's own time warp); RMS distance "
+              "from the hover point (the start position: for in-place maneuvers the measure "
+              "that favours neither target); mean |collective stick|.", ""]
+    rows = [("RMS position error to the intent", "rms_pos_autonomous_m", "rms_pos_handcoded_m",
+             "rms_pos_demos_m", "m"),
+            ("RMS distance from the hover point", "rms_hover_dev_autonomous_m",
+             "rms_hover_dev_handcoded_m", "rms_hover_dev_demos_m", "m"),
+            ("RMS attitude error to the intent", "rms_att_autonomous_rad",
+             "rms_att_handcoded_rad", None, "rad"),
+            ("mean abs collective", "mean_abs_collective_autonomous",
+             "mean_abs_collective_handcoded", "mean_abs_collective_demos", ""),
+            ("flight failed (crash/abort)", "crashed", "handcoded_crashed", None, "")]
+    for man, m in metrics.get("maneuvers", {}).items():
+        lines += [f"## {man}", "", "| measure | learned (this work) | hand-coded baseline | "
+                  "demonstrations |", "|---|---|---|---|"]
+        for label, ka, kh, kd, unit in rows:
+            lines.append(f"| {label} | {_fmt(m.get(ka), unit)} | {_fmt(m.get(kh), unit)} | "
+                         f"{_fmt(m.get(kd), unit) if kd else '–'} |")
+        for k in ("autonomous", "handcoded"):
+            if m.get(f"causes_{k}"):
+                lines.append(f"\n{k} flights ended early: " + "; ".join(m[f"causes_{k}"]))
+        if "rms_pos_by_round_m" in m:
+            lines.append("\nModel improvement, RMS position error per round: "
+                         + _fmt(m["rms_pos_by_round_m"], "m"))
+        lines.append("")
+    for f in figures:
+        lines += [f"![{f}]({f})", ""]
+    return "\n".join(lines) + "\n"
+
+
+def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int = 0,
+                   baseline_only: bool = False, maneuver: str = "flips", model=None,
+                   corpus=None, target_provider=None,
+                   progress: Callable[[str], None] | None = None) -> dict:
+    """Run experiment ``name`` into ``out`` (module docstring); returns the metrics dict.
+
+    ``model`` (a paper-form ``BodyAccelModel`` or ``CrudeModelParams``; default: the
+    cached corpus fit, :func:`~.models.crude_model`), ``corpus`` (its logs, for the
+    model-improvement refits) and ``target_provider`` (the learned arm's target; default
+    trajectory learning) are for tests.
+    """
+    from aerobat.experiments import figures as F
+    from aerobat.experiments.maneuver import run_maneuver
+    from aerobat.experiments.models import corpus_logs, crude_model
+    from aerobat.experiments.targets import trajectory_module
+
+    if name not in EXPERIMENTS:
+        raise ValueError(f"experiment: {name!r} unknown; available: {', '.join(EXPERIMENTS)}")
+    if name == "model-improvement" and baseline_only:
+        raise ValueError("--baseline-only: model-improvement needs the learned arm")
+    if not baseline_only and target_provider is None:
+        trajectory_module()  # a clear error now, before any flight
+    say = progress or (lambda s: None)
+    st = _settings(quick, seed)
+    outd = Path(out)
+    outd.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    if model is None:
+        model = crude_model(progress=say)
+    mans = EXPERIMENTS[name] or (maneuver,)
+    results = {}
+    metrics: dict = {"format": FORMAT, "experiment": name, "quick": bool(quick),
+                     "seed": int(seed), "settings": st, "maneuvers": {}}
+    figs: list[str] = []
+    notes: list[str] = []
+    if baseline_only:
+        notes.append("**Baseline only**: the learned arm was not run (`--baseline-only`); "
+                     "no autonomous results are reported.")
+    for man in mans:
+        r = run_maneuver(man, model, n_demos=st["n_demos"], seeds=st["seeds"],
+                         demo_seed=seed, tuning_trials=st["tuning_trials"],
+                         learned=not baseline_only, target_provider=target_provider,
+                         progress=say)
+        results[man] = r
+        metrics["maneuvers"][man] = r.metrics()
+        fn = f"{man}.png"
+        F.save(F.maneuver_figure(r), outd / fn)
+        figs.append(fn)
+        for arm in (r.handcoded, r.learned):
+            if arm is not None and arm.tuning is not None:
+                atomic_write_json(outd / f"tuning_{man}_{arm.kind}.json",
+                                  json.loads(json.dumps(arm.tuning.to_dict())))
+    if name == "model-improvement":
+        from aerobat.experiments.improve import improve
+
+        man = mans[0]
+        if corpus is None:
+            corpus = corpus_logs(progress=say)
+        imp = improve(results[man], model, corpus, rounds=st["rounds"],
+                      target_provider=target_provider, progress=say)
+        metrics["maneuvers"][man].update(imp.metrics())
+        F.save(F.rounds_figure(imp.rms_pos_by_round_m, f"model improvement: {man}"),
+               outd / "rounds.png")
+        figs.append("rounds.png")
+    metrics["seconds"] = time.perf_counter() - t0
+    from aerobat.experiments.maneuver import _finite
+
+    metrics = _finite(metrics)
+    atomic_write_json(outd / "metrics.json", metrics)
+    atomic_write_text(outd / "report.md", _report(name, metrics, figs, st, notes))
+    return metrics
+
+
+def _summary_table(metrics: dict):
+    from rich.table import Table
+
+    t = Table(title=f"experiment {metrics['experiment']}")
+    for c in ("maneuver", "RMS pos learned (m)", "RMS pos hand-coded (m)",
+              "RMS pos demos (m)", "|coll| learned", "|coll| hand-coded", "failed L/H"):
+        t.add_column(c)
+    for man, m in metrics["maneuvers"].items():
+        t.add_row(man, _fmt(m.get("rms_pos_autonomous_m")), _fmt(m.get("rms_pos_handcoded_m")),
+                  _fmt(m.get("rms_pos_demos_m")), _fmt(m.get("mean_abs_collective_autonomous"),
+                                                        nd=3),
+                  _fmt(m.get("mean_abs_collective_handcoded"), nd=3),
+                  f"{_fmt(m.get('crashed'))}/{_fmt(m.get('handcoded_crashed'))}")
+    return t
+
+
+def _cmd_experiment(args: argparse.Namespace) -> int:
+    from aerobat.experiments.targets import TrajectoryLearningUnavailable
+    from aerobat.sim.showcase import make_console
+
+    con = make_console()
+    try:
+        with con.status("starting") as status:
+            def say(msg: str) -> None:
+                status.update(msg)
+                con.log(msg)
+
+            m = run_experiment(args.name, args.out, quick=args.quick, seed=args.seed,
+                               baseline_only=args.baseline_only, maneuver=args.maneuver,
+                               progress=say)
+    except TrajectoryLearningUnavailable as exc:
+        raise ValueError(str(exc)) from None
+    con.print(_summary_table(m))
+    con.print(f"report: {Path(args.out) / 'report.md'}  metrics: "
+              f"{Path(args.out) / 'metrics.json'}  ({m['seconds']:.0f} s)")
+    return 0
+
+
+def add_commands(subparsers) -> None:
+    """Register ``experiment`` on the ``aerobat`` subparsers."""
+    p = subparsers.add_parser("experiment", help="run one of the paper's §6 experiments",
+                              description=__doc__.split("\n\n")[1] if __doc__ else "")
+    p.add_argument("name", choices=sorted(EXPERIMENTS), help="experiment")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--quick", action="store_true",
+                   help="2 demonstrations, 1 seed, 1 tuning trial (a smoke run)")
+    p.add_argument("--seed", type=int, default=0, help="first world/demonstration seed")
+    p.add_argument("--baseline-only", action="store_true",
+                   help="only the demonstrations and the hand-coded arm")
+    p.add_argument("--maneuver", default="flips",
+                   help="maneuver of model-improvement (default flips)")
+    p.set_defaults(func=_cmd_experiment)

@@ -1,0 +1,262 @@
+"""One maneuver, both approaches (§6.3): demonstrations, hand-coded baseline, learned arm.
+
+:func:`run_maneuver` does, for a library maneuver:
+
+1. the pilot's intended trajectory (the ground truth, evaluation only) and ``n_demos``
+   demonstrations (:func:`aerobat.pilot.demonstrate.demonstrations`); each
+   demonstration's RMS position error to the intent after aligning it with the pilot's
+   own (true) time warp, its RMS distance from the hover point and its mean |collective|;
+2. the **hand-coded baseline** (Abbeel et al. 2007): the hand-coded target, the one
+   crude model, weights from §5.2 (:func:`weights_for`); flown with ``seeds`` world seeds;
+3. the **learned arm**: the target from trajectory learning (a ``target_provider``;
+   default :func:`learned_provider`, §4 with f_t = f + β_t) with its own §5.2 weights,
+   flown with the same seeds.
+
+Every flight is judged against the intended trajectory at equal time index (no alignment:
+the controller is meant to fly the intent's timing) and by its distance from the hover
+point (the start position; for in-place maneuvers the measure that favours neither
+target). The §5.2 weights: initial weights making each feature's average over the
+demonstrations (aligned to the target by DTW) equal, then ``tuning_trials`` trials of
+the procedure of :func:`aerobat.control.reward.tune_weights` on a tuning seed not used
+for the reported flights, one-sided on the tracking errors and the stick changes (less
+error or smoother sticks than the expert is no difference to correct: the goal is to fly
+better than the expert, and the expert's stick changes are mostly his noise) and
+two-sided on the stick deviations u − u* (the control use the paper's footnote i trades).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from aerobat.control.cost import HELI_RATE_FEATURES, HELI_STATE_FEATURES
+from aerobat.control.reward import (
+    RewardWeights,
+    TuningResult,
+    feature_averages,
+    initial_weights,
+    tune_weights,
+)
+from aerobat.experiments.autonomous import FlightConfig, FlightResult, Target, fly
+from aerobat.experiments.targets import hand_coded_target, intended_target
+from aerobat.model.crude_dynamics import CrudeModelParams
+from aerobat.pilot.demonstrate import deviation, dtw_path, resample
+
+__all__ = ["ArmResult", "ManeuverResult", "demo_features", "flight_features",
+           "learned_provider", "run_maneuver", "weights_for"]
+
+TUNING_SEED = 10_000
+"""World seed of the §5.2 tuning trials (never one of the reported seeds)."""
+
+DU_FACTOR = 10.0
+"""Initial Δu weights: this factor times the larger of the equal-magnitude Δu and input
+weights (see :func:`weights_for`)."""
+
+TargetProvider = Callable[[list, object, str], tuple[Target, CrudeModelParams]]
+
+
+@dataclass(frozen=True, eq=False)
+class ArmResult:
+    """One approach on one maneuver: its target, weights, tuning record and flights."""
+
+    kind: str
+    target: Target
+    model: CrudeModelParams
+    weights: RewardWeights
+    tuning: TuningResult | None
+    flights: tuple[FlightResult, ...]
+
+    @property
+    def failed(self) -> bool:
+        return any(f.failed for f in self.flights)
+
+    def mean(self, attr: str) -> float:
+        v = [getattr(f, attr) for f in self.flights]
+        v = [x for x in v if math.isfinite(x)]
+        return float(np.mean(v)) if v else math.nan
+
+
+@dataclass(frozen=True, eq=False)
+class ManeuverResult:
+    """Everything :func:`run_maneuver` measured; :meth:`metrics` the JSON part."""
+
+    name: str
+    reference: Target
+    demos: tuple
+    demo_rms_pos_m: tuple[float, ...]
+    demo_rms_hover_m: tuple[float, ...]
+    demo_mean_abs_collective: tuple[float, ...]
+    handcoded: ArmResult | None
+    learned: ArmResult | None
+    seeds: tuple[int, ...]
+    extra: dict = field(default_factory=dict)
+
+    def metrics(self) -> dict:
+        """The per-maneuver metrics of ``metrics.json`` (keys in docs/experiments.md)."""
+        m: dict = {
+            "rms_pos_demos_m": list(self.demo_rms_pos_m),
+            "rms_hover_dev_demos_m": list(self.demo_rms_hover_m),
+            "mean_abs_collective_demos": list(self.demo_mean_abs_collective),
+            "seeds": list(self.seeds),
+        }
+        for arm, key in ((self.learned, "autonomous"), (self.handcoded, "handcoded")):
+            if arm is None:
+                continue
+            m[f"rms_pos_{key}_m"] = arm.mean("rms_pos_m")
+            m[f"rms_pos_{key}_by_seed_m"] = [f.rms_pos_m for f in arm.flights]
+            m[f"rms_att_{key}_rad"] = arm.mean("rms_att_rad")
+            m[f"rms_hover_dev_{key}_m"] = arm.mean("rms_hover_dev_m")
+            m[f"mean_abs_collective_{key}"] = arm.mean("mean_abs_collective")
+            m[f"status_{key}"] = [f.status for f in arm.flights]
+            m[f"causes_{key}"] = [f.cause for f in arm.flights if f.cause]
+            m[f"tuning_trials_{key}"] = len(arm.tuning.trials) if arm.tuning else 0
+            m[f"weights_{key}"] = arm.weights.to_dict()["weights"]
+        if self.handcoded is not None:
+            m["handcoded_crashed"] = self.handcoded.failed
+        if self.learned is not None:
+            m["crashed"] = self.learned.failed
+        m.update(self.extra)
+        return _finite(m)
+
+
+def _finite(o):
+    if isinstance(o, dict):
+        return {k: _finite(v) for k, v in o.items()}
+    if isinstance(o, list | tuple):
+        return [_finite(v) for v in o]
+    if isinstance(o, float | np.floating):
+        return float(o) if math.isfinite(o) else None
+    if isinstance(o, np.integer | np.bool_):
+        return o.item()
+    return o
+
+
+def _align(x_src: np.ndarray, x_tgt: np.ndarray, scale_m: float = 3.0):
+    """DTW indices (i into x_src, j into x_tgt) on position and sign-continuous q."""
+    def feat(x):
+        q = np.array(x[:, 3:7])
+        for k in range(1, q.shape[0]):
+            if np.dot(q[k], q[k - 1]) < 0:
+                q[k] = -q[k]
+        if q[0, 0] < 0:
+            q = -q
+        return np.hstack([x[:, 0:3], scale_m * q])
+    band = int(0.4 * max(x_src.shape[0], x_tgt.shape[0])) + 10
+    i, j, _ = dtw_path(feat(x_src), feat(x_tgt), band)
+    return i, j
+
+
+def demo_features(demos, target: Target) -> np.ndarray:
+    """Feature averages (k, 20) of each demonstration against ``target`` (after DTW
+    alignment; the demonstrations resampled to the target's rate; the estimate ``x``)."""
+    out = []
+    rate = 1.0 / target.dt
+    for lg in demos:
+        d = resample(lg, rate)
+        x, u = d.x, d.u
+        i, j = _align(x, target.x)
+        j = np.minimum(j, target.steps - 1)
+        out.append(feature_averages(x[i], u[i], target.x[j], target.u[j], u[i[0]]))
+    return np.array(out)
+
+
+def flight_features(res: FlightResult, target: Target) -> np.ndarray:
+    """Feature averages (20,) of an autonomous flight against its target, at equal time
+    index, on the estimate the controller saw (as the demonstrations)."""
+    m = int(round(target.dt * res.log.rate_hz))
+    x = res.log.x[::m][:res.u.shape[0]]
+    n = min(x.shape[0], target.steps)
+    return feature_averages(x[:n], res.u[:n], target.x[:n], target.u[:n], target.u[0])
+
+
+def weights_for(target: Target, model: CrudeModelParams, demos, *, trials: int,
+                config: FlightConfig, reference: np.ndarray, level: float = 1.0,
+                log: Callable | None = None) -> tuple[RewardWeights, TuningResult | None]:
+    """§5.2 weights for flying ``target``: equal-magnitude initial weights from the
+    demonstrations' feature averages, then ``trials`` trials of the procedure."""
+    expert = demo_features(demos, target)
+    w0 = initial_weights(expert, level=level, terminal_factor=10.0)
+    # stick-change weights: the expert's sticks carry his noise, so equal magnitudes give a
+    # Δu penalty too weak for the 20 Hz loop on a plant with servo and rotor lags (it
+    # chatters: a roll-rate limit cycle of 1.4-3 rad/s RMS measured on the flips); start
+    # them at DU_FACTOR x the larger of the Δu and input weights
+    v = w0.values.copy()
+    v[16:20] = DU_FACTOR * np.maximum(v[16:20], v[12:16])
+    w0 = RewardWeights(v, w0.terminal_factor)
+    if trials <= 0:
+        return w0, None
+    e = expert.mean(axis=0)
+
+    def trial(w: RewardWeights):
+        r = fly(target, model, w, config=config, seed=TUNING_SEED, reference=reference)
+        if r.failed:
+            return None
+        return flight_features(r, target)
+
+    res = tune_weights(trial, e, w0, max_trials=trials, step=2.0, tolerance=1.5, log=log,
+                       one_sided=HELI_STATE_FEATURES + HELI_RATE_FEATURES)
+    return res.best, res
+
+
+def learned_provider(demos, model, name: str) -> tuple[Target, CrudeModelParams]:
+    """The learned arm's target: trajectory learning (§4) on the demonstrations with the
+    crude model; raises TrajectoryLearningUnavailable while §4 is not installed."""
+    from aerobat.experiments.targets import learn, learned_target
+
+    lt = learn(demos, model, name)
+    return learned_target(lt, name=name)
+
+
+def run_maneuver(name: str, model, *, n_demos: int = 5, seeds=(0, 1, 2, 3, 4),
+                 demo_seed: int = 0, tuning_trials: int = 6,
+                 config: FlightConfig | None = None, handcoded: bool = True,
+                 learned: bool = True, target_provider: TargetProvider | None = None,
+                 progress: Callable[[str], None] | None = None) -> ManeuverResult:
+    """Run one maneuver (module docstring). ``model``: a paper-form ``BodyAccelModel``
+    (the corpus fit) or :class:`CrudeModelParams`; ``progress(message)`` is called at
+    each stage."""
+    from aerobat.pilot.demonstrate import demonstrations, intended_for
+
+    say = progress or (lambda s: None)
+    cfg = config or FlightConfig()
+    params = model if isinstance(model, CrudeModelParams) else model.to_crude_params()
+    intended = intended_for(name)
+    ref = intended_target(intended)
+    hover_point = ref.x[0, 0:3]
+    say(f"{name}: {n_demos} demonstrations")
+    demos = demonstrations(intended, n_demos, demo_seed)
+    d_rms, d_hov, d_col = [], [], []
+    for lg in demos:
+        d_rms.append(deviation(lg, intended, alignment="true_warp").rms_position_m)
+        xt = np.asarray(lg.extras["x_true"])
+        d_hov.append(float(np.sqrt(np.mean(np.sum((xt[:, 0:3] - hover_point) ** 2, axis=1)))))
+        d_col.append(float(np.mean(np.abs(lg.u[:, 3]))))
+
+    def arm(kind: str, target: Target, p: CrudeModelParams) -> ArmResult:
+        say(f"{name}: {kind}: §5.2 weights ({tuning_trials} trials)")
+        w, tun = weights_for(target, p, demos, trials=tuning_trials, config=cfg,
+                             reference=ref.x)
+        flights = []
+        for s in seeds:
+            say(f"{name}: {kind}: flight, seed {s}")
+            flights.append(fly(target, p, w, config=cfg, seed=int(s), reference=ref.x,
+                               hover_point=hover_point))
+        return ArmResult(kind, target, p, w, tun, tuple(flights))
+
+    hc = None
+    if handcoded:
+        ov = intended.meta.get("param_overrides", {}) or {}
+        start = (tuple(float(v) for v in ref.x[0, 0:3]), 0.0)
+        hc = arm("hand-coded", hand_coded_target(name, params, params=ov, start=start),
+                 params)
+    le = None
+    if learned:
+        say(f"{name}: learning the target trajectory")
+        prov = target_provider or learned_provider
+        tgt, p = prov(demos, model, name)
+        le = arm("learned", tgt, p)
+    return ManeuverResult(name, ref, tuple(demos), tuple(d_rms), tuple(d_hov), tuple(d_col),
+                          hc, le, tuple(int(s) for s in seeds))

@@ -1,0 +1,74 @@
+"""``aerobat experiment ... --quick``: metrics.json keys and sanity, report and figures.
+
+The learned arm is fed the pilot's intended trajectory (resampled to 20 Hz) as a known
+feasible target -- in tests only, to exercise its code path without trajectory learning.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from aerobat.experiments.cli import run_experiment
+from aerobat.experiments.targets import intended_target
+
+KEYS = ("rms_pos_autonomous_m", "rms_pos_demos_m", "rms_pos_handcoded_m", "handcoded_crashed",
+        "mean_abs_collective_autonomous", "mean_abs_collective_handcoded", "crashed",
+        "rms_hover_dev_autonomous_m", "rms_hover_dev_handcoded_m", "rms_hover_dev_demos_m")
+
+
+def intended_provider(model):
+    from aerobat.pilot.demonstrate import intended_for
+
+    def prov(demos, _model, name):
+        return intended_target(intended_for(name), name=name), model
+
+    return prov
+
+
+@pytest.mark.parametrize("name,maneuvers", [("flips-rolls", ("flips", "rolls")),
+                                            ("tic-toc", ("tictoc",))])
+def test_quick_experiment_writes_sane_metrics(tmp_path, model, name, maneuvers):
+    m = run_experiment(name, tmp_path, quick=True, seed=0, model=model,
+                       target_provider=intended_provider(model))
+    on_disk = json.loads((tmp_path / "metrics.json").read_text())
+    assert on_disk == m and m["format"] == "aerobat.experiment/1" and m["quick"] is True
+    assert set(m["maneuvers"]) == set(maneuvers)
+    for man, mm in m["maneuvers"].items():
+        for k in KEYS:
+            assert k in mm, (man, k)
+        assert len(mm["rms_pos_demos_m"]) == 2
+        assert all(0 < v < 50 for v in mm["rms_pos_demos_m"])
+        for k in ("rms_pos_autonomous_m", "rms_pos_handcoded_m"):
+            assert mm[k] is not None and 0 <= mm[k] < 50
+        for k in ("mean_abs_collective_autonomous", "mean_abs_collective_handcoded"):
+            assert 0 < mm[k] <= 1
+        assert isinstance(mm["crashed"], bool) and isinstance(mm["handcoded_crashed"], bool)
+        assert (tmp_path / f"{man}.png").stat().st_size > 1000
+        # the known-feasible target flies (with the tests' hand-calibrated crude model):
+        # no failure, within a few metres of the intent
+        assert mm["crashed"] is False and mm["rms_pos_autonomous_m"] < 10.0
+        assert np.isfinite(mm["rms_att_autonomous_rad"])
+    rep = (tmp_path / "report.md").read_text()
+    assert "RMS position error to the intent" in rep and f"{maneuvers[0]}.png" in rep
+
+
+def test_learned_arm_without_trajectory_learning_fails_clearly(tmp_path, model, monkeypatch):
+    import builtins
+
+    real = builtins.__import__
+
+    def no_traj(name, *a, **k):
+        if name.startswith("aerobat.trajectory"):
+            raise ImportError("No module named 'aerobat.trajectory'")
+        return real(name, *a, **k)
+
+    monkeypatch.setattr(builtins, "__import__", no_traj)
+    monkeypatch.setattr("importlib.import_module",
+                        lambda n, *a: no_traj(n) if n.startswith("aerobat.trajectory")
+                        else real(n, fromlist=["_"]))
+    from aerobat.experiments.targets import TrajectoryLearningUnavailable
+
+    with pytest.raises(TrajectoryLearningUnavailable, match="trajectory learning"):
+        run_experiment("tic-toc", tmp_path, quick=True, model=model)
+    assert not (tmp_path / "metrics.json").exists()
