@@ -326,9 +326,9 @@ def _chol_inv(L, Linv, Qinv, n):
             Qinv[j, i] = s
 
 
-@njit(cache=True, fastmath=_FM)
-def _backward(Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu, second, use_box, use_du,
-              k, Knew, knew):
+@njit(cache=True, fastmath=_FM, inline="always")
+def _bw(ndx, nu, na, Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu, second, use_box,
+        use_du, k, Knew, knew):
     """One Riccati sweep at regularisation ``mu``: gains into Knew, knew.
 
     Returns (ok, ΔV₁, ΔV₂); ok False when a Cholesky factorisation fails.
@@ -342,9 +342,6 @@ def _backward(Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu, second, u
     triangles of the symmetric H and Vxx are computed.
     """
     T = us.shape[0]
-    nu = us.shape[1]
-    ndx = Af.shape[1]
-    na = nu if use_du else 0
     n = ndx + na
     nz = ndx + nu
     fv = np.empty((ndx, nz))
@@ -563,6 +560,20 @@ def _backward(Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu, second, u
             for j in range(i + 1, n):
                 Vxx[j, i] = Vxx[i, j]
     return True, dV1, dV2
+
+
+@njit(cache=True, fastmath=_FM)
+def _backward(Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu, second, use_box, use_du,
+              k, Knew, knew):
+    """One Riccati sweep (see :func:`_bw`); the 12-state/4-input/Δu case is compiled with
+    constant sizes (unrolled loops)."""
+    nu = us.shape[1]
+    ndx = Af.shape[1]
+    if ndx == 12 and nu == 4 and use_du:
+        return _bw(12, 4, 4, Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu, second,
+                   use_box, True, k, Knew, knew)
+    return _bw(ndx, nu, nu if use_du else 0, Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub,
+               mu, second, use_box, use_du, k, Knew, knew)
 
 
 @njit(cache=True, fastmath=_FM)
