@@ -25,7 +25,9 @@ biases carried onto the candidate's time by DTW against the learned trajectory
 vertical plane; for the learned trajectory also the alignment error against the pilot's
 true warp (``alignment_error_samples``: pairwise between demonstrations, in 50 Hz samples;
 ``alignment_error_vs_intent_samples``: through the DTW of the learned trajectory against
-the intent). The JSON object (last line) has per maneuver the issue's keys and pass flags.
+the intent; for reference the same pairwise measure for plain DTW of every demonstration
+against the first and for uniform time scaling). The JSON object (last line) has per
+maneuver the issue's keys and pass flags.
 """
 
 from __future__ import annotations
@@ -107,7 +109,26 @@ def alignment_errors(lt, logs, demos, ref_t, ref_x, rate_hz):
                     / np.maximum(np.bincount(path[:, 0], minlength=H), 1))
     vs = float(np.mean([M.alignment_error_vs_plan(lt.taus[k], hidden_clock, clocks[k])
                         for k in keep]))
-    return pair, vs
+    # references on the same samples: plain DTW of every demonstration against the first
+    # one (its index as the common axis), and uniform time scaling
+    taus_dtw = [np.arange(demos[keep[0]].n)]
+    ok0 = _filled(demos[keep[0]].x)
+    for k in keep[1:]:
+        p = M.align_to_reference(_filled(demos[k].x), ok0)
+        tau = np.zeros(demos[k].n)
+        np.maximum.at(tau, p[:, 0], p[:, 1].astype(float))
+        taus_dtw.append(np.maximum.accumulate(tau))
+    lin = [np.arange(demos[k].n) / (demos[k].n - 1) for k in keep]
+    cl = [clocks[k] for k in keep]
+    return pair, vs, M.alignment_error_pairwise(taus_dtw, cl), M.alignment_error_pairwise(lin, cl)
+
+
+def _filled(x):
+    """States with masked (NaN) rows filled by the previous valid one (for DTW only)."""
+    x = np.array(x, float)
+    ok = np.all(np.isfinite(x), axis=1)
+    idx = np.maximum.accumulate(np.where(ok, np.arange(len(x)), 0))
+    return x[idx]
 
 
 def run_maneuver(name, n, seed, model, options, log=print) -> dict:
@@ -139,14 +160,17 @@ def run_maneuver(name, n, seed, model, options, log=print) -> dict:
     ib = int(np.argmin([m["rms_pos_m"] for m in dm]))
     res["best_demo"] = dm[ib]
     res["mean_demo"] = {k: float(np.mean([m[k] for m in dm])) for k in dm[0]}
-    pair, vs = alignment_errors(lt, logs, demos, ref_t, ref_x, options.rate_hz)
+    pair, vs, pair_dtw, pair_lin = alignment_errors(lt, logs, demos, ref_t, ref_x,
+                                                    options.rate_hz)
     out = {"n_demos": len(logs),
            "demo_indices": [int(lg.info.get("demo_index", -1)) for lg in logs],
            "learn_seconds": t_learn, "baselines_seconds": t_base,
            "iterations": int(lt.iterations), "converged": bool(lt.converged),
            "excluded": int(np.sum(lt.weights <= 0)), "best_demo_index": ib,
            "priors": PRIORS.get(name, []),
-           "alignment_error_samples": pair, "alignment_error_vs_intent_samples": vs}
+           "alignment_error_samples": pair, "alignment_error_vs_intent_samples": vs,
+           "alignment_error_plain_dtw_samples": pair_dtw,
+           "alignment_error_uniform_scaling_samples": pair_lin}
     names = {"learned": "learned", "mean_demo": "mean_demo", "best_demo": "best_demo",
              "dba": "dba", "naive": "naive"}
     for key, lab in names.items():
@@ -154,6 +178,7 @@ def run_maneuver(name, n, seed, model, options, log=print) -> dict:
         out[f"rms_pos_{lab}_m"] = r["rms_pos_m"]
         out[f"rms_att_{lab}_rad"] = r["rms_att_rad"]
         out[f"dyn_ft_{lab}_mps2"] = r["dyn_ft_mps2"]
+        out[f"dyn_ft_ang_{lab}_radps2"] = r["dyn_ft_ang_radps2"]
         out[f"dyn_crude_{lab}_mps2"] = r["dyn_crude_mps2"]
         out[f"jerk_{lab}_mps3"] = r["jerk_mps3"]
         if name in IN_PLACE:
@@ -185,7 +210,8 @@ def run_maneuver(name, n, seed, model, options, log=print) -> dict:
         r = res[key]
         log(f"  {key:<{lab_w}}  {r['rms_pos_m']:6.3f}  {r['rms_att_rad']:6.3f}  "
             f"{r['dyn_ft_mps2']:7.2f}  {r['dyn_crude_mps2']:6.2f}  {r['jerk_mps3']:8.1f}")
-    log(f"  alignment error {pair:.2f} samples (pairwise), {vs:.2f} (vs intent)")
+    log(f"  alignment error {pair:.2f} samples (pairwise), {vs:.2f} (vs intent); plain DTW "
+        f"between demonstrations {pair_dtw:.2f}, uniform time scaling {pair_lin:.2f}")
     return out
 
 
