@@ -30,7 +30,11 @@ Process noise per step: gyro white noise (per-sample variance
 ``σ_g²/dt`` from the density) through ``-J dt``; accelerometer noise through
 ``-R½ dt`` (and ``-½ R½ dt²`` on position); bias random walks ``walk² dt``.
 Unmodelled scale errors are covered by an extra white variance
-``(scale_std · |reading|)²``; a saturated axis (|reading| >= 0.999 range)
+``(scale_std · |reading|)² · max(1, scale_corr_s · imu_rate_hz)``: a per-flight constant
+scale error integrates coherently over a manoeuvre, so its white stand-in carries the
+variance of ``scale_corr_s`` (0.3 s) of samples rather than of one (measured on the
+pilot's flips: with one sample the filter was overconfident about attitude and the
+smoother worse than the filter; docs/estimation.md); a saturated axis (|reading| >= 0.999 range)
 gets ``saturation_std²`` (the reading is clipped, the truth unknown).
 
 Updates
@@ -119,7 +123,8 @@ class EkfConfig:
     These are datasheet-level values that a real integrator would know; they
     mirror the defaults of the world's sensor suite.  ``*_noise_density``
     white noise (rad/s/√Hz, m/s²/√Hz), ``*_bias_walk`` (rad/s/√s, m/s²/√s),
-    ``*_scale_std`` unmodelled scale error covered as extra noise (-),
+    ``*_scale_std`` unmodelled scale error covered as extra noise (-), with
+    ``scale_corr_s`` the time (s) over which it is taken to act coherently (module doc),
     ``gyro_range_radps`` / ``accel_range_mps2`` saturation ranges (a reading at
     0.999 of the range is flagged saturated and gets ``saturation_std_*`` noise),
     ``mag_ned`` unit Earth-field direction (NED), ``mag_noise_std`` (-),
@@ -138,6 +143,7 @@ class EkfConfig:
     accel_bias_walk: float = 1e-3
     gyro_scale_std: float = 0.002
     accel_scale_std: float = 0.002
+    scale_corr_s: float = 0.3
     gyro_range_radps: float = math.radians(1200.0)
     accel_range_mps2: float = 10.0 * 9.81
     saturation_std_gyro: float = 3.0
@@ -177,8 +183,9 @@ class EkfConfig:
         c[C_ACCEL_ND] = self.accel_noise_density
         c[C_GYRO_WALK] = self.gyro_bias_walk
         c[C_ACCEL_WALK] = self.accel_bias_walk
-        c[C_GYRO_SCALE] = self.gyro_scale_std
-        c[C_ACCEL_SCALE] = self.accel_scale_std
+        k = math.sqrt(max(1.0, self.scale_corr_s * self.imu_rate_hz))
+        c[C_GYRO_SCALE] = self.gyro_scale_std * k
+        c[C_ACCEL_SCALE] = self.accel_scale_std * k
         c[C_GYRO_RANGE] = self.gyro_range_radps
         c[C_ACCEL_RANGE] = self.accel_range_mps2
         c[C_SAT_GYRO] = self.saturation_std_gyro
