@@ -54,9 +54,9 @@ def _cmd_sim_trim(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from aerobat.sim.showcase import run_demo
+    from aerobat.experiments.demo import run_demo
 
-    return run_demo(out_dir=Path(args.out), seed=args.seed)
+    return run_demo(out_dir=Path(args.out), seed=args.seed, quick=args.quick)
 
 
 def _cmd_log_info(args: argparse.Namespace) -> int:
@@ -94,10 +94,12 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("demo", help="run the main job on embedded defaults",
-                       description="Run aerobat's main job on its embedded defaults: for now a "
-                       "showcase of the world (trim table, a held hover in turbulence, a figure).")
+                       description="Run aerobat's main job on its embedded defaults: flight "
+                       "corpus, crude model, five demonstrations of in-place flips, learned "
+                       "trajectory, autonomous flight and the hand-coded baseline, report.")
     p.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--quick", action="store_true", help="a short smoke run (the test suite's)")
     p.set_defaults(func=_cmd_demo)
 
     p = sub.add_parser("maneuvers", help="list the maneuver library, one line each",

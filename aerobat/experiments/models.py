@@ -36,9 +36,17 @@ def cache_dir() -> Path:
     return Path(env) if env else Path.home() / ".cache" / "aerobat"
 
 
-def _key(minutes: float, seed: int, options: FitOptions | None) -> str:
+QUICK_CORPUS = {"segment_s": 6.0, "min_segment_s": 3.0}
+"""CorpusConfig overrides of the quick runs: 6 s segments, so that a 1-minute corpus
+still cycles through every kind of flight (sweeps of each stick, forward, aerobatic)."""
+
+
+def _key(minutes: float, seed: int, options: FitOptions | None,
+         corpus_config: dict | None = None) -> str:
     d = {"minutes": float(minutes), "seed": int(seed), "version": __version__,
          "fit": None if options is None else options.to_dict()}
+    if corpus_config:
+        d["corpus"] = dict(sorted(corpus_config.items()))
     return hashlib.blake2b(json.dumps(d, sort_keys=True).encode(), digest_size=8).hexdigest()
 
 
@@ -49,17 +57,19 @@ def strip(log: FlightLog) -> FlightLog:
 
 
 def corpus_logs(minutes: float = 6.0, seed: int = 0, *, cache: bool = True,
-                progress=None) -> list[FlightLog]:
-    """The pilot's flight corpus of about ``minutes`` min (cached, stripped: :func:`strip`)."""
-    d = cache_dir() / "corpus" / _key(minutes, seed, None)
+                corpus_config: dict | None = None, progress=None) -> list[FlightLog]:
+    """The pilot's flight corpus of about ``minutes`` min (cached, stripped: :func:`strip`);
+    ``corpus_config``: :class:`~aerobat.pilot.corpus.CorpusConfig` field overrides."""
+    d = cache_dir() / "corpus" / _key(minutes, seed, None, corpus_config)
     files = sorted(d.glob("segment_*.npz")) if cache and d.is_dir() else []
     if files and (d / "complete").exists():
         return [load(f) for f in files]
-    from aerobat.pilot.corpus import corpus
+    from aerobat.pilot.corpus import CorpusConfig, corpus
 
     if progress:
         progress(f"generating a {minutes:g}-minute flight corpus (seed {seed})")
-    logs = [strip(lg) for lg in corpus(minutes, seed)]
+    cc = CorpusConfig(**(corpus_config or {}))
+    logs = [strip(lg) for lg in corpus(minutes, seed, cc)]
     if cache:
         d.mkdir(parents=True, exist_ok=True)
         for i, lg in enumerate(logs):
@@ -69,16 +79,18 @@ def corpus_logs(minutes: float = 6.0, seed: int = 0, *, cache: bool = True,
 
 
 def crude_model(minutes: float = 6.0, seed: int = 0, options: FitOptions | None = None, *,
-                cache: bool = True, progress=None) -> BodyAccelModel:
+                cache: bool = True, corpus_config: dict | None = None,
+                progress=None) -> BodyAccelModel:
     """The crude model fitted on :func:`corpus_logs` (cached as JSON)."""
     opts = options or DEFAULT_FIT
-    path = cache_dir() / "models" / f"crude-{_key(minutes, seed, opts)}.json"
+    path = cache_dir() / "models" / f"crude-{_key(minutes, seed, opts, corpus_config)}.json"
     if cache and path.exists():
         try:
             return load_model(path)
         except ValueError:
             pass
-    logs = corpus_logs(minutes, seed, cache=cache, progress=progress)
+    logs = corpus_logs(minutes, seed, cache=cache, corpus_config=corpus_config,
+                       progress=progress)
     if progress:
         progress(f"fitting the crude model on {len(logs)} corpus flights")
     res = fit_model(logs, opts, names=[f"corpus[{i}]" for i in range(len(logs))])
