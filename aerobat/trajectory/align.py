@@ -263,55 +263,91 @@ def band_around(tau_prev, H: int, half_width: int, n: int | None = None) -> np.n
 
 
 @njit(cache=True)
-def _dtw_kernel(D, window):
-    """Cumulative symmetric DTW over the local cost D (N, M) within |i·M/N - j| <= window."""
-    N, M = D.shape
+def _dtw_banded_kernel(a, b, window):
+    """Symmetric DTW of a (N, d) and b (M, d), squared Euclidean local cost computed on the
+    fly, cells ``|j - i·(M-1)/(N-1)| <= window`` only: O(N·W) int8 back-pointers and two
+    rows of cumulative cost (W = the band width). Returns (path (K, 2), total)."""
+    N, M = a.shape[0], b.shape[0]
+    d = a.shape[1]
     inf = np.inf
-    acc = np.full((N + 1, M + 1), inf)
-    acc[0, 0] = 0.0
-    ratio = M / N
-    for i in range(1, N + 1):
-        c = (i - 1) * ratio
-        jlo = max(1, int(np.floor(c - window)) + 1)
-        jhi = min(M, int(np.ceil(c + window)) + 1)
-        for j in range(jlo, jhi + 1):
-            best = acc[i - 1, j - 1]
-            if acc[i - 1, j] < best:
-                best = acc[i - 1, j]
-            if acc[i, j - 1] < best:
-                best = acc[i, j - 1]
-            acc[i, j] = D[i - 1, j - 1] + best
-    # backtrack
+    ratio = (M - 1) / (N - 1) if N > 1 else 0.0
+    lo = np.empty(N, np.int64)
+    hi = np.empty(N, np.int64)
+    W = 1
+    for i in range(N):
+        c = i * ratio
+        lo[i] = max(0, int(np.ceil(c - window - 1e-9)))
+        hi[i] = min(M - 1, int(np.floor(c + window + 1e-9)))
+        if i == N - 1:
+            hi[i] = M - 1
+        if i == 0:
+            lo[i] = 0
+        W = max(W, hi[i] - lo[i] + 1)
+    back = np.zeros((N, W), np.int8)  # 0 diagonal, 1 from (i-1, j), 2 from (i, j-1)
+    prev = np.full(W, inf)
+    cur = np.full(W, inf)
+    for i in range(N):
+        for w in range(W):
+            cur[w] = inf
+        for j in range(lo[i], hi[i] + 1):
+            dist = 0.0
+            for k in range(d):
+                r = a[i, k] - b[j, k]
+                dist += r * r
+            if i == 0 and j == 0:
+                cur[0] = dist
+                continue
+            best = inf
+            arg = 0
+            if i > 0 and lo[i - 1] <= j - 1 <= hi[i - 1] and prev[j - 1 - lo[i - 1]] < best:
+                best = prev[j - 1 - lo[i - 1]]
+                arg = 0
+            if i > 0 and lo[i - 1] <= j <= hi[i - 1] and prev[j - lo[i - 1]] < best:
+                best = prev[j - lo[i - 1]]
+                arg = 1
+            if j - 1 >= lo[i] and cur[j - 1 - lo[i]] < best:
+                best = cur[j - 1 - lo[i]]
+                arg = 2
+            cur[j - lo[i]] = dist + best
+            back[i, j - lo[i]] = arg
+        tmp = prev
+        prev = cur
+        cur = tmp
+    total = prev[M - 1 - lo[N - 1]]
     path = np.empty((N + M, 2), np.int64)
-    i = N
-    j = M
+    if not total < inf:
+        return path[:0], inf
+    i = N - 1
+    j = M - 1
     k = 0
-    while i > 0 and j > 0:
-        path[k, 0] = i - 1
-        path[k, 1] = j - 1
+    while True:
+        path[k, 0] = i
+        path[k, 1] = j
         k += 1
-        a = acc[i - 1, j - 1]
-        b = acc[i - 1, j]
-        c2 = acc[i, j - 1]
-        if a <= b and a <= c2:
+        if i == 0 and j == 0:
+            break
+        arg = back[i, j - lo[i]]
+        if arg == 0:
             i -= 1
             j -= 1
-        elif b <= c2:
+        elif arg == 1:
             i -= 1
         else:
             j -= 1
-    return path[:k][::-1].copy(), acc[N, M]
+    return path[:k][::-1].copy(), total
 
 
 def dtw_path(a, b, window: float | None = None):
     """Plain symmetric DTW between sequences a (N, d) and b (M, d), squared Euclidean cost.
 
     Args:
-        window: Sakoe–Chiba half-width in samples of b around the diagonal ``i·M/N``
-            (None: unconstrained).
+        window: Sakoe–Chiba half-width in samples of b around the diagonal
+            ``j = i·(M-1)/(N-1)`` (None: unconstrained; widened to at least
+            ``(M-1)/(N-1) + 1`` so a path exists).
 
     Returns:
         (path (K, 2) int64 index pairs from (0, 0) to (N-1, M-1), total cost float).
+        Memory O(N·W) (int8 back-pointers), no N×M matrix.
     """
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
@@ -323,18 +359,11 @@ def dtw_path(a, b, window: float | None = None):
         raise ValueError(f"dtw_path: shapes {a.shape} and {b.shape}, expected (N, d) and (M, d)")
     if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
         raise ValueError("dtw_path: non-finite values in the sequences")
-    D = ((a[:, None, :] - b[None, :, :]) ** 2).sum(-1) if a.shape[0] * b.shape[0] < 4e6 \
-        else _sqdist_chunked(a, b)
-    w = float(max(len(a), len(b))) if window is None else float(window)
-    w = max(w, abs(len(b) / len(a)) + 1.0)
-    path, total = _dtw_kernel(np.ascontiguousarray(D), w)
-    if not np.isfinite(total):
-        raise ValueError(f"dtw_path: window {window} too narrow for lengths {len(a)}, {len(b)}")
+    N, M = len(a), len(b)
+    slope = (M - 1) / (N - 1) if N > 1 else float(M)
+    w = float(M) if window is None else float(window)
+    if not w >= 0:
+        raise ValueError(f"dtw_path: window {window} must be >= 0")
+    w = min(max(w, slope + 1.0), float(M))
+    path, total = _dtw_banded_kernel(np.ascontiguousarray(a), np.ascontiguousarray(b), w)
     return path, float(total)
-
-
-def _sqdist_chunked(a, b):
-    D = np.empty((len(a), len(b)))
-    for s in range(0, len(a), 512):
-        D[s:s + 512] = ((a[s:s + 512, None, :] - b[None, :, :]) ** 2).sum(-1)
-    return D

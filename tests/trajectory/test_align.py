@@ -187,3 +187,37 @@ def test_dtw_path_against_brute_force_recursion():
     assert np.all(np.diff(path, axis=0) >= 0) and np.all(np.diff(path, axis=0).sum(1) >= 1)
     dtai = pytest.importorskip("dtaidistance.dtw_ndim")
     assert np.sqrt(total) == pytest.approx(dtai.distance(a, b, use_c=False))
+
+
+@pytest.mark.parametrize("N,M,w", [(9, 12, 2.5), (12, 7, 1.0), (10, 10, 1.0), (6, 15, 4.0)])
+def test_dtw_window_against_masked_dynamic_programme(N, M, w):
+    rng = np.random.default_rng(N * 100 + M)
+    a, b = rng.normal(size=(N, 3)), rng.normal(size=(M, 3))
+    D = ((a[:, None] - b[None]) ** 2).sum(-1)
+    slope = (M - 1) / (N - 1)
+    weff = max(w, slope + 1.0)
+    inside = np.abs(np.arange(M)[None, :] - slope * np.arange(N)[:, None]) <= weff
+    acc = np.full((N, M), np.inf)
+    for i in range(N):  # reference: the textbook recursion with the band as a mask
+        for j in range(M):
+            if not inside[i, j]:
+                continue
+            if i == 0 and j == 0:
+                acc[i, j] = D[0, 0]
+                continue
+            prev = [acc[i - 1, j - 1] if i and j else np.inf, acc[i - 1, j] if i else np.inf,
+                    acc[i, j - 1] if j else np.inf]
+            acc[i, j] = D[i, j] + min(prev)
+    path, total = dtw_path(a, b, window=w)
+    assert total == pytest.approx(acc[-1, -1])
+    assert total == pytest.approx(D[path[:, 0], path[:, 1]].sum())
+    assert np.all(inside[path[:, 0], path[:, 1]])
+
+
+def test_dtw_long_sequences_with_a_narrow_window():
+    """18000 × 6500 samples: only the band is stored (an N×M matrix would be ~0.9 GB)."""
+    t = np.linspace(0, 60, 18000)
+    s = np.linspace(0, 60, 6500)
+    path, total = dtw_path(np.sin(t)[:, None], np.sin(s)[:, None], window=20)
+    assert tuple(path[-1]) == (17999, 6499)
+    assert total < 1.0  # the same curve sampled twice: near-zero cost
