@@ -55,6 +55,10 @@ DU_FACTOR = 10.0
 """Initial Δu weights: this factor times the larger of the equal-magnitude Δu and input
 weights (see :func:`weights_for`)."""
 
+POSITION_FACTOR = 100.0
+"""Initial position weights: this factor times the equal-magnitude ones (velocity: its
+square root); see :func:`weights_for`."""
+
 TargetProvider = Callable[[list, object, str], tuple[Target, CrudeModelParams]]
 
 
@@ -107,6 +111,9 @@ class ManeuverResult:
                 continue
             m[f"rms_pos_{key}_m"] = arm.mean("rms_pos_m")
             m[f"rms_pos_{key}_by_seed_m"] = [f.rms_pos_m for f in arm.flights]
+            m[f"rms_pos_to_target_{key}_m"] = float(np.mean(
+                [_rms_to(f.x_true, arm.target.x) for f in arm.flights]))
+            m[f"rms_pos_target_to_intent_{key}_m"] = _rms_to(arm.target.x, self.reference.x)
             m[f"rms_att_{key}_rad"] = arm.mean("rms_att_rad")
             m[f"rms_hover_dev_{key}_m"] = arm.mean("rms_hover_dev_m")
             m[f"mean_abs_collective_{key}"] = arm.mean("mean_abs_collective")
@@ -120,6 +127,12 @@ class ManeuverResult:
             m["crashed"] = self.learned.failed
         m.update(self.extra)
         return _finite(m)
+
+
+def _rms_to(x: np.ndarray, ref: np.ndarray) -> float:
+    """RMS position distance (m) of states ``x`` to ``ref`` at equal index (common part)."""
+    n = min(x.shape[0], ref.shape[0])
+    return float(np.sqrt(np.mean(np.sum((x[:n, 0:3] - ref[:n, 0:3]) ** 2, axis=1))))
 
 
 def _finite(o):
@@ -185,6 +198,12 @@ def weights_for(target: Target, model: CrudeModelParams, demos, *, trials: int,
     # them at DU_FACTOR x the larger of the Δu and input weights
     v = w0.values.copy()
     v[16:20] = DU_FACTOR * np.maximum(v[16:20], v[12:16])
+    # positions: the demonstrations drift metres (the pilot's drift, wind), so equal
+    # magnitudes leave position almost unpenalised (measured on the rolls, 2 seeds:
+    # RMS 3.9 m hand-coded / 4.1 m learned; with position x100 and velocity x10:
+    # 0.9 / 0.55 m); both arms get the same emphasis
+    v[0:3] *= POSITION_FACTOR
+    v[6:9] *= math.sqrt(POSITION_FACTOR)
     w0 = RewardWeights(v, w0.terminal_factor)
     if trials <= 0:
         return w0, None
