@@ -271,7 +271,14 @@ def corpus(minutes: float, seed: int = 0, config: CorpusConfig | None = None, *,
         log = fl.log
         T = log.t.size
         ex = dict(log.extras)
-        ex["excitation"] = np.vstack([exc[:T - 1], exc[T - 2:T - 1]]) if T > 1 else exc[:1]
+        # what fly() applied: exc[k] at world step k while k < n, nothing after (a slow
+        # warp can outlast the signal); the last sample repeats the last applied step
+        applied = np.zeros((T, 4))
+        m = min(T - 1, n)
+        applied[:m] = exc[:m]
+        if T > 1:
+            applied[T - 1] = applied[T - 2]
+        ex["excitation"] = applied
         info = dict(log.info)
         info["corpus"] = desc
         info["corpus_seed"] = int(seed)
