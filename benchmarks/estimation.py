@@ -1,19 +1,23 @@
-"""Benchmark of the state estimator: speed, accuracy (hover; open-loop flips), consistency.
+"""Benchmark of the state estimator: speed, accuracy (hover, flips, tic-toc), consistency.
 
-Run: ``python benchmarks/estimation.py`` (``--quick`` for a smoke run).  Prints a
+Run: ``python benchmarks/estimation.py`` (``--quick`` for a smoke run; ``--flights
+openloop`` for the open-loop truth flights below instead of the pilot's). Prints a
 human-readable table, then a JSON object as the last line of stdout.
 
-* truth flights come from the world's rollout with open-loop sticks (no
-  controller exists yet): "hover" = trim plus small random sinusoids (8 s);
-  "flips" = an open-loop sequence of three full-cyclic rolls (360° each,
-  ~440 °/s peak, 6.5 s) with collective boosts in between; the helicopter
-  drifts and sinks (tens of metres), so the camera box is enlarged to keep
-  the position fixes (the dropout behaviour is tested separately);
-  "tictoc" = an open-loop longitudinal-cyclic square wave (±0.6 at 1.25 Hz,
-  5 s): pitch oscillating between -31° and +81°, ~300 °/s;
-* sensors: the default :class:`aerobat.sim.sensors.SensorConfig` (3DM-GX1-class
-  IMU at 333 Hz with scale errors, 30 Hz camera with 50 ms latency);
-* filter from the true initial pose, zero initial bias guesses;
+* accuracy flights (default ``--flights demos``): the synthetic expert's
+  demonstrations (:func:`aerobat.pilot.demonstrate.demonstrations`, ``n`` per
+  maneuver, seed 0) of ``hover``, ``flips`` (continuous in-place back flips, ~1 rev/s)
+  and ``tictoc``, flown in the World on its default estimator: the world's sensors
+  (``WORLD_SENSORS``: 3DM-GX1-class IMU at 333 Hz with scale errors, 30 Hz camera with
+  50 ms latency) feeding the onboard EKF from the true start with zero bias guesses,
+  light wind and turbulence; the log's ``extras["x_filter"]`` is the onboard stream the
+  pilot's world reported in flight, ``x`` the post-flight RTS smoother, ``x_true`` the
+  truth. A demonstration that crashes (the expert loses some tic-tocs) is scored up to
+  0.5 s before its ground contact (World flight data until then; the count is recorded);
+* ``--flights openloop``: world rollouts with open-loop sticks: "hover" = trim plus
+  small random sinusoids (8 s); "flips" = three full-cyclic rolls (~440 °/s, 6.5 s;
+  camera box enlarged as the helicopter drifts); "tictoc" = a longitudinal-cyclic square
+  wave (pitch -31°..+81°); 3 sensor seeds each;
 * ``filter_realtime_factor`` = flight seconds filtered per wall second by the
   onboard filter (ring buffer, no history; best of several repeats, one
   compiled call per flight); ``_cpu`` the same with process CPU time (the
@@ -30,6 +34,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import sys
 import time
 
@@ -117,6 +122,37 @@ def accuracy(tr, U, sensor_cfg, seeds):
     return {k: {q: float(np.mean([d[q] for d in v])) for q in v[0]} for k, v in out.items()}, r
 
 
+MANEUVERS = ("hover", "flips", "tictoc")
+
+
+CRASH_MARGIN_S = 0.5
+"""A crashed demonstration is scored up to this long before its ground contact."""
+
+
+def demo_accuracy(maneuver, n):
+    """Mean RMS errors of the onboard filter and the smoother over the demonstrations of
+    ``maneuver`` (a crashed one up to ``CRASH_MARGIN_S`` before the crash: flight data of
+    the World until then); also (completed, flown, mean scored duration s, peak rate)."""
+    from aerobat.pilot.demonstrate import demonstrations
+
+    logs = demonstrations(maneuver, n=n, seed=0)
+    scored, n_done = [], 0
+    for lg in logs:
+        if lg.info.get("status") == "OK" and lg.info.get("truth", {}).get("completed", True):
+            n_done += 1
+            scored.append(lg)
+        elif lg.duration > CRASH_MARGIN_S + 1.0:
+            scored.append(lg.slice_time(lg.t[0], lg.t[-1] - CRASH_MARGIN_S))
+    out = {"filter": [], "smoother": []}
+    for lg in scored:
+        xt = lg.extras["x_true"]
+        out["filter"].append(rms_errors(xt, lg.extras["x_filter"]))
+        out["smoother"].append(rms_errors(xt, lg.x))
+    acc = {k: {q: float(np.mean([d[q] for d in v])) for q in v[0]} for k, v in out.items()}
+    peak = max(float(np.abs(lg.extras["x_true"][:, 10:13]).max()) for lg in scored)
+    return acc, (n_done, len(logs), float(np.mean([lg.duration for lg in scored])), peak)
+
+
 def speed(m, x0, repeats):
     dur = float(m.imu_t[-1] - m.imu_t[0])
     run_filter(m, x0, keep_history=False)
@@ -189,64 +225,78 @@ def nees_fraction(tr, n_runs):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="few seeds and runs (smoke test)")
+    ap.add_argument("--flights", choices=("demos", "openloop"), default="demos",
+                    help="accuracy flights: the pilot's demonstrations (default) or "
+                    "open-loop rollouts")
+    ap.add_argument("--demos", type=int, default=3,
+                    help="demonstrations per maneuver (default 3; 1 with --quick)")
     args = ap.parse_args(argv)
     seeds = [0] if args.quick else [0, 1, 2]
     tr = trim_hover()
-    cam_big = dataclasses.replace(SensorConfig(), camera_box_center=(0.0, 0.0, 0.0),
-                                  camera_box_half_size=(200.0, 200.0, 200.0))
+    load = os.getloadavg()
     U_h = hover_sticks(tr, 800, np.random.default_rng(1))
-    acc_h, r_h = accuracy(tr, U_h, SensorConfig(), seeds)
-    U_f = flip_sticks(tr)
-    acc_f, r_f = accuracy(tr, U_f, cam_big, seeds)
-    acc_t, _ = accuracy(tr, tictoc_sticks(tr), cam_big, seeds)
+    acc, meta = {}, {}
+    if args.flights == "demos":
+        n = 1 if args.quick else args.demos
+        for name in MANEUVERS:
+            a, (n_done, n_flown, dur, peak) = demo_accuracy(name, n)
+            acc[name] = a
+            meta[name] = (f"{n_flown} demonstrations (seed 0), {n_done} completed"
+                          + (f", {n_flown - n_done} crashed (scored until "
+                             f"{CRASH_MARGIN_S} s before ground contact)"
+                             if n_done < n_flown else "")
+                          + f"; mean {dur:.1f} s scored, peak rate "
+                          f"{np.degrees(peak):.0f} deg/s")
+    else:
+        cam_big = dataclasses.replace(SensorConfig(), camera_box_center=(0.0, 0.0, 0.0),
+                                      camera_box_half_size=(200.0, 200.0, 200.0))
+        acc["hover"], _ = accuracy(tr, U_h, SensorConfig(), seeds)
+        acc["flips"], r_f = accuracy(tr, flip_sticks(tr), cam_big, seeds)
+        acc["tictoc"], _ = accuracy(tr, tictoc_sticks(tr), cam_big, seeds)
+        rev = float(np.sum(r_f.x[:-1, 10]) * DT / (2 * np.pi))
+        meta["hover"] = "open-loop trim plus small sinusoids, 8 s"
+        meta["flips"] = (f"open-loop aggressive roll sequence ({rev:.2f} rev, peak "
+                         f"{np.degrees(np.abs(r_f.x[:, 10]).max()):.0f} deg/s), not a "
+                         "controlled maneuver-library flip; camera box enlarged")
+        meta["tictoc"] = "open-loop pitch square wave, not a controlled tic-toc"
+    r_h = fly(tr, U_h)
     sd = generate_sensors(SensorConfig(), r_h.x_full, U_h, dt=DT, seed=0)
     sp = speed(Measurements.from_extras(sd.to_extras()), nominal_from_x13(sd.x_true[0]),
                3 if args.quick else 7)
     frac, mean_nees = nees_fraction(tr, 10 if args.quick else 50)
-    rev = float(np.sum(r_f.x[:-1, 10]) * DT / (2 * np.pi))
-    print("RMS errors (mean over seeds)        pos m    att rad   vel m/s   rate rad/s")
-    for name, acc in (("hover", acc_h), ("flips", acc_f), ("tictoc", acc_t)):
+    print(f"accuracy flights: {args.flights}")
+    for name in MANEUVERS:
+        print(f"  {name}: {meta[name]}")
+    print("RMS errors (mean over flights)      pos m    att rad   vel m/s   rate rad/s")
+    for name in MANEUVERS:
         for k in ("filter", "smoother"):
-            a = acc[k]
+            a = acc[name][k]
             print(f"  {name:6s} {k:9s}                {a['pos_m']:.4f}   {a['att_rad']:.4f}   "
                   f"{a['vel_mps']:.4f}    {a['rate_radps']:.4f}")
     print(f"speed: {json.dumps({k: round(v, 1) for k, v in sp.items()})}")
     print(f"NEES: fraction in 95% bounds {frac:.3f}, mean {mean_nees:.2f} (dim 15)")
-    out = {
-        "filter_realtime_factor": sp["filter_realtime_factor"],
-        "filter_realtime_factor_cpu": sp["filter_realtime_factor_cpu"],
-        "filter_realtime_factor_online_20hz": sp["filter_realtime_factor_online_20hz"],
-        "filter_with_history_realtime_factor": sp["filter_with_history_realtime_factor"],
-        "smoother_realtime_factor": sp["smoother_realtime_factor"],
-        "rms_att_flips_filter_rad": acc_f["filter"]["att_rad"],
-        "rms_att_flips_smoother_rad": acc_f["smoother"]["att_rad"],
-        "rms_pos_flips_filter_m": acc_f["filter"]["pos_m"],
-        "rms_pos_flips_smoother_m": acc_f["smoother"]["pos_m"],
-        "rms_vel_flips_filter_mps": acc_f["filter"]["vel_mps"],
-        "rms_vel_flips_smoother_mps": acc_f["smoother"]["vel_mps"],
-        "rms_rate_flips_filter_radps": acc_f["filter"]["rate_radps"],
-        "rms_rate_flips_smoother_radps": acc_f["smoother"]["rate_radps"],
-        "rms_att_hover_filter_rad": acc_h["filter"]["att_rad"],
-        "rms_att_hover_smoother_rad": acc_h["smoother"]["att_rad"],
-        "rms_pos_hover_filter_m": acc_h["filter"]["pos_m"],
-        "rms_pos_hover_smoother_m": acc_h["smoother"]["pos_m"],
-        "rms_vel_hover_filter_mps": acc_h["filter"]["vel_mps"],
-        "rms_vel_hover_smoother_mps": acc_h["smoother"]["vel_mps"],
-        "rms_rate_hover_filter_radps": acc_h["filter"]["rate_radps"],
-        "rms_rate_hover_smoother_radps": acc_h["smoother"]["rate_radps"],
-        **{f"rms_{q}_tictoc_{k}_{u}": acc_t[k][f"{q}_{u}"]
-           for q, u in (("pos", "m"), ("att", "rad"), ("vel", "mps"), ("rate", "radps"))
-           for k in ("filter", "smoother")},
+    print(f"load average at start: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} "
+          f"(2 cores); at end: {os.getloadavg()[0]:.2f}")
+    out = {k: sp[k] for k in ("filter_realtime_factor", "filter_realtime_factor_cpu",
+                              "filter_realtime_factor_online_20hz",
+                              "filter_with_history_realtime_factor",
+                              "smoother_realtime_factor")}
+    for name in MANEUVERS:
+        for q, u in (("pos", "m"), ("att", "rad"), ("vel", "mps"), ("rate", "radps")):
+            for k in ("filter", "smoother"):
+                out[f"rms_{q}_{name}_{k}_{u}"] = acc[name][k][f"{q}_{u}"]
+    out.update({
         "nees_fraction_in_bounds": frac,
         "nees_mean_dim15": mean_nees,
-        "flips_note": (f"open-loop aggressive roll sequence ({rev:.2f} rev, peak "
-                       f"{np.degrees(np.abs(r_f.x[:, 10]).max()):.0f} deg/s), not a "
-                       "controlled maneuver-library flip; camera box enlarged"),
-        "tictoc_note": "open-loop pitch square wave, not a controlled tic-toc",
+        "flights": args.flights,
+        "hover_note": meta["hover"],
+        "flips_note": meta["flips"],
+        "tictoc_note": meta["tictoc"],
         "nees_note": "50 runs x 3 s hover, sensors without scale errors, 15-dim error",
-        "seeds": len(seeds),
+        "load_average_1min": load[0],
+        "sensor_seeds_openloop": len(seeds),
         "quick": bool(args.quick),
-    }
+    })
     print(json.dumps(out))
     return 0
 
