@@ -49,20 +49,76 @@ NB = 22
 """Size of the hidden dynamic block: 12 error state, 4 sticks, 6 biases."""
 
 
-@njit(cache=True)
-def _chol_inv_logdet(P, Pinv):
-    """Pinv ← P⁻¹ via Cholesky (P symmetric positive definite); returns log|P|."""
-    L = np.linalg.cholesky(P)
-    n = P.shape[0]
+@njit(cache=True, fastmath=True)
+def _chol_inv_logdet(A, out, L, Li):
+    """out ← A⁻¹ for symmetric positive definite A (n, n) by Cholesky; returns log|A|.
+
+    ``L``/``Li`` (n, n) scratch.  Row-oriented loops (contiguous inner loops) for the
+    factor and its triangular inverse, one BLAS product ``L⁻ᵀ L⁻¹``; for the small n here
+    (≈ 20–60) this beats LAPACK's call overhead.  Raises LinAlgError if not SPD."""
+    n = A.shape[0]
     ld = 0.0
     for i in range(n):
-        ld += 2.0 * math.log(L[i, i])
-    Li = np.linalg.inv(L)
-    X = Li.T @ Li
+        for j in range(i + 1):
+            s = A[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            if i == j:
+                if s <= 0.0:
+                    raise np.linalg.LinAlgError("matrix not positive definite")
+                L[i, i] = math.sqrt(s)
+                ld += 2.0 * math.log(L[i, i])
+            else:
+                L[i, j] = s / L[j, j]
+        for j in range(i + 1, n):
+            L[i, j] = 0.0
+    # Li = L⁻¹ row by row: Li[i] = (e_i − Σ_{k<i} L[i, k] Li[k]) / L[i, i]
     for i in range(n):
         for j in range(n):
-            Pinv[i, j] = 0.5 * (X[i, j] + X[j, i])
+            Li[i, j] = 0.0
+        Li[i, i] = 1.0
+        for k in range(i):
+            a = L[i, k]
+            if a != 0.0:
+                for j in range(k + 1):
+                    Li[i, j] -= a * Li[k, j]
+        inv = 1.0 / L[i, i]
+        for j in range(i + 1):
+            Li[i, j] *= inv
+    X = Li.T @ Li
+    for i in range(n):
+        for j in range(i, n):
+            v = 0.5 * (X[i, j] + X[j, i])
+            out[i, j] = v
+            out[j, i] = v
     return ld
+
+
+@njit(cache=True)
+def _predict_cov(Fn, P, q, out):
+    """out ← Fn P Fnᵀ + diag q (symmetrised); Fn (n, n) the full transition."""
+    X = Fn @ P @ Fn.T
+    n = P.shape[0]
+    for i in range(n):
+        for j in range(i, n):
+            v = 0.5 * (X[i, j] + X[j, i])
+            out[i, j] = v
+            out[j, i] = v
+        out[i, i] += q[i]
+
+
+@njit(cache=True)
+def _predict_mean(Fb, m, c, out):
+    n = m.shape[0]
+    nb = Fb.shape[0]
+    for i in range(n):
+        if i < nb:
+            s = 0.0
+            for k in range(nb):
+                s += Fb[i, k] * m[k]
+        else:
+            s = m[i]
+        out[i] = s + c[i]
 
 
 @njit(cache=True)
@@ -80,18 +136,23 @@ def _full_F(Fb, n, Fn):
 
 @njit(cache=True)
 def _rts(m0, P0, F, c, q, obs_ptr, obs_a, obs_b, obs_r, obs_w,
-         blk_J, blk_h, blk_s, blk_ld, blk_d):
+         blk_J, blk_h, blk_s, blk_ld, blk_d, st_J, st_h, st_s, st_ld, st_d,
+         keep_pinv, want_lag):
     T = obs_ptr.shape[0] - 1
     n = m0.shape[0]
     nblk = blk_h.shape[1]
     m = np.empty((T, n))
     P = np.empty((T, n, n))
-    Pinv_pred = np.empty((T, n, n))
-    C = np.empty((max(T - 1, 0), n, n))
-    Fn = np.empty((n, n))
+    Pinv_pred = np.empty((T if keep_pinv else 1, n, n))
+    Pi = np.empty((n, n))
+    C = np.empty((max(T - 1, 0) if want_lag else 0, n, n))
+    FCd = np.zeros((max(T - 1, 0), n))
     J = np.empty((n, n))
     h = np.empty(n)
     Lam = np.empty((n, n))
+    S1 = np.empty((n, n))
+    S2 = np.empty((n, n))
+    Fn = np.empty((n, n))
     mp = m0.copy()
     Pp = P0.copy()
     loglik = 0.0
@@ -110,6 +171,14 @@ def _rts(m0, P0, F, c, q, obs_ptr, obs_a, obs_b, obs_r, obs_w,
                 h[i] += blk_h[t, i]
                 for j in range(nblk):
                     J[i, j] += blk_J[t, i, j]
+        if st_d > 0:
+            s += st_s[t]
+            ld += st_ld
+            d += st_d
+            for i in range(n):
+                h[i] += st_h[t, i]
+                for j in range(n):
+                    J[i, j] += st_J[i, j]
         for k in range(obs_ptr[t], obs_ptr[t + 1]):
             a = obs_a[k]
             b = obs_b[k]
@@ -125,12 +194,14 @@ def _rts(m0, P0, F, c, q, obs_ptr, obs_a, obs_b, obs_r, obs_w,
                 J[b, b] += w
                 J[a, b] += w
                 J[b, a] += w
-        ldPp = _chol_inv_logdet(Pp, Pinv_pred[t])
+        ldPp = _chol_inv_logdet(Pp, Pi, S1, S2)
+        if keep_pinv:
+            Pinv_pred[t] = Pi
         if d > 0:
             for i in range(n):
                 for j in range(n):
-                    Lam[i, j] = Pinv_pred[t, i, j] + J[i, j]
-            ldLam = _chol_inv_logdet(Lam, P[t])
+                    Lam[i, j] = Pi[i, j] + J[i, j]
+            ldLam = _chol_inv_logdet(Lam, P[t], S1, S2)
             g = h - J @ mp
             dm = P[t] @ g
             for i in range(n):
@@ -142,51 +213,61 @@ def _rts(m0, P0, F, c, q, obs_ptr, obs_a, obs_b, obs_r, obs_w,
             P[t] = Pp
         if t + 1 < T:
             _full_F(F[t], n, Fn)
-            mp = Fn @ m[t] + c[t]
-            X = Fn @ P[t] @ Fn.T
-            for i in range(n):
-                for j in range(n):
-                    Pp[i, j] = 0.5 * (X[i, j] + X[j, i])
-                Pp[i, i] += q[t, i]
+            _predict_mean(F[t], m[t], c[t], mp)
+            _predict_cov(Fn, P[t], q[t], Pp)
     # ---- backward (RTS) pass; filtered arrays are overwritten by smoothed ones
     for t in range(T - 2, -1, -1):
         _full_F(F[t], n, Fn)
-        mp = Fn @ m[t] + c[t]
-        X = Fn @ P[t] @ Fn.T
-        for i in range(n):
-            for j in range(n):
-                Pp[i, j] = 0.5 * (X[i, j] + X[j, i])
-            Pp[i, i] += q[t, i]
-        G = P[t] @ Fn.T @ Pinv_pred[t + 1]
+        _predict_mean(F[t], m[t], c[t], mp)
+        _predict_cov(Fn, P[t], q[t], Pp)
+        Pt = P[t]
+        if keep_pinv:
+            Pi[:, :] = Pinv_pred[t + 1]
+        else:
+            _chol_inv_logdet(Pp, Pi, S1, S2)
+        G = Pt @ Fn.T @ Pi
         m[t] = m[t] + G @ (m[t + 1] - mp)
         D = P[t + 1] - Pp
-        X = P[t] + G @ D @ G.T
+        X = G @ D @ G.T
         for i in range(n):
             for j in range(n):
-                P[t, i, j] = 0.5 * (X[i, j] + X[j, i])
-        C[t] = G @ P[t + 1]
-    return m, P, C, loglik
+                P[t, i, j] = Pt[i, j] + 0.5 * (X[i, j] + X[j, i])
+        Ct = G @ P[t + 1]
+        if want_lag:
+            C[t] = Ct
+        FC = Fn @ Ct
+        for i in range(n):
+            FCd[t, i] = FC[i, i]
+    return m, P, C, FCd, loglik
 
 
 class SmootherResult:
     """Smoothed means ``m`` (T, n), covariances ``P`` (T, n, n), lag-one covariances
-    ``C`` (T−1, n, n) with ``C_t = Cov(e_t, e_{t+1})``, and ``loglik`` = log p(obs)."""
+    ``C`` (T−1, n, n) with ``C_t = Cov(e_t, e_{t+1})`` (empty unless requested),
+    ``FCd`` (T−1, n) = diag(F_t C_t) (what the M-step needs), ``loglik`` = log p(obs)."""
 
-    __slots__ = ("m", "P", "C", "loglik")
+    __slots__ = ("m", "P", "C", "FCd", "loglik")
 
-    def __init__(self, m, P, C, loglik):
-        self.m, self.P, self.C, self.loglik = m, P, C, float(loglik)
+    def __init__(self, m, P, C, FCd, loglik):
+        self.m, self.P, self.C, self.FCd, self.loglik = m, P, C, FCd, float(loglik)
 
 
 def rts_smoother(m0, P0, F, c, q, obs_ptr, obs_a, obs_b, obs_r, obs_w,
-                 blk_J=None, blk_h=None, blk_s=None, blk_ld=None, blk_d=None) -> SmootherResult:
+                 blk_J=None, blk_h=None, blk_s=None, blk_ld=None, blk_d=None, *,
+                 static=None, lag_one: bool = True,
+                 keep_pinv: bool | None = None) -> SmootherResult:
     """Run the compiled filter + RTS smoother (see the module docstring for the model).
 
     Shapes: ``m0`` (n,), ``P0`` (n, n), ``F`` (T−1, nb, nb), ``c`` (T−1, n), ``q``
     (T−1, n) or (n,) process variances, ``obs_ptr`` (T+1,) int64, ``obs_a``/``obs_b``
     int64, ``obs_r``/``obs_w`` float64 (K,); block statistics ``blk_J`` (T, nblk,
     nblk), ``blk_h`` (T, nblk), ``blk_s``/``blk_ld`` (T,), ``blk_d`` (T,) int64 (None:
-    no block observations).
+    no block observations).  ``static``: an observation present at every step with a
+    constant design, ``(J (n, n), h (T, n), s (T,), ld float, d int)`` in the same
+    information form (e.g. "the drifts average to zero").  ``lag_one``: also return the
+    full ``C``; ``keep_pinv``: store the predicted information matrices for the backward
+    pass (faster, T·n² more memory; default when that is below 2·10⁷ numbers) instead of
+    recomputing them.
     """
     m0 = np.ascontiguousarray(m0, float)
     n = m0.shape[0]
@@ -201,15 +282,23 @@ def rts_smoother(m0, P0, F, c, q, obs_ptr, obs_a, obs_b, obs_r, obs_w,
         blk_s = np.zeros(T)
         blk_ld = np.zeros(T)
         blk_d = np.zeros(T, np.int64)
-    m, P, C, ll = _rts(m0, np.ascontiguousarray(P0, float), F,
+    if static is None:
+        static = (np.zeros((n, n)), np.zeros((T, n)), np.zeros(T), 0.0, 0)
+    st_J, st_h, st_s, st_ld, st_d = static
+    if keep_pinv is None:
+        keep_pinv = T * n * n <= 20_000_000
+    m, P, C, FCd, ll = _rts(m0, np.ascontiguousarray(P0, float), F,
                        np.ascontiguousarray(c, float).reshape(max(T - 1, 0), n),
                        np.ascontiguousarray(q), np.ascontiguousarray(obs_ptr, np.int64),
                        np.ascontiguousarray(obs_a, np.int64), np.ascontiguousarray(obs_b, np.int64),
                        np.ascontiguousarray(obs_r, float), np.ascontiguousarray(obs_w, float),
                        np.ascontiguousarray(blk_J, float), np.ascontiguousarray(blk_h, float),
                        np.ascontiguousarray(blk_s, float), np.ascontiguousarray(blk_ld, float),
-                       np.ascontiguousarray(blk_d, np.int64))
-    return SmootherResult(m, P, C, ll)
+                       np.ascontiguousarray(blk_d, np.int64),
+                       np.ascontiguousarray(st_J, float), np.ascontiguousarray(st_h, float),
+                       np.ascontiguousarray(st_s, float), float(st_ld), int(st_d),
+                       bool(keep_pinv), bool(lag_one))
+    return SmootherResult(m, P, C, FCd, ll)
 
 
 @njit(cache=True)
@@ -283,10 +372,11 @@ def linearise_crude(xn, un, bn, p, dt):
 
 
 @njit(cache=True)
-def dynamics_stats(F, c, m, P, C):
+def dynamics_stats(F, c, m, P, FCd):
     """Sum over t of ``diag E[(e_{t+1} − F_t e_t − c_t)(…)ᵀ]`` (n,) under the smoothed
     marginals (the M-step of the process noise): ``(m_{t+1} − F m_t − c)² +
-    diag(P_{t+1} − 2 F C_t + F P_t Fᵀ)`` (identity beyond the F block)."""
+    diag(P_{t+1} − 2 F C_t + F P_t Fᵀ)`` (identity beyond the F block); ``FCd`` (T−1, n)
+    is diag(F_t C_t) from the smoother."""
     T, n = m.shape
     nb = F.shape[1]
     out = np.zeros(n)
@@ -294,7 +384,6 @@ def dynamics_stats(F, c, m, P, C):
     for t in range(T - 1):
         _full_F(F[t], n, Fn)
         r = m[t + 1] - Fn @ m[t] - c[t]
-        FC = Fn @ C[t]
         FP = Fn @ P[t]
         for i in range(n):
             fpf = 0.0
@@ -303,5 +392,5 @@ def dynamics_stats(F, c, m, P, C):
                     fpf += FP[i, k] * Fn[i, k]
             else:
                 fpf = P[t, i, i]
-            out[i] += r[i] * r[i] + P[t + 1, i, i] - 2.0 * FC[i, i] + fpf
+            out[i] += r[i] * r[i] + P[t + 1, i, i] - 2.0 * FCd[t, i] + fpf
     return out

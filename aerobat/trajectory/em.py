@@ -27,6 +27,8 @@ __all__ = ["learn_trajectory", "em_noise_update", "Observations", "build_observa
            "OBS_VAR_FLOOR", "PROC_VAR_FLOOR"]
 
 OBS_VAR_FLOOR = 1e-8
+OUTLIER_FROM_ITER = 3
+"""Outliers are judged from this iteration on (the first alignments are still rough)."""
 PROC_VAR_FLOOR = 1e-12
 
 
@@ -99,7 +101,7 @@ def em_noise_update(res, F, c, obs: Observations, n_obs_dims: int):
     ``Σ scale · E[(r − e_a − e_b)²] / count`` per component.
     """
     T = res.m.shape[0]
-    q = dynamics_stats(F, c, res.m, res.P, res.C) / max(T - 1, 1)
+    q = dynamics_stats(F, c, res.m, res.P, res.FCd) / max(T - 1, 1)
     t, a, b = obs.t, obs.a, obs.b
     has_b = b >= 0
     bb = np.where(has_b, b, 0)
@@ -239,6 +241,18 @@ def _params_of(model) -> CrudeModelParams:
     return to()
 
 
+def _zero_mean_drift(dn, weights, n, std):
+    """Static observation "the included demonstrations' drifts average to zero" (per axis,
+    noise ``std`` m) in information form around the nominal drifts ``dn`` (M, H, 3)."""
+    inc = np.where(weights > 0)[0]
+    Hm = np.zeros((3, n))
+    for k in inc:
+        Hm[:, NB + 3 * k:NB + 3 * k + 3] = np.eye(3) / inc.size
+    w = 1.0 / (std * std)
+    r = -dn[inc].mean(axis=0)                                 # (H, 3)
+    return (w * Hm.T @ Hm, w * r @ Hm, w * np.sum(r * r, axis=1), 3 * math.log(std * std), 3)
+
+
 def _log_tau(tau, log_d):
     steps = np.diff(tau)
     return float(np.sum(log_d[steps - 1]))
@@ -318,22 +332,28 @@ def learn_trajectory(demos: Sequence, model=None, priors: Sequence = (),
     converged = False
     it_done = 0
 
+    drift_on = opts.drift and not opts.drift_after_alignment
+    drift_from = 0 if drift_on else -1
+
     def e_step():
         nonlocal res, F, c
-        obs = build_observations(D, taus, weights, xn, un, bn, dn, opts.drift, H)
+        ne = n if drift_on else NB
+        obs = build_observations(D, taus, weights, xn, un, bn, dn, drift_on, H)
         F, c = linearise_crude(xn, un, bn, p, dt)
-        cf = np.zeros((H - 1, n))
+        cf = np.zeros((H - 1, ne))
         cf[:, :NB] = c
         F_, c_ = F, cf
-        m0 = np.zeros(n)
+        m0 = np.zeros(ne)
         m0[:12] = state_difference_batch(np.ascontiguousarray(xn[:1]), mu0_x[None])[0]
         m0[12:16] = mu0_u - un[0]
         m0[16:22] = -bn[0]
-        if opts.drift:
+        if drift_on:
             m0[NB:] = -dn[:, 0, :].reshape(-1)
         J, h, s, ld, dd = prior_blocks(priors, t_hidden, xn)
-        r = rts_smoother(m0, P0, F_, c_, q, obs.ptr, obs.a, obs.b, obs.r,
-                         obs.precision(var_obs), J, h, s, ld, dd)
+        r = rts_smoother(m0, P0[:ne, :ne], F_, c_, q[:ne], obs.ptr, obs.a, obs.b, obs.r,
+                         obs.precision(var_obs), J, h, s, ld, dd, lag_one=False,
+                         static=_zero_mean_drift(dn, weights, n, opts.drift_mean_std_m)
+                         if drift_on and opts.drift_mean_std_m is not None else None)
         return r, obs, F_, c_
 
     def retract(r):
@@ -341,7 +361,7 @@ def learn_trajectory(demos: Sequence, model=None, priors: Sequence = (),
         xn = state_retract_batch(xn, np.ascontiguousarray(r.m[:, :12]))
         un = un + r.m[:, 12:16]
         bn = bn + r.m[:, 16:22]
-        if opts.drift:
+        if drift_on:
             dn = dn + r.m[:, NB:].reshape(H, M, 3).transpose(1, 0, 2)
 
     def m_step(r, obs, F_, c_):
@@ -351,7 +371,7 @@ def learn_trajectory(demos: Sequence, model=None, priors: Sequence = (),
         qn, Rn = em_noise_update(r, F_, c_, obs, 22)
         var_obs = np.where(np.isfinite(Rn), np.maximum(Rn, OBS_VAR_FLOOR), var_obs)
         q[:NB] = np.maximum(qn[:NB], PROC_VAR_FLOOR)
-        if opts.drift and opts.learn_drift:
+        if drift_on and opts.learn_drift:
             qd = qn[NB:].reshape(M, 3)[weights > 0].mean(axis=0)
             q[NB:] = np.tile(np.maximum(qd, PROC_VAR_FLOOR), M)
 
@@ -383,7 +403,7 @@ def learn_trajectory(demos: Sequence, model=None, priors: Sequence = (),
         changed_trace.append(changed)
         # outliers: mean NLL per sample far above the others'
         inc = np.where(weights > 0)[0]
-        if inc.size > 2:
+        if inc.size > 2 and it + 1 >= OUTLIER_FROM_ITER:
             for k in inc:
                 others = nll[np.setdiff1d(inc, [k])]
                 med = np.median(others)
@@ -398,10 +418,23 @@ def learn_trajectory(demos: Sequence, model=None, priors: Sequence = (),
         it_done = it + 1
         if progress is not None:
             progress({"iteration": it_done, "max_iter": opts.max_iter, "loglik": ll,
-                      "changed": changed, "excluded": int(np.sum(weights <= 0))})
+                      "changed": changed, "excluded": int(np.sum(weights <= 0)),
+                      "nll_per_sample": nll.copy(), "drift": drift_on})
         if changed == 0 and it_done >= opts.min_iter:
             converged = True
             break
+
+    if opts.drift and not drift_on:
+        # the alignments have settled without drifts: keep them, and separate each
+        # demonstration's drift from the trajectory with a few more EM iterations
+        drift_on = True
+        drift_from = it_done
+        for _ in range(opts.drift_passes):
+            r, obs, F_, c_ = e_step()
+            trace.append(r.loglik + sum(_log_tau(taus[k], log_ds[k]) for k in range(M)
+                                        if weights[k] > 0))
+            m_step(r, obs, F_, c_)
+            retract(r)
 
     # final smoothing pass with the final alignment and noise
     r, obs, F_, c_ = e_step()
@@ -409,6 +442,9 @@ def learn_trajectory(demos: Sequence, model=None, priors: Sequence = (),
     trace.append(ll)
     std = np.sqrt(np.maximum(np.einsum("tii->ti", r.P[:, :NB, :NB]), 0.0))
     retract(r)
+    if drift_from > 0:
+        messages.append(f"drifts estimated after the alignments settled (iteration "
+                        f"{drift_from}), with those alignments; the log-likelihood jumps there")
     if not converged:
         messages.append(f"alignments still changing after {opts.max_iter} iterations")
     inc = weights > 0

@@ -60,7 +60,14 @@ class LearnOptions:
     hidden-dynamics noises (:data:`OBS_NAMES`; the process ones per second of hidden time:
     the variance per step is ``std² · dt_h``); EM updates both (diagonal) unless
     ``learn_noise`` is False.  ``drift_std_m``: std of each drift at the start;
-    ``drift_walk_mps``: its random walk, m/√s (learned if ``learn_drift``).
+    ``drift_walk_mps``: its random walk, m/√s (learned if ``learn_drift``);
+    ``drift_mean_std_m``: if set, the drifts of the included demonstrations average to
+    zero within this std, m (off by default: with a position prior, the demonstrations'
+    common drift is what the prior removes; measured worse on the flips when on).
+    ``drift_after_alignment``: align without drifts first; once the alignments have
+    settled (or after ``max_iter``), keep them and run ``drift_passes`` more EM
+    iterations with the drifts: a drift walk present while aligning absorbs the
+    misalignment and locks it in (flips: 4.7 vs 1.0 samples of alignment error).
     ``band_s``: half width of the time-warp band around the previous alignment, s.
     ``outlier_nats``: a demonstration whose mean negative log-likelihood per sample exceeds
     the median of the others by this much (and by 6 robust deviations) is excluded.
@@ -76,6 +83,9 @@ class LearnOptions:
     drift: bool = True
     drift_std_m: float = 0.5
     drift_walk_mps: float = 0.1
+    drift_mean_std_m: float | None = None
+    drift_after_alignment: bool = True
+    drift_passes: int = 5
     learn_drift: bool = False
     learn_noise: bool = True
     obs_std: tuple = (0.5, 0.5, 0.5, 0.1, 0.1, 0.1, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5,
@@ -86,6 +96,13 @@ class LearnOptions:
     init_std: tuple = (2.0, 0.3, 2.0, 2.0, 0.3, 3.0)
 
     def __post_init__(self) -> None:
+        if self.drift_mean_std_m is None:
+            pass
+        elif isinstance(self.drift_mean_std_m, bool) or not (
+                isinstance(self.drift_mean_std_m, int | float)
+                and math.isfinite(self.drift_mean_std_m) and self.drift_mean_std_m > 0):
+            raise ValueError(f"LearnOptions.drift_mean_std_m: must be None or a positive "
+                             f"number, got {self.drift_mean_std_m!r}")
         for name in ("rate_hz", "hidden_factor", "band_s", "drift_std_m", "drift_walk_mps",
                      "outlier_nats"):
             v = getattr(self, name)
@@ -95,14 +112,14 @@ class LearnOptions:
             object.__setattr__(self, name, float(v))
         if not 1.0 <= self.hidden_factor <= 3.0:
             raise ValueError(f"LearnOptions.hidden_factor: {self.hidden_factor} must be in [1, 3]")
-        for name in ("max_iter", "min_iter", "warmup_passes"):
+        for name in ("max_iter", "min_iter", "warmup_passes", "drift_passes"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < (1 if name == "max_iter"
                                                                       else 0):
                 raise ValueError(f"LearnOptions.{name}: must be a non-negative int, got {v!r}")
         if not (math.isfinite(self.d_prior_count) and self.d_prior_count > 0):
             raise ValueError(f"LearnOptions.d_prior_count: {self.d_prior_count} must be > 0")
-        for name in ("drift", "learn_drift", "learn_noise"):
+        for name in ("drift", "learn_drift", "learn_noise", "drift_after_alignment"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"LearnOptions.{name}: must be true or false")
         object.__setattr__(self, "obs_std", _std_tuple(self.obs_std, 22, "obs_std"))

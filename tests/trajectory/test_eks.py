@@ -38,8 +38,13 @@ def _problem(rng, T=6, n=5, nb=3, nblk=2):
     Rb = np.array([np.diag(rng.uniform(0.3, 2.0, 2)) for _ in range(T)])
     rb = rng.normal(size=(T, 2))
     has = rng.random(T) < 0.5
-    return dict(T=T, n=n, nb=nb, nblk=nblk, m0=m0, P0=P0, F=F, c=c, q=q, ts=ts, ptr=ptr,
-                a=a, b=b, r=r, w=w, Hb=Hb, Rb=Rb, rb=rb, has=has)
+    # a static observation at every step: r_s = Hs e + v, v ~ N(0, Rs), Hs constant
+    Hs = rng.normal(size=(2, n))
+    Rs = np.diag(rng.uniform(0.5, 2.0, 2))
+    rs = rng.normal(size=(T, 2))
+    return dict(Hs=Hs, Rs=Rs, rs=rs, use_static=False, T=T, n=n, nb=nb, nblk=nblk, m0=m0,
+                P0=P0, F=F, c=c, q=q, ts=ts, ptr=ptr, a=a, b=b, r=r, w=w, Hb=Hb, Rb=Rb, rb=rb,
+                has=has)
 
 
 def _dense(pb):
@@ -76,14 +81,21 @@ def _dense(pb):
     R = np.diag(Rs) if Rs else np.zeros((0, 0))
     rr = np.array(rs)
     for t in range(T):
+        blocks = []
         if pb["has"][t]:
             h = np.zeros((2, N))
             h[:, t * n:t * n + pb["nblk"]] = pb["Hb"][t]
+            blocks.append((h, pb["rb"][t], pb["Rb"][t]))
+        if pb["use_static"]:
+            h = np.zeros((2, N))
+            h[:, t * n:(t + 1) * n] = pb["Hs"]
+            blocks.append((h, pb["rs"][t], pb["Rs"]))
+        for h, rb, Rb in blocks:
             H = np.vstack([H, h])
-            rr = np.concatenate([rr, pb["rb"][t]])
+            rr = np.concatenate([rr, rb])
             R2 = np.zeros((R.shape[0] + 2, R.shape[0] + 2))
             R2[:R.shape[0], :R.shape[0]] = R
-            R2[R.shape[0]:, R.shape[0]:] = pb["Rb"][t]
+            R2[R.shape[0]:, R.shape[0]:] = Rb
             R = R2
     if H.shape[0] == 0:
         return mu.reshape(T, n), Sig, 0.0
@@ -114,11 +126,20 @@ def _blocks(pb):
     return J, h, s, ld, d
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2, 3])
-def test_smoother_matches_dense_joint_gaussian(seed):
+def _static(pb):
+    Ri = np.linalg.inv(pb["Rs"])
+    return (pb["Hs"].T @ Ri @ pb["Hs"], pb["rs"] @ Ri @ pb["Hs"],
+            np.einsum("ti,ij,tj->t", pb["rs"], Ri, pb["rs"]), np.linalg.slogdet(pb["Rs"])[1], 2)
+
+
+@pytest.mark.parametrize("seed,keep,static", [(0, True, False), (1, False, True),
+                                              (2, True, True), (3, False, False)])
+def test_smoother_matches_dense_joint_gaussian(seed, keep, static):
     pb = _problem(np.random.default_rng(seed))
+    pb["use_static"] = static
     res = rts_smoother(pb["m0"], pb["P0"], pb["F"], pb["c"], pb["q"], pb["ptr"], pb["a"],
-                       pb["b"], pb["r"], pb["w"], *_blocks(pb))
+                       pb["b"], pb["r"], pb["w"], *_blocks(pb), keep_pinv=keep,
+                       static=_static(pb) if static else None)
     m, P, ll = _dense(pb)
     n, T = pb["n"], pb["T"]
     np.testing.assert_allclose(res.m, m, atol=1e-8, rtol=0)
@@ -126,8 +147,11 @@ def test_smoother_matches_dense_joint_gaussian(seed):
         np.testing.assert_allclose(res.P[t], P[t * n:(t + 1) * n, t * n:(t + 1) * n],
                                    atol=1e-8, rtol=0)
     for t in range(T - 1):
-        np.testing.assert_allclose(res.C[t], P[t * n:(t + 1) * n, (t + 1) * n:(t + 2) * n],
-                                   atol=1e-8, rtol=0)
+        Ct = P[t * n:(t + 1) * n, (t + 1) * n:(t + 2) * n]
+        np.testing.assert_allclose(res.C[t], Ct, atol=1e-8, rtol=0)
+        Fn = np.eye(n)
+        Fn[:pb["nb"], :pb["nb"]] = pb["F"][t]
+        np.testing.assert_allclose(res.FCd[t], np.diag(Fn @ Ct), atol=1e-8, rtol=0)
     assert abs(res.loglik - ll) < 1e-8
 
 

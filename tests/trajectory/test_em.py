@@ -1,0 +1,256 @@
+"""EM and the learning loop: M-step against dense Gaussian moments, monotone EM on a
+linear-Gaussian chain with fixed alignment, recovery of known warps on synthetic data,
+outliers, masks and too few demonstrations."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from aerobat.geometry import hover_state
+from aerobat.model.crude_dynamics import CrudeModelParams, crude_rollout
+from aerobat.trajectory.eks import rts_smoother
+from aerobat.trajectory.em import Observations, em_noise_update, learn_trajectory
+from aerobat.trajectory.model import Demo, LearnOptions, observed_bias
+
+
+def _linear_chain(rng, T=40, n=3, nb=2, q_true=(0.05, 0.2, 0.1), r_true=(0.3, 0.5)):
+    F = np.tile(np.array([[0.95, 0.1], [-0.1, 0.9]]), (T - 1, 1, 1))[:, :nb, :nb]
+    c = np.zeros((T - 1, n))
+    x = np.zeros((T, n))
+    for t in range(T - 1):
+        x[t + 1, :nb] = F[t] @ x[t, :nb]
+        x[t + 1, nb:] = x[t, nb:]
+        x[t + 1] += rng.normal(scale=np.sqrt(q_true))
+    # observation dim 0: e_0 + e_2 ("drift"), dim 1: e_1, two "demos" with scales 1 and 2
+    rows = []
+    for t in range(T):
+        for k, sc in enumerate((1.0, 2.0)):
+            if rng.random() < 0.8:
+                rows.append((t, 0, 2, x[t, 0] + x[t, 2] + rng.normal(scale=np.sqrt(
+                    r_true[0] / sc)), sc, 0, k))
+            if rng.random() < 0.8:
+                rows.append((t, 1, -1, x[t, 1] + rng.normal(scale=np.sqrt(r_true[1] / sc)), sc,
+                             1, k))
+    rows.sort(key=lambda r: r[0])
+    arr = list(zip(*rows, strict=True))
+    t = np.array(arr[0], np.int64)
+    obs = Observations(np.searchsorted(t, np.arange(T + 1)).astype(np.int64), t,
+                       np.array(arr[1], np.int64), np.array(arr[2], np.int64), np.array(arr[3]),
+                       np.array(arr[4]), np.array(arr[5], np.int64), np.array(arr[6], np.int64))
+    return F, c, obs, np.zeros(n), np.eye(n)
+
+
+def _dense_posterior(F, c, obs, m0, P0, q, R):
+    T, nb = F.shape[0] + 1, F.shape[1]
+    n = m0.size
+    N = T * n
+    M = np.zeros((N, N))
+    mu = np.zeros(N)
+    S = np.zeros((N, N))
+    S[:n, :n] = P0
+    M[:n, :n] = np.eye(n)
+    mu[:n] = m0
+    for t in range(T - 1):
+        Fn = np.eye(n)
+        Fn[:nb, :nb] = F[t]
+        M[(t + 1) * n:(t + 2) * n] = Fn @ M[t * n:(t + 1) * n]
+        M[(t + 1) * n:(t + 2) * n, (t + 1) * n:(t + 2) * n] += np.eye(n)
+        mu[(t + 1) * n:(t + 2) * n] = Fn @ mu[t * n:(t + 1) * n] + c[t]
+        S[(t + 1) * n:(t + 2) * n, (t + 1) * n:(t + 2) * n] = np.diag(q)
+    Sig = M @ S @ M.T
+    H = np.zeros((obs.r.size, N))
+    for i in range(obs.r.size):
+        H[i, obs.t[i] * n + obs.a[i]] += 1
+        if obs.b[i] >= 0:
+            H[i, obs.t[i] * n + obs.b[i]] += 1
+    Rm = np.diag(R[obs.dim] / obs.scale)
+    K = Sig @ H.T @ np.linalg.inv(H @ Sig @ H.T + Rm)
+    return mu + K @ (obs.r - H @ mu), Sig - K @ H @ Sig, H
+
+
+def test_m_step_matches_dense_moments():
+    rng = np.random.default_rng(0)
+    F, c, obs, m0, P0 = _linear_chain(rng, T=12)
+    q = np.array([0.1, 0.1, 0.1])
+    R = np.array([1.0, 1.0])
+    res = rts_smoother(m0, P0, F, c, q, obs.ptr, obs.a, obs.b, obs.r, obs.precision(R))
+    qn, Rn = em_noise_update(res, F, c, obs, 2)
+    mp, Pp, H = _dense_posterior(F, c, obs, m0, P0, q, R)
+    T, n = F.shape[0] + 1, m0.size
+    # E[(e_{t+1} - F e_t - c)^2] from the dense joint
+    want = np.zeros(n)
+    for t in range(T - 1):
+        Fn = np.eye(n)
+        Fn[:2, :2] = F[t]
+        L = np.zeros((n, T * n))
+        L[:, (t + 1) * n:(t + 2) * n] = np.eye(n)
+        L[:, t * n:(t + 1) * n] -= Fn
+        mean = L @ mp - c[t]
+        want += mean ** 2 + np.diag(L @ Pp @ L.T)
+    np.testing.assert_allclose(qn, want / (T - 1), rtol=1e-8)
+    res_mean = obs.r - H @ mp
+    e2 = obs.scale * (res_mean ** 2 + np.einsum("ij,jk,ik->i", H, Pp, H))
+    for d in range(2):
+        np.testing.assert_allclose(Rn[d], e2[obs.dim == d].mean(), rtol=1e-8)
+
+
+def test_em_log_likelihood_never_decreases_with_fixed_alignment():
+    rng = np.random.default_rng(1)
+    F, c, obs, m0, P0 = _linear_chain(rng, T=200)
+    q = np.array([1.0, 0.01, 0.5])
+    R = np.array([0.01, 3.0])
+    lls = []
+    for _ in range(25):
+        res = rts_smoother(m0, P0, F, c, q, obs.ptr, obs.a, obs.b, obs.r, obs.precision(R),
+                           lag_one=False)
+        lls.append(res.loglik)
+        q, R = em_noise_update(res, F, c, obs, 2)
+    d = np.diff(lls)
+    assert np.all(d >= -1e-8 * np.abs(lls[1:])), d
+    assert lls[-1] > lls[0] + 10.0
+
+
+# ---------------------------------------------------------------------------------------
+# synthetic demonstrations of a crude-model trajectory with known warps
+
+RATE = 25.0
+FACTOR = 2.0
+DT_H = 1.0 / (RATE * FACTOR)
+
+
+def _truth(T=260):
+    p = CrudeModelParams()
+    tt = np.arange(T) * DT_H
+    u = np.tile(p.hover_controls(), (T, 1))
+    u[:, 1] += 0.08 * np.sin(2 * np.pi * tt / 2.5)       # pitch back and forth
+    u[:, 0] += 0.05 * np.sin(2 * np.pi * tt / 1.7)
+    u[:, 3] += 0.05 * np.sin(2 * np.pi * tt / 3.0)
+    x = crude_rollout(hover_state((0, 0, -20)), u[:-1], p, DT_H)
+    return p, x, u
+
+
+def _warp(rng, end, N, d):
+    """Random steps in {1, 2, 3} drawn with probabilities d (first half; reversed d in the
+    second), then nudged one at a time until they end exactly at hidden step ``end``."""
+    half = (N - 1) // 2   # slow then fast (or the reverse): far from a linear stretch
+    steps = np.concatenate([rng.choice([1, 2, 3], size=half, p=d),
+                            rng.choice([1, 2, 3], size=N - 1 - half, p=d[::-1])])
+    while steps.sum() != end:
+        i = int(rng.integers(0, N - 1))
+        if steps.sum() > end and steps[i] > 1:
+            steps[i] -= 1
+        elif steps.sum() < end and steps[i] < 3:
+            steps[i] += 1
+    return np.concatenate([[0], np.cumsum(steps)])
+
+
+def _demo(rng, p, x, u, tau, noise=1.0, name=""):
+    N = tau.size
+    y = x[tau].copy()
+    y[:, 0:3] += rng.normal(scale=0.05 * noise, size=(N, 3))
+    y[:, 7:10] += rng.normal(scale=0.05 * noise, size=(N, 3))
+    y[:, 10:13] += rng.normal(scale=0.03 * noise, size=(N, 3))
+    ang = rng.normal(scale=0.01 * noise, size=(N, 3))
+    for j in range(N):   # small attitude noise: q ⊗ exp(a)
+        th = np.linalg.norm(ang[j])
+        e = np.concatenate([[np.cos(th / 2)], np.sin(th / 2) * ang[j] / max(th, 1e-12)])
+        w0, x0, y0, z0 = y[j, 3:7]
+        w1, x1, y1, z1 = e
+        y[j, 3:7] = [w0 * w1 - x0 * x1 - y0 * y1 - z0 * z1, w0 * x1 + x0 * w1 + y0 * z1 - z0 * y1,
+                     w0 * y1 - x0 * z1 + y0 * w1 + z0 * x1, w0 * z1 + x0 * y1 - y0 * x1 + z0 * w1]
+    uu = u[tau] + rng.normal(scale=0.01 * noise, size=(N, 4))
+    return Demo(np.arange(N) / RATE, y, uu, observed_bias(y, uu, p.to_array(), 1.0 / RATE), name)
+
+
+def _demos(seed=0, M=4):
+    rng = np.random.default_rng(seed)
+    p, x, u = _truth()
+    taus, demos = [], []
+    # lengths averaging H / 2 and warps ending near H - 1: the true hidden clock is then
+    # the one the learner assumes (H = 2 mean N); only its overall rate is ambiguous
+    H = x.shape[0]
+    Ns = [H // 2 - 8, H // 2 + 6, H // 2 - 3, H // 2 + 5][:M] if M <= 4 else [H // 2] * M
+    for k in range(M):
+        d = [(0.4, 0.5, 0.1), (0.1, 0.5, 0.4), (0.3, 0.6, 0.1), (0.1, 0.6, 0.3)][k % 4]
+        N = Ns[k]
+        tau = _warp(rng, H - 1 - int(rng.integers(0, 4)), N, d)
+        taus.append(tau)
+        demos.append(_demo(rng, p, x, u, tau, name=f"syn{k}"))
+    return p, x, u, taus, demos
+
+
+OPTS = LearnOptions(rate_hz=RATE, hidden_factor=FACTOR, max_iter=40, band_s=1.0)
+
+
+def _shift_rms(a, b, s):
+    """RMS distance between a[t] and b[t + s] over the common range."""
+    a = a[max(0, -s):]
+    b = b[max(0, s):]
+    n = min(len(a), len(b))
+    return float(np.sqrt(np.mean(np.sum((a[:n] - b[:n]) ** 2, axis=1))))
+
+
+@pytest.mark.parametrize("drift,tol", [(False, 1.0), (True, 2.0)])
+def test_recovers_known_warps_on_synthetic_data(drift, tol):
+    p, x, u, taus, demos = _demos(0)
+    lt = learn_trajectory(demos, p, options=dataclasses.replace(OPTS, drift=drift))
+    # the hidden clock's origin is free by about a step during the initial hover, so
+    # compare warps up to one common offset (in hidden steps)
+    off = np.median(np.concatenate([lt.taus[k] - taus[k] for k in range(len(demos))]))
+    assert abs(off) <= 2
+    errs = [np.mean(np.abs(lt.taus[k] - taus[k] - off)) for k in range(len(demos))]
+    assert max(errs) <= tol, errs
+    # the initial (linear) alignment was much worse
+    H = round(FACTOR * np.mean([d.n for d in demos]))
+    lin = [np.mean(np.abs(np.rint(np.arange(t.size) * (H - 1) / (t.size - 1)) - t))
+           for t in taus]
+    assert np.mean(errs) < 0.25 * np.mean(lin), (errs, lin)
+    # the learned trajectory (shifted by the same offset) is closer to the truth than the
+    # demonstrations are
+    demo_err = np.mean([_shift_rms(d.x[:, 0:3], x[taus[k], 0:3], 0)
+                        for k, d in enumerate(demos)])
+    pos = _shift_rms(lt.x[:, 0:3], x[:, 0:3], -int(round(off)))
+    assert pos < (0.5 if not drift else 1.5) * demo_err, (pos, demo_err)
+    assert np.all(np.isfinite(lt.loglik))
+    assert lt.weights.tolist() == [1.0] * 4
+    assert lt.converged
+
+
+def test_outlier_demonstration_is_excluded_with_a_message():
+    p, x, u, taus, demos = _demos(1)
+    rng = np.random.default_rng(7)
+    # another maneuver: opposite pitch stick
+    u2 = u.copy()
+    u2[:, 1] = 2 * p.hover_controls()[1] - u[:, 1]
+    x2 = crude_rollout(x[0], u2[:-1], p, DT_H)
+    bad = _demo(rng, p, x2, u2, taus[0], name="wrong maneuver")
+    with pytest.warns(UserWarning, match="wrong maneuver"):
+        lt = learn_trajectory(demos + [bad], p, options=OPTS)
+    assert lt.weights[-1] == 0.0 and np.all(lt.weights[:-1] == 1.0)
+    assert any("wrong maneuver" in m for m in lt.messages)
+
+
+def test_masked_samples_are_not_used():
+    p, x, u, taus, demos = _demos(2, M=3)
+    d0 = demos[0]
+    xm = d0.x.copy()
+    um = d0.u.copy()
+    xm[30:45] = np.nan
+    um[30:45] = np.nan
+    xm[31:44] = 1e6  # garbage inside the NaN stretch must not matter ...
+    xm[30:45] = np.nan   # ... because the stretch is masked as a whole
+    masked = Demo(d0.t, xm, um, observed_bias(xm, um, p.to_array(), 1 / RATE), "masked")
+    assert np.isnan(masked.b[29:45]).all()
+    lt = learn_trajectory([masked] + demos[1:], p, options=OPTS)
+    assert np.all(np.isfinite(lt.x))
+    assert np.isnan(lt.demo_x[0][30:45]).all()
+    off = np.median(lt.taus[1] - taus[1])
+    err = np.mean(np.abs(lt.taus[0] - taus[0] - off))
+    assert err <= 2.0
+
+
+def test_too_few_demonstrations():
+    p, x, u, taus, demos = _demos(0, M=2)
+    with pytest.raises(ValueError, match="at least 2"):
+        learn_trajectory(demos[:1], p, options=OPTS)
