@@ -172,3 +172,12 @@ def test_branch_dispatch_calls_the_module_and_saves_every_figure(monkeypatch, tm
     want = [tmp_path / f"{stem}.{kind}-{i}.png" for i in range(2)]
     assert capsys.readouterr().out.split() == [str(p) for p in want]
     assert all(p.read_bytes()[:8] == PNG for p in want)
+
+
+@pytest.mark.parametrize("cmd", [["plot"], ["estimate"]])
+def test_help(cmd, capsys):
+    from aerobat.cli import build_parser
+
+    with pytest.raises(SystemExit) as exc:
+        build_parser().parse_args([*cmd, "--help"])
+    assert exc.value.code == 0 and "usage:" in capsys.readouterr().out
