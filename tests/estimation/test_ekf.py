@@ -244,6 +244,27 @@ def test_biases_are_recovered(long_hover):
         assert sig[14] < 0.3 * sig0[14]
 
 
+def test_all_accel_biases_recovered_in_aggressive_rolls():
+    """Manoeuvres separate tilt from horizontal accelerometer bias: after two open-loop
+    rolls (~440 °/s) all three accel biases (and the gyro biases) are within 3σ, σ is
+    below 0.3 of its initial 0.1 m/s², and the errors are well below the biases."""
+    T = 450
+    U = flip_sticks(T, n_flips=2)
+    r = truth_flight(U)
+    sig0 = np.sqrt(np.diag(initial_covariance(EkfConfig())))
+    errs, trues = [], []
+    for seed in range(4):
+        sd = sensors(r, U, SensorConfig(), seed=seed)
+        res = run_filter(measurements(sd), nominal_from_x13(sd.x_true[0]), keep_history=False)
+        sig = np.sqrt(np.diag(res.P[-1]))
+        e = np.r_[sd.gyro_bias[-1] - res.x[-1, 10:13], sd.accel_bias[-1] - res.x[-1, 13:16]]
+        assert np.all(np.abs(e) < 3 * sig[9:15]), (e, sig[9:15])
+        assert np.all(sig[12:15] < 0.3 * sig0[12:15])
+        errs.append(np.abs(e[3:]))
+        trues.append(np.abs(sd.accel_bias[-1]))
+    assert np.mean(errs) < 0.3 * np.mean(trues)
+
+
 def test_delayed_fixes_equal_in_order_processing(hover_flight):
     """Re-propagation is exact: the history with 50 ms latency equals the history of a
     filter receiving every fix at its capture time."""
