@@ -78,6 +78,10 @@ def _report(name: str, metrics: dict, figures: list[str], settings: dict,
              "rms_att_handcoded_rad", None, "rad"),
             ("mean abs collective", "mean_abs_collective_autonomous",
              "mean_abs_collective_handcoded", "mean_abs_collective_demos", ""),
+            ("RMS attitude error to its own target", "rms_att_to_target_autonomous_rad",
+             "rms_att_to_target_handcoded_rad", None, "rad"),
+            ("maneuver not flown (attitude diverged > 0.5 rad RMS)",
+             "maneuver_not_flown_autonomous", "maneuver_not_flown_handcoded", None, ""),
             ("flight failed (crash/abort)", "crashed", "handcoded_crashed", None, "")]
     for man, m in metrics.get("maneuvers", {}).items():
         lines += [f"## {man}", "", "| measure | learned (this work) | hand-coded baseline | "

@@ -68,7 +68,9 @@ def improve(first: ManeuverResult, model, corpus: list, *, rounds: int = 2,
         cur = refit(cur, corpus, new_logs, new_weight=new_weight).model
         models.append(cur)
         say(f"{first.name}: improvement round {r}: learning the target with the new model")
-        tgt, p = prov(list(first.demos), cur, first.name)
+        used = [lg for lg, o in zip(first.demos, first.extra.get(
+            "demos_completed", [True] * len(first.demos)), strict=True) if o]
+        tgt, p = prov(used, cur, first.name)
         out = []
         for s in seeds:
             say(f"{first.name}: improvement round {r}: flight, seed {s}")

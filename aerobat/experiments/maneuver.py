@@ -59,6 +59,10 @@ POSITION_FACTOR = 100.0
 """Initial position weights: this factor times the equal-magnitude ones (velocity: its
 square root); see :func:`weights_for`."""
 
+NOT_FLOWN_RAD = 0.5
+"""A flight whose RMS attitude error to its own target exceeds this (rad, ≈ 29°) did not
+fly the maneuver (it diverged from the target's attitude even if it stayed in place)."""
+
 TargetProvider = Callable[[list, object, str], tuple[Target, CrudeModelParams]]
 
 
@@ -114,6 +118,9 @@ class ManeuverResult:
             m[f"rms_pos_to_target_{key}_m"] = float(np.mean(
                 [_rms_to(f.x_true, arm.target.x) for f in arm.flights]))
             m[f"rms_pos_target_to_intent_{key}_m"] = _rms_to(arm.target.x, self.reference.x)
+            att = float(np.mean([_rms_att_to(f.x_true, arm.target.x) for f in arm.flights]))
+            m[f"rms_att_to_target_{key}_rad"] = att
+            m[f"maneuver_not_flown_{key}"] = bool(att > NOT_FLOWN_RAD)
             m[f"rms_att_{key}_rad"] = arm.mean("rms_att_rad")
             m[f"rms_hover_dev_{key}_m"] = arm.mean("rms_hover_dev_m")
             m[f"mean_abs_collective_{key}"] = arm.mean("mean_abs_collective")
@@ -129,10 +136,25 @@ class ManeuverResult:
         return _finite(m)
 
 
+def _completed(lg) -> bool:
+    """A demonstration the pilot completed (no crash)."""
+    return bool(lg.info.get("truth", {}).get("completed", True)) and \
+        lg.info.get("status", "OK") == "OK"
+
+
 def _rms_to(x: np.ndarray, ref: np.ndarray) -> float:
     """RMS position distance (m) of states ``x`` to ``ref`` at equal index (common part)."""
     n = min(x.shape[0], ref.shape[0])
     return float(np.sqrt(np.mean(np.sum((x[:n, 0:3] - ref[:n, 0:3]) ** 2, axis=1))))
+
+
+def _rms_att_to(x: np.ndarray, ref: np.ndarray) -> float:
+    """RMS geodesic attitude distance (rad) of ``x`` to ``ref`` at equal index."""
+    from aerobat.experiments.autonomous import attitude_errors
+
+    n = min(x.shape[0], ref.shape[0])
+    a = attitude_errors(x[:n, 3:7], ref[:n, 3:7])
+    return float(np.sqrt(np.mean(a * a)))
 
 
 def _finite(o):
@@ -246,7 +268,18 @@ def run_maneuver(name: str, model, *, n_demos: int = 5, seeds=(0, 1, 2, 3, 4),
     ref = intended_target(intended)
     hover_point = ref.x[0, 0:3]
     say(f"{name}: {n_demos} demonstrations")
-    demos = demonstrations(intended, n_demos, demo_seed)
+    attempts = demonstrations(intended, n_demos, demo_seed)
+    if sum(_completed(lg) for lg in attempts) < n_demos:
+        # the pilot crashed some: more attempts (prefix-stable seeding), keep n completed
+        say(f"{name}: the pilot crashed some demonstrations; more attempts")
+        attempts = demonstrations(intended, 3 * n_demos, demo_seed)
+    idx = [k for k, lg in enumerate(attempts) if _completed(lg)]
+    if len(idx) >= n_demos:
+        demos = [attempts[k] for k in idx[:n_demos]]
+        n_crashed = idx[n_demos - 1] + 1 - n_demos  # crashed attempts before the n-th good one
+    else:
+        demos = list(attempts[:n_demos])
+        n_crashed = len(attempts) - len(idx)
     d_rms, d_hov, d_col = [], [], []
     for lg in demos:
         d_rms.append(deviation(lg, intended, alignment="true_warp").rms_position_m)
@@ -254,9 +287,18 @@ def run_maneuver(name: str, model, *, n_demos: int = 5, seeds=(0, 1, 2, 3, 4),
         d_hov.append(float(np.sqrt(np.mean(np.sum((xt[:, 0:3] - hover_point) ** 2, axis=1)))))
         d_col.append(float(np.mean(np.abs(lg.u[:, 3]))))
 
+    # crashed demonstrations are reported but not learned from (a pilot would not use them)
+    ok = [_completed(lg) for lg in demos]
+    good = [lg for lg, o in zip(demos, ok, strict=True) if o]
+    if learned and len(good) < 2:
+        raise ValueError(f"{name}: only {len(good)} of {len(demos)} demonstrations completed; "
+                         "trajectory learning needs at least 2")
+    if not good:
+        good = list(demos)
+
     def arm(kind: str, target: Target, p: CrudeModelParams) -> ArmResult:
         say(f"{name}: {kind}: §5.2 weights ({tuning_trials} trials)")
-        w, tun = weights_for(target, p, demos, trials=tuning_trials, config=cfg,
+        w, tun = weights_for(target, p, good, trials=tuning_trials, config=cfg,
                              reference=ref.x)
         flights = []
         for s in seeds:
@@ -275,7 +317,9 @@ def run_maneuver(name: str, model, *, n_demos: int = 5, seeds=(0, 1, 2, 3, 4),
     if learned:
         say(f"{name}: learning the target trajectory")
         prov = target_provider or learned_provider
-        tgt, p = prov(demos, model, name)
+        tgt, p = prov(good, model, name)
         le = arm("learned", tgt, p)
     return ManeuverResult(name, ref, tuple(demos), tuple(d_rms), tuple(d_hov), tuple(d_col),
-                          hc, le, tuple(int(s) for s in seeds))
+                          hc, le, tuple(int(s) for s in seeds),
+                          extra={"demos_completed": ok, "demos_learned_from": int(sum(ok)),
+                                 "demo_attempts_crashed": int(n_crashed)})
