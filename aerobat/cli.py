@@ -140,6 +140,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_estimation_commands(sub)
     add_viz_commands(sub)
 
+    from aerobat.trajectory.cli import add_commands as add_trajectory_commands
+
+    add_trajectory_commands(sub)
     from aerobat.pilot.cli import add_commands as add_pilot_commands
 
     add_pilot_commands(sub)

@@ -92,7 +92,7 @@ class LearnOptions:
                       0.1, 0.1, 0.1, 0.1, 3.0, 3.0, 3.0, 5.0, 5.0, 5.0)
     proc_std: tuple = (0.01, 0.01, 0.01, 0.02, 0.02, 0.02, 1.0, 1.0, 1.0, 3.0, 3.0, 3.0,
                        0.3, 0.3, 0.3, 0.3, 1.0, 1.0, 1.0, 2.0, 2.0, 2.0)
-    outlier_nats: float = 5.0
+    outlier_nats: float = 20.0
     init_std: tuple = (2.0, 0.3, 2.0, 2.0, 0.3, 3.0)
 
     def __post_init__(self) -> None:

@@ -220,8 +220,10 @@ def test_recovers_known_warps_on_synthetic_data(drift, tol):
 def test_outlier_demonstration_is_excluded_with_a_message():
     p, x, u, taus, demos = _demos(1)
     rng = np.random.default_rng(7)
-    # another maneuver: opposite pitch stick
+    # another maneuver: opposite pitch stick and a roll oscillation
     u2 = u.copy()
+    tt = np.arange(len(u)) * DT_H
+    u2[:, 0] += 0.3 * np.sin(2 * np.pi * tt / 2.0)
     u2[:, 1] = 2 * p.hover_controls()[1] - u[:, 1]
     x2 = crude_rollout(x[0], u2[:-1], p, DT_H)
     bad = _demo(rng, p, x2, u2, taus[0], name="wrong maneuver")
