@@ -41,7 +41,7 @@ EXPERIMENTS = {
 def _settings(quick: bool, seed: int) -> dict:
     if quick:
         return {"n_demos": 2, "seeds": [seed], "tuning_trials": 1, "rounds": 1}
-    return {"n_demos": 5, "seeds": [seed + k for k in range(5)], "tuning_trials": 6,
+    return {"n_demos": 5, "seeds": [seed + k for k in range(5)], "tuning_trials": 10,
             "rounds": 2}
 
 
@@ -80,7 +80,7 @@ def _report(name: str, metrics: dict, figures: list[str], settings: dict,
              "mean_abs_collective_handcoded", "mean_abs_collective_demos", ""),
             ("RMS attitude error to its own target", "rms_att_to_target_autonomous_rad",
              "rms_att_to_target_handcoded_rad", None, "rad"),
-            ("maneuver not flown (attitude diverged > 0.5 rad RMS)",
+            ("maneuver not flown (RMS attitude error > 0.5 rad to target and intent)",
              "maneuver_not_flown_autonomous", "maneuver_not_flown_handcoded", None, ""),
             ("flight failed (crash/abort)", "crashed", "handcoded_crashed", None, "")]
     for man, m in metrics.get("maneuvers", {}).items():
@@ -99,6 +99,21 @@ def _report(name: str, metrics: dict, figures: list[str], settings: dict,
     for f in figures:
         lines += [f"![{f}]({f})", ""]
     return "\n".join(lines) + "\n"
+
+
+def _code_version() -> str:
+    """``git describe``-like id of the checkout (commit, "+dirty"), or the version."""
+    import subprocess
+
+    from aerobat import __version__
+
+    root = Path(__file__).resolve().parents[2]
+    try:
+        c = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
+                           capture_output=True, text=True, timeout=5, check=True).stdout.strip()
+        return c or __version__
+    except (OSError, subprocess.SubprocessError):
+        return __version__
 
 
 def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int = 0,
@@ -166,6 +181,7 @@ def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int
                outd / "rounds.png")
         figs.append("rounds.png")
     metrics["seconds"] = time.perf_counter() - t0
+    metrics["code"] = _code_version()
     from aerobat.experiments.maneuver import _finite
 
     metrics = _finite(metrics)

@@ -18,10 +18,11 @@ point (the start position; for in-place maneuvers the measure that favours neith
 target). The §5.2 weights: initial weights making each feature's average over the
 demonstrations (aligned to the target by DTW) equal, then ``tuning_trials`` trials of
 the procedure of :func:`aerobat.control.reward.tune_weights` on a tuning seed not used
-for the reported flights, one-sided on the tracking errors and the stick changes (less
-error or smoother sticks than the expert is no difference to correct: the goal is to fly
-better than the expert, and the expert's stick changes are mostly his noise) and
-two-sided on the stick deviations u − u* (the control use the paper's footnote i trades).
+for the reported flights, one-sided: only what the autonomous flight has *more* of than
+the expert (larger errors, more control use or stick changes) is corrected; less error or
+less control than the expert is no difference (the goal is to fly better than the expert;
+two-sided, the trials were spent lowering stick-deviation weights to no effect while the
+hand-coded rolls kept a roll error e^1.7 times the expert's).
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from aerobat.control.cost import HELI_RATE_FEATURES, HELI_STATE_FEATURES
+from aerobat.control.cost import HELI_FEATURES
 from aerobat.control.reward import (
     RewardWeights,
     TuningResult,
@@ -60,8 +61,9 @@ POSITION_FACTOR = 100.0
 square root); see :func:`weights_for`."""
 
 NOT_FLOWN_RAD = 0.5
-"""A flight whose RMS attitude error to its own target exceeds this (rad, ≈ 29°) did not
-fly the maneuver (it diverged from the target's attitude even if it stayed in place)."""
+"""A flight whose RMS attitude error (rad, ≈ 29°) to its own target *and* to the intent
+both exceed this did not fly the maneuver (it diverged in attitude from both, even if it
+stayed in place). Both, because a target's timing may differ from the intent's."""
 
 TargetProvider = Callable[[list, object, str], tuple[Target, CrudeModelParams]]
 
@@ -120,7 +122,8 @@ class ManeuverResult:
             m[f"rms_pos_target_to_intent_{key}_m"] = _rms_to(arm.target.x, self.reference.x)
             att = float(np.mean([_rms_att_to(f.x_true, arm.target.x) for f in arm.flights]))
             m[f"rms_att_to_target_{key}_rad"] = att
-            m[f"maneuver_not_flown_{key}"] = bool(att > NOT_FLOWN_RAD)
+            m[f"maneuver_not_flown_{key}"] = bool(min(att, arm.mean("rms_att_rad"))
+                                                  > NOT_FLOWN_RAD)
             m[f"rms_att_{key}_rad"] = arm.mean("rms_att_rad")
             m[f"rms_hover_dev_{key}_m"] = arm.mean("rms_hover_dev_m")
             m[f"mean_abs_collective_{key}"] = arm.mean("mean_abs_collective")
@@ -238,7 +241,7 @@ def weights_for(target: Target, model: CrudeModelParams, demos, *, trials: int,
         return flight_features(r, target)
 
     res = tune_weights(trial, e, w0, max_trials=trials, step=2.0, tolerance=1.5, log=log,
-                       one_sided=HELI_STATE_FEATURES + HELI_RATE_FEATURES)
+                       one_sided=HELI_FEATURES)
     return res.best, res
 
 
