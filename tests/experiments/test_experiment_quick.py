@@ -72,3 +72,27 @@ def test_learned_arm_without_trajectory_learning_fails_clearly(tmp_path, model, 
     with pytest.raises(TrajectoryLearningUnavailable, match="trajectory learning"):
         run_experiment("tic-toc", tmp_path, quick=True, model=model)
     assert not (tmp_path / "metrics.json").exists()
+
+
+def test_quick_model_improvement_refits_and_reflies(tmp_path, model):
+    from aerobat.model.fit import BodyAccelModel
+    from aerobat.pilot.demonstrate import demonstrations
+
+    corpus = demonstrations("flips", 2, seed=7)  # a small "corpus" (flip demonstrations)
+    seen = []
+
+    def prov(demos, m, name):
+        seen.append(m)
+        return intended_provider(model)(demos, m, name)
+
+    m = run_experiment("model-improvement", tmp_path, quick=True, maneuver="flips",
+                       model=BodyAccelModel.from_crude_params(model), corpus=corpus,
+                       target_provider=prov)
+    mm = m["maneuvers"]["flips"]
+    assert len(mm["rms_pos_by_round_m"]) == 2 and all(0 < v < 10 for v in
+                                                       mm["rms_pos_by_round_m"])
+    assert mm["rms_pos_by_round_m"][0] == mm["rms_pos_autonomous_m"]
+    # round 1 was planned with a refitted model (not the hand-calibrated one)
+    assert len(seen) == 2 and seen[1] is not seen[0]
+    assert not np.allclose(seen[1].theta, seen[0].theta)
+    assert (tmp_path / "rounds.png").exists()
