@@ -263,13 +263,10 @@ def _forward(alpha, Kg, kf, xnom, unom, xo, uo, x0, p, tv, xref, uref, wx, wu, w
     return cost
 
 
-@njit(cache=True, fastmath=_FM)
-def _derivatives(xs, us, p, tv, xref, uref, wx, wu, wdu, u_prev0, use_du, Af, Bf, lx, lxx, lu):
-    """Cost gradient/Gauss-Newton Hessian and dynamics Jacobians along (xs, us)."""
+@njit(cache=True, fastmath=_FM, inline="always")
+def _der(ndx, nu, na, xs, us, p, tv, xref, uref, wx, wu, wdu, u_prev0, use_du, Af, Bf, lx, lxx,
+         lu):
     T = us.shape[0]
-    nu = us.shape[1]
-    ndx = wx.shape[1]
-    na = nu if use_du else 0
     e = np.empty(ndx)
     J = np.empty((ndx, ndx))
     We = np.empty(ndx)
@@ -305,6 +302,18 @@ def _derivatives(xs, us, p, tv, xref, uref, wx, wu, wdu, u_prev0, use_du, Af, Bf
             for i in range(na):
                 lx[t, ndx + i] = 0.0
 
+
+@njit(cache=True, fastmath=_FM)
+def _derivatives(xs, us, p, tv, xref, uref, wx, wu, wdu, u_prev0, use_du, Af, Bf, lx, lxx, lu):
+    """Cost gradient/Gauss-Newton Hessian and dynamics Jacobians along (xs, us)
+    (constant sizes for the 12-state/4-stick/Δu case)."""
+    nu = us.shape[1]
+    ndx = wx.shape[1]
+    if ndx == 12 and nu == 4 and use_du:
+        _der(12, 4, 4, xs, us, p, tv, xref, uref, wx, wu, wdu, u_prev0, True, Af, Bf, lx, lxx, lu)
+    else:
+        _der(ndx, nu, nu if use_du else 0, xs, us, p, tv, xref, uref, wx, wu, wdu, u_prev0, use_du,
+             Af, Bf, lx, lxx, lu)
 
 
 @njit(cache=True, fastmath=_FM)

@@ -117,13 +117,15 @@ def builtin_hess(x, u, t, p, tv, lam, Hxx, Hux, Huu):
 # manifolds
 
 
-@njit(cache=True)
-def quat_error_into(r, q, e, off):
-    """e[off:off+3] = log(r⁻¹ ⊗ q), sign-safe, allocation-free (r, q unit (4,) slices)."""
-    w = r[0] * q[0] + r[1] * q[1] + r[2] * q[2] + r[3] * q[3]
-    x = r[0] * q[1] - r[1] * q[0] - r[2] * q[3] + r[3] * q[2]
-    y = r[0] * q[2] + r[1] * q[3] - r[2] * q[0] - r[3] * q[1]
-    z = r[0] * q[3] - r[1] * q[2] + r[2] * q[1] - r[3] * q[0]
+@njit(cache=True, inline="always")
+def _quat_error3(r, ro, q, qo):
+    """log(r⁻¹ ⊗ q) (3-tuple) of the unit quaternions r[ro:ro+4], q[qo:qo+4], sign-safe."""
+    r0, r1, r2, r3 = r[ro], r[ro + 1], r[ro + 2], r[ro + 3]
+    q0, q1, q2, q3 = q[qo], q[qo + 1], q[qo + 2], q[qo + 3]
+    w = r0 * q0 + r1 * q1 + r2 * q2 + r3 * q3
+    x = r0 * q1 - r1 * q0 - r2 * q3 + r3 * q2
+    y = r0 * q2 + r1 * q3 - r2 * q0 - r3 * q1
+    z = r0 * q3 - r1 * q2 + r2 * q1 - r3 * q0
     if w < 0.0:
         w, x, y, z = -w, -x, -y, -z
     nv = math.sqrt(x * x + y * y + z * z)
@@ -131,9 +133,16 @@ def quat_error_into(r, q, e, off):
         s = 2.0 / w if w > 0.0 else 2.0
     else:
         s = 2.0 * math.atan2(nv, w) / nv
-    e[off] = s * x
-    e[off + 1] = s * y
-    e[off + 2] = s * z
+    return s * x, s * y, s * z
+
+
+@njit(cache=True)
+def quat_error_into(r, q, e, off):
+    """e[off:off+3] = log(r⁻¹ ⊗ q), sign-safe, allocation-free (r, q unit (4,) slices)."""
+    e0, e1, e2 = _quat_error3(r, 0, q, 0)
+    e[off] = e0
+    e[off + 1] = e1
+    e[off + 2] = e2
 
 
 @njit(cache=True)
@@ -165,7 +174,7 @@ def builtin_diff(xref, x, p, e):
             e[i] = x[i] - xref[i]
             e[6 + i] = x[7 + i] - xref[7 + i]
             e[9 + i] = x[10 + i] - xref[10 + i]
-        quat_error_into(xref[3:7], x[3:7], e, 3)
+        e[3], e[4], e[5] = _quat_error3(xref, 3, x, 3)
     else:
         for i in range(x.shape[0]):
             e[i] = x[i] - xref[i]
@@ -180,9 +189,8 @@ def builtin_ddiff(xref, x, p, J):
             J[i, j] = 0.0
         J[i, i] = 1.0
     if int(p[0]) == KIND_CRUDE_HELI:
-        e = np.empty(12)
-        quat_error_into(xref[3:7], x[3:7], e, 3)
-        right_jacobian_inv_into(e[3], e[4], e[5], J, 3)
+        e3, e4, e5 = _quat_error3(xref, 3, x, 3)
+        right_jacobian_inv_into(e3, e4, e5, J, 3)
 
 
 @njit(cache=True)
@@ -209,7 +217,7 @@ def heli_diff(xref, x, p, e):
         e[i] = x[i] - xref[i]
         e[6 + i] = x[7 + i] - xref[7 + i]
         e[9 + i] = x[10 + i] - xref[10 + i]
-    quat_error_into(xref[3:7], x[3:7], e, 3)
+    e[3], e[4], e[5] = _quat_error3(xref, 3, x, 3)
 
 
 @njit(cache=True)
@@ -219,9 +227,8 @@ def heli_ddiff(xref, x, p, J):
         for j in range(12):
             J[i, j] = 0.0
         J[i, i] = 1.0
-    e = np.empty(12)
-    quat_error_into(xref[3:7], x[3:7], e, 3)
-    right_jacobian_inv_into(e[3], e[4], e[5], J, 3)
+    e3, e4, e5 = _quat_error3(xref, 3, x, 3)
+    right_jacobian_inv_into(e3, e4, e5, J, 3)
 
 
 @njit(cache=True)

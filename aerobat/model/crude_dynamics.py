@@ -220,6 +220,30 @@ def _right_jacobian_into(f0, f1, f2, J):
     J[2, 1] = -a * f0 + b * f1 * f2
 
 
+@njit(cache=True, inline="always")
+def _rotmat_t(q0, q1, q2, q3):
+    """Rotation matrix of a unit quaternion as a row-major 9-tuple (no allocation)."""
+    return (1.0 - 2.0 * (q2 * q2 + q3 * q3), 2.0 * (q1 * q2 - q0 * q3), 2.0 * (q1 * q3 + q0 * q2),
+            2.0 * (q1 * q2 + q0 * q3), 1.0 - 2.0 * (q1 * q1 + q3 * q3), 2.0 * (q2 * q3 - q0 * q1),
+            2.0 * (q1 * q3 - q0 * q2), 2.0 * (q2 * q3 + q0 * q1), 1.0 - 2.0 * (q1 * q1 + q2 * q2))
+
+
+@njit(cache=True, inline="always")
+def _right_jacobian_t(f0, f1, f2):
+    """:func:`_right_jacobian_into` as a row-major 9-tuple (no allocation)."""
+    th2 = f0 * f0 + f1 * f1 + f2 * f2
+    th = math.sqrt(th2)
+    if th < 1e-5:
+        a = 0.5 - th2 / 24.0
+        b = 1.0 / 6.0 - th2 / 120.0
+    else:
+        a = (1.0 - math.cos(th)) / th2
+        b = (th - math.sin(th)) / (th2 * th)
+    return (1.0 + b * (f0 * f0 - th2), a * f2 + b * f0 * f1, -a * f1 + b * f0 * f2,
+            -a * f2 + b * f0 * f1, 1.0 + b * (f1 * f1 - th2), a * f0 + b * f1 * f2,
+            a * f1 + b * f0 * f2, -a * f0 + b * f1 * f2, 1.0 + b * (f2 * f2 - th2))
+
+
 @njit(cache=True)
 def crude_jacobians_into(x, u, p, dt, bias, A, B):
     """Error-state Jacobians of :func:`crude_step_into` into ``A`` (12,12), ``B`` (12,4).
@@ -232,59 +256,49 @@ def crude_jacobians_into(x, u, p, dt, bias, A, B):
     * ``ω' = (I + dt diag(B)) ω + dt C u``;  ``p' = p + dt v'``;
     * ``q' = q exp(φ)``, ``φ = dt ω'``: ``∂δθ'/∂δθ = exp(φ)ᵀ`` (= Rφᵀ),
       ``∂δθ'/∂ω' = dt J_r(φ)`` with ``J_r`` the right Jacobian of SO(3).
+
+    Allocation-free: the 3×3 blocks are row-major 9-tuples (registers).
     """
     for i in range(12):
         for j in range(12):
             A[i, j] = 0.0
         for j in range(4):
             B[i, j] = 0.0
-    q0, q1, q2, q3 = x[3], x[4], x[5], x[6]
-    scratch = np.empty((4, 3, 3))  # one allocation: R, M, J_r, R(φ)
-    R = scratch[0]
-    M = scratch[1]
-    Jr = scratch[2]
-    Rf = scratch[3]
-    _rotmat(q0, q1, q2, q3, R)
+    R = _rotmat_t(x[3], x[4], x[5], x[6])
     w0 = x[10] + dt * (p[3] * x[10] + p[6] * u[0] + p[11] + bias[3])
     w1 = x[11] + dt * (p[4] * x[11] + p[7] * u[1] + p[12] + bias[4])
     w2 = x[12] + dt * (p[5] * x[12] + p[8] * u[2] + p[13] + bias[5])
-    vb0 = R[0, 0] * x[7] + R[1, 0] * x[8] + R[2, 0] * x[9]
-    vb1 = R[0, 1] * x[7] + R[1, 1] * x[8] + R[2, 1] * x[9]
-    vb2 = R[0, 2] * x[7] + R[1, 2] * x[8] + R[2, 2] * x[9]
+    vb0 = R[0] * x[7] + R[3] * x[8] + R[6] * x[9]
+    vb1 = R[1] * x[7] + R[4] * x[8] + R[7] * x[9]
+    vb2 = R[2] * x[7] + R[5] * x[8] + R[8] * x[9]
     ax, ay, az = p[0], p[1], p[2]
     m0 = ax * vb0 + bias[0]
     m1 = ay * vb1 + p[10] + bias[1]
     m2 = az * vb2 + p[9] * u[3] + p[14] + bias[2]
     # M = -[m]x + diag(a)[v_b]x
-    M[0, 0] = 0.0
-    M[0, 1] = m2 - ax * vb2
-    M[0, 2] = -m1 + ax * vb1
-    M[1, 0] = -m2 + ay * vb2
-    M[1, 1] = 0.0
-    M[1, 2] = m0 - ay * vb0
-    M[2, 0] = m1 - az * vb1
-    M[2, 1] = -m0 + az * vb0
-    M[2, 2] = 0.0
+    M = (0.0, m2 - ax * vb2, -m1 + ax * vb1,
+         -m2 + ay * vb2, 0.0, m0 - ay * vb0,
+         m1 - az * vb1, -m0 + az * vb0, 0.0)
+    da = (ax, ay, az)
     bd0 = 1.0 + dt * p[3]
     bd1 = 1.0 + dt * p[4]
     bd2 = 1.0 + dt * p[5]
     # dv'/d(dtheta) = dt R M  -> rows 6..8, cols 3..5 ; dp' = dt dv'
     for i in range(3):
         for j in range(3):
-            s = 0.0
-            for k in range(3):
-                s += R[i, k] * M[k, j]
+            s = R[3 * i] * M[j] + R[3 * i + 1] * M[3 + j] + R[3 * i + 2] * M[6 + j]
             A[6 + i, 3 + j] = dt * s
             A[i, 3 + j] = dt * dt * s
             # dv'/dv = I + dt R diag(a) R^T
-            g = dt * (R[i, 0] * ax * R[j, 0] + R[i, 1] * ay * R[j, 1] + R[i, 2] * az * R[j, 2])
+            g = dt * (R[3 * i] * da[0] * R[3 * j] + R[3 * i + 1] * da[1] * R[3 * j + 1]
+                      + R[3 * i + 2] * da[2] * R[3 * j + 2])
             if i == j:
                 g += 1.0
             A[6 + i, 6 + j] = g
             A[i, 6 + j] = dt * g
         A[i, i] = 1.0
-        B[6 + i, 3] = dt * p[9] * R[i, 2]
-        B[i, 3] = dt * dt * p[9] * R[i, 2]
+        B[6 + i, 3] = dt * p[9] * R[3 * i + 2]
+        B[i, 3] = dt * dt * p[9] * R[3 * i + 2]
     # rates
     A[9, 9] = bd0
     A[10, 10] = bd1
@@ -294,7 +308,7 @@ def crude_jacobians_into(x, u, p, dt, bias, A, B):
     B[11, 2] = dt * p[8]
     # attitude
     f0, f1, f2 = dt * w0, dt * w1, dt * w2
-    _right_jacobian_into(f0, f1, f2, Jr)
+    Jr = _right_jacobian_t(f0, f1, f2)
     th = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
     if th < 1e-8:
         e0 = 1.0
@@ -302,16 +316,16 @@ def crude_jacobians_into(x, u, p, dt, bias, A, B):
     else:
         e0 = math.cos(0.5 * th)
         s = math.sin(0.5 * th) / th
-    _rotmat(e0, s * f0, s * f1, s * f2, Rf)
+    Rf = _rotmat_t(e0, s * f0, s * f1, s * f2)
     for i in range(3):
         for j in range(3):
-            A[3 + i, 3 + j] = Rf[j, i]
-        A[3 + i, 9] = dt * Jr[i, 0] * bd0
-        A[3 + i, 10] = dt * Jr[i, 1] * bd1
-        A[3 + i, 11] = dt * Jr[i, 2] * bd2
-        B[3 + i, 0] = dt * dt * Jr[i, 0] * p[6]
-        B[3 + i, 1] = dt * dt * Jr[i, 1] * p[7]
-        B[3 + i, 2] = dt * dt * Jr[i, 2] * p[8]
+            A[3 + i, 3 + j] = Rf[3 * j + i]
+        A[3 + i, 9] = dt * Jr[3 * i] * bd0
+        A[3 + i, 10] = dt * Jr[3 * i + 1] * bd1
+        A[3 + i, 11] = dt * Jr[3 * i + 2] * bd2
+        B[3 + i, 0] = dt * dt * Jr[3 * i] * p[6]
+        B[3 + i, 1] = dt * dt * Jr[3 * i + 1] * p[7]
+        B[3 + i, 2] = dt * dt * Jr[3 * i + 2] * p[8]
 
 
 # ---------------------------------------------------------------------------
