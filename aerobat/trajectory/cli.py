@@ -3,7 +3,7 @@
 ::
 
     aerobat learn-trajectory DEMOS... --model model.json --out traj.npz
-        [--prior in-place|plane|heading|altitude|maneuver ...] [--rate 50]
+        [--prior in-place|plane|heading|altitude|maneuver ...] [--rate 20]
         [--max-iter 30] [--no-drift] [--quiet]
 
 Loads the demonstrations (flight logs) and the crude model (JSON), learns the trajectory
@@ -121,9 +121,9 @@ def add_commands(subparsers) -> None:
                    help="prior knowledge, repeatable: in-place (median position), plane "
                    "(best vertical plane), heading (start heading), altitude (start "
                    "altitude +-1 m), maneuver (the library's priors of the logs' maneuver)")
-    p.add_argument("--rate", type=float, default=50.0,
-                   help="learning rate of the demonstrations, Hz (default 50; hidden "
-                   "trajectory at twice this)")
+    p.add_argument("--rate", type=float, default=20.0,
+                   help="learning rate of the demonstrations, Hz (default 20, the "
+                   "controller's grid; the hidden trajectory runs at twice this)")
     p.add_argument("--max-iter", type=int, default=30, help="maximum EM iterations (30)")
     p.add_argument("--no-drift", action="store_true", help="no per-demonstration drift")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -232,12 +232,15 @@ def _rts(m0, P0, F, c, q, obs_ptr, obs_a, obs_b, obs_r, obs_w,
         for i in range(n):
             for j in range(n):
                 P[t, i, j] = Pt[i, j] + 0.5 * (X[i, j] + X[j, i])
-        Ct = G @ P[t + 1]
         if want_lag:
-            C[t] = Ct
-        FC = Fn @ Ct
+            C[t] = G @ P[t + 1]
+        FG = Fn @ G                   # diag(F C_t) = diag(F G P_{t+1}) without forming C_t
+        Pn = P[t + 1]
         for i in range(n):
-            FCd[t, i] = FC[i, i]
+            acc = 0.0
+            for k in range(n):
+                acc += FG[i, k] * Pn[k, i]
+            FCd[t, i] = acc
     return m, P, C, FCd, loglik
 
 

@@ -27,6 +27,8 @@ __all__ = ["learn_trajectory", "em_noise_update", "Observations", "build_observa
            "OBS_VAR_FLOOR", "PROC_VAR_FLOOR"]
 
 OBS_VAR_FLOOR = 1e-8
+MIN_BAND = 15
+"""Smallest half width (hidden steps) of the warp band once an alignment settles."""
 OUTLIER_FROM_ITER = 3
 """Outliers are judged from this iteration on (the first alignments are still rough)."""
 PROC_VAR_FLOOR = 1e-12
@@ -102,16 +104,28 @@ def em_noise_update(res, F, c, obs: Observations, n_obs_dims: int):
     """
     T = res.m.shape[0]
     q = dynamics_stats(F, c, res.m, res.P, res.FCd) / max(T - 1, 1)
-    t, a, b = obs.t, obs.a, obs.b
-    has_b = b >= 0
-    bb = np.where(has_b, b, 0)
-    mu = res.m[t, a] + np.where(has_b, res.m[t, bb], 0.0)
-    var = res.P[t, a, a] + np.where(has_b, 2.0 * res.P[t, a, bb] + res.P[t, bb, bb], 0.0)
-    e2 = obs.scale * ((obs.r - mu) ** 2 + var)
-    num = np.bincount(obs.dim, weights=e2, minlength=n_obs_dims)
-    cnt = np.bincount(obs.dim, minlength=n_obs_dims)
+    num, cnt = _obs_stats(res.m, res.P, obs.t, obs.a, obs.b, obs.r, obs.scale, obs.dim,
+                          n_obs_dims)
     R = np.where(cnt > 0, num / np.maximum(cnt, 1), np.nan)
     return q, R
+
+
+@njit(cache=True)
+def _obs_stats(m, P, t, a, b, r, scale, dim, nd):
+    """Per component: Σ scale · E[(r − e_a − e_b)²] and the count of observations."""
+    num = np.zeros(nd)
+    cnt = np.zeros(nd)
+    for i in range(t.shape[0]):
+        ti, ai, bi = t[i], a[i], b[i]
+        mu = m[ti, ai]
+        v = P[ti, ai, ai]
+        if bi >= 0:
+            mu += m[ti, bi]
+            v += 2.0 * P[ti, ai, bi] + P[ti, bi, bi]
+        e = r[i] - mu
+        num[dim[i]] += scale[i] * (e * e + v)
+        cnt[dim[i]] += 1.0
+    return num, cnt
 
 
 # ----------------------------------------------------------------------------------------
@@ -145,17 +159,13 @@ def _band_costs(x, u, b, xn, un, bn, dk, var, lo, hi, W):
             for i in range(3):
                 r = x[j, i] - xn[t, i] - dk[t, i]
                 s += r * r / var[i]
-            # δθ = log(q̄⁻¹ q), sign-safe
+            # δθ of q̄⁻¹ q, chordal: 2 vec(q̄⁻¹ q) (the rotation vector to third order;
+            # sign-safe since only squares enter; no atan2 in the inner loop)
             p0, p1, p2, p3 = xn[t, 3], -xn[t, 4], -xn[t, 5], -xn[t, 6]
-            r0 = p0 * qa0 - p1 * qa1 - p2 * qa2 - p3 * qa3
             r1 = p0 * qa1 + p1 * qa0 + p2 * qa3 - p3 * qa2
             r2 = p0 * qa2 - p1 * qa3 + p2 * qa0 + p3 * qa1
             r3 = p0 * qa3 + p1 * qa2 - p2 * qa1 + p3 * qa0
-            if r0 < 0.0:
-                r0, r1, r2, r3 = -r0, -r1, -r2, -r3
-            nv = math.sqrt(r1 * r1 + r2 * r2 + r3 * r3)
-            f = 2.0 * math.atan2(nv, r0) / nv if nv > 1e-12 else 2.0
-            s += (f * r1) ** 2 / var[3] + (f * r2) ** 2 / var[4] + (f * r3) ** 2 / var[5]
+            s += 4.0 * (r1 * r1 / var[3] + r2 * r2 / var[4] + r3 * r3 / var[5])
             for i in range(6):
                 r = x[j, 7 + i] - xn[t, 7 + i]
                 s += r * r / var[6 + i]
@@ -382,6 +392,8 @@ def learn_trajectory(demos: Sequence, model=None, priors: Sequence = (),
         retract(r)
 
     nll = np.zeros(M)
+    tol_changed = int(opts.change_tol * Ns.sum())
+    last_move = np.full(M, half, np.int64)
     for it in range(opts.max_iter):
         r, obs, F_, c_ = e_step()
         ll = r.loglik + sum(_log_tau(taus[k], log_ds[k]) for k in range(M) if weights[k] > 0)
@@ -393,10 +405,16 @@ def learn_trajectory(demos: Sequence, model=None, priors: Sequence = (),
         new_taus = []
         for k in range(M):
             log_ds[k] = np.log(d_from_tau(taus[k], opts.d_prior_count))
-            hw = half if it > 0 else max(half, H // 4)
+            # first warp: a wide band around the linear stretch; then ±band_s, narrowed to a
+            # few times the last change of this alignment once it moves little
+            if it == 0:
+                hw = max(half, H // 4)
+            else:
+                hw = int(min(half, max(MIN_BAND, 4 * last_move[k])))
             band = band_around(taus[k], H, hw)
             wr = _warp(D[k], xn, un, bn, dn[k], var_obs, band, log_ds[k])
             changed += int(np.sum(wr.tau != taus[k])) if weights[k] > 0 else 0
+            last_move[k] = int(np.max(np.abs(wr.tau - taus[k])))
             nll[k] = wr.neg_log_lik / D[k].n
             new_taus.append(wr.tau)
         taus = new_taus
@@ -420,7 +438,7 @@ def learn_trajectory(demos: Sequence, model=None, priors: Sequence = (),
             progress({"iteration": it_done, "max_iter": opts.max_iter, "loglik": ll,
                       "changed": changed, "excluded": int(np.sum(weights <= 0)),
                       "nll_per_sample": nll.copy(), "drift": drift_on})
-        if changed == 0 and it_done >= opts.min_iter:
+        if changed <= tol_changed and it_done >= opts.min_iter:
             converged = True
             break
 

@@ -68,15 +68,18 @@ class LearnOptions:
     settled (or after ``max_iter``), keep them and run ``drift_passes`` more EM
     iterations with the drifts: a drift walk present while aligning absorbs the
     misalignment and locks it in (flips: 4.7 vs 1.0 samples of alignment error).
+    ``change_tol``: the alignments have "stopped changing" when at most this fraction of
+    all samples moved in the last warp (0: exactly unchanged).
     ``band_s``: half width of the time-warp band around the previous alignment, s.
     ``outlier_nats``: a demonstration whose mean negative log-likelihood per sample exceeds
     the median of the others by this much (and by 6 robust deviations) is excluded.
     """
 
-    rate_hz: float = 50.0
+    rate_hz: float = 20.0
     hidden_factor: float = 2.0
     max_iter: int = 30
     min_iter: int = 3
+    change_tol: float = 0.001
     warmup_passes: int = 3
     band_s: float = 1.5
     d_prior_count: float = 1.0
@@ -85,7 +88,7 @@ class LearnOptions:
     drift_walk_mps: float = 0.1
     drift_mean_std_m: float | None = None
     drift_after_alignment: bool = True
-    drift_passes: int = 5
+    drift_passes: int = 3
     learn_drift: bool = False
     learn_noise: bool = True
     obs_std: tuple = (0.5, 0.5, 0.5, 0.1, 0.1, 0.1, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5,
@@ -117,6 +120,9 @@ class LearnOptions:
             if isinstance(v, bool) or not isinstance(v, int) or v < (1 if name == "max_iter"
                                                                       else 0):
                 raise ValueError(f"LearnOptions.{name}: must be a non-negative int, got {v!r}")
+        if isinstance(self.change_tol, bool) or not (
+                isinstance(self.change_tol, int | float) and 0 <= self.change_tol < 0.5):
+            raise ValueError(f"LearnOptions.change_tol: {self.change_tol!r} must be in [0, 0.5)")
         if not (math.isfinite(self.d_prior_count) and self.d_prior_count > 0):
             raise ValueError(f"LearnOptions.d_prior_count: {self.d_prior_count} must be > 0")
         for name in ("drift", "learn_drift", "learn_noise", "drift_after_alignment"):
