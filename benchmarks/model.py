@@ -2,14 +2,16 @@
 
 Run: ``python benchmarks/model.py [--quick] [--corpus DIR --heldout DIR] [--save-logs DIR]``.
 
-Corpus (until the synthetic pilot exists): system-identification flights flown
-on the world directly by ``tests/model/sysid_flights.py``: hover with swept
-sticks (chirps, multisines, doublets on top of a hover hold), forward flight
-(3-10 m/s, out and back), and open-loop roll/flip attempts from hover high up
-("aerobatic"), recovered when near level, until the envelope ends the flight.
-Held out: aerobatic flights (and a few hover sweeps) with seeds not in the corpus.
-``--corpus DIR`` / ``--heldout DIR`` fit / evaluate on ``*.npz`` logs instead
-(e.g. the pilot's corpus once it exists).
+Corpus (default ``--source pilot``): the synthetic expert's flight corpus
+(:func:`aerobat.pilot.corpus.corpus`, 30 min, seed 0: hover with each stick
+swept, forward flight at several speeds, aerobatic maneuvers with excitation),
+every log carrying the onboard filter/smoother estimate and the truth. Held out:
+the expert's demonstrations of flips, rolls, a loop and a tic-toc (seeds not in
+the corpus) and hover sweeps of a corpus with another seed.
+``--source sysid``: the older system-identification flights flown on the world
+directly by ``tests/model/sysid_flights.py`` (hover sweeps, forward flight,
+open-loop roll/flip attempts). ``--corpus DIR`` / ``--heldout DIR`` fit /
+evaluate on ``*.npz`` logs instead.
 
 Fits (on the logged state *estimate*, as a real system would; one fit on the
 truth for comparison): the paper's feature set and the richer one, each with
@@ -69,6 +71,34 @@ def generate(quick: bool):
     return corpus, held, held_hover
 
 
+HELDOUT_MANEUVERS = ("flips", "rolls", "loop", "tictoc")
+
+
+def generate_pilot(quick: bool):
+    """(name, log) lists: the pilot's corpus, held-out demonstrations, held-out hover sweeps."""
+    from aerobat.pilot.corpus import corpus as pilot_corpus
+    from aerobat.pilot.demonstrate import demonstrations
+
+    minutes, n_demo = (8.0, 1) if quick else (30.0, 2)
+    # maneuver segments are shorter than the schedule's slots: ask for more until the
+    # flown corpus really lasts ``minutes`` (the generator is prefix-stable)
+    ask = 1.3 * minutes
+    while True:
+        logs = pilot_corpus(ask, seed=0)
+        flown = sum(lg.duration for lg in logs) / 60.0
+        if flown >= minutes:
+            break
+        ask *= 1.05 * minutes / flown
+    corpus = [(f"{lg.maneuver}{i}", lg) for i, lg in enumerate(logs)]
+    held = []
+    for k, man in enumerate(HELDOUT_MANEUVERS):
+        for j, lg in enumerate(demonstrations(man, n=n_demo, seed=1000 + k)):
+            held.append((f"{man}{j}", lg))
+    hover = [(f"{lg.maneuver}{i}", lg) for i, lg in enumerate(pilot_corpus(2.0, seed=1000))
+             if lg.maneuver == "hover_sweep"]
+    return corpus, held, hover
+
+
 def _from_dir(d):
     files = sorted(glob.glob(str(Path(d) / "*.npz")))
     if not files:
@@ -79,6 +109,8 @@ def _from_dir(d):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small corpus (~10 min)")
+    ap.add_argument("--source", choices=("pilot", "sysid"), default="pilot",
+                    help="generated corpus: the expert's (default) or the older sysid flights")
     ap.add_argument("--corpus", help="folder of training logs (*.npz) instead of generating")
     ap.add_argument("--heldout", help="folder of held-out aerobatic logs (*.npz)")
     ap.add_argument("--save-logs", metavar="DIR",
@@ -92,6 +124,8 @@ def main(argv=None) -> int:
         held_hover = []
         if not held:
             raise SystemExit("--corpus needs --heldout")
+    elif args.source == "pilot":
+        corpus, held, held_hover = generate_pilot(args.quick)
     else:
         corpus, held, held_hover = generate(args.quick)
     gen_s = time.perf_counter() - t0
@@ -187,6 +221,7 @@ def main(argv=None) -> int:
         "errors": {f"{k[0]}/{k[1]}/{k[2]}": reports[k].to_dict()["rms"] for k in fits},
         "errors_baseline": rep_base.to_dict()["rms"],
         "generation_seconds": round(gen_s, 2),
+        "source": "dirs" if args.corpus else args.source,
         "quick": bool(args.quick),
     }
     print(json.dumps(out))
