@@ -500,23 +500,29 @@ def deviation_table(maneuvers: Sequence[str], n: int = 5, seed: int = 0,
         intended = intended_for(name)
         t0 = time.perf_counter()
         logs = demonstrations(intended, n, seed, config)
-        wall = time.perf_counter() - t0
-        dtw = [deviation(lg, intended) for lg in logs]
-        tw = [deviation(lg, intended, alignment="true_warp") for lg in logs]
-        pos = np.array([d.rms_position_m for d in dtw])
-        att = np.array([d.rms_attitude_rad for d in dtw])
-        rows.append({
-            "maneuver": name, "n": n,
-            "pos_mean_m": float(pos.mean()), "pos_min_m": float(pos.min()),
-            "pos_max_m": float(pos.max()),
-            "att_mean_rad": float(att.mean()), "att_max_rad": float(att.max()),
-            "pos_true_warp_mean_m": float(np.mean([d.rms_position_m for d in tw])),
-            "duration_s": [round(float(lg.duration), 2) for lg in logs],
-            "plan_s": float(intended.t[-1] - intended.t[0]),
-            "crashed": int(sum(not lg.info["truth"]["completed"] for lg in logs)),
-            "wall_s": wall,
-        })
+        rows.append(deviation_row(name, intended, logs, time.perf_counter() - t0))
     return rows
+
+
+def deviation_row(name: str, intended: IntendedTrajectory, logs: Sequence[FlightLog],
+                  wall: float = float("nan")) -> dict:
+    """One row of :func:`deviation_table` from flown demonstrations (``wall`` s to fly)."""
+    n = len(logs)
+    dtw = [deviation(lg, intended) for lg in logs]
+    tw = [deviation(lg, intended, alignment="true_warp") for lg in logs]
+    pos = np.array([d.rms_position_m for d in dtw])
+    att = np.array([d.rms_attitude_rad for d in dtw])
+    return {
+        "maneuver": name, "n": n,
+        "pos_mean_m": float(pos.mean()), "pos_min_m": float(pos.min()),
+        "pos_max_m": float(pos.max()),
+        "att_mean_rad": float(att.mean()), "att_max_rad": float(att.max()),
+        "pos_true_warp_mean_m": float(np.mean([d.rms_position_m for d in tw])),
+        "duration_s": [round(float(lg.duration), 2) for lg in logs],
+        "plan_s": float(intended.t[-1] - intended.t[0]),
+        "crashed": int(sum(not lg.info["truth"]["completed"] for lg in logs)),
+        "wall_s": wall,
+    }
 
 
 def markdown_table(rows: Sequence[dict]) -> str:

@@ -124,9 +124,10 @@ class PilotConfig:
     aerobatic_rate_radps: float = 1.5
     aerobatic_tilt_rad: float = 1.0
     feedforward_speed_scaling: float = 1.0
-    sync_gain_per_s: float = 5.0
+    sync_gain_per_s: float = 1.0
     plan_gain_weight: float = 1.0
     plan_gain_scale: float = 0.25
+    plan_gain_hover_weight: float = 0.0
     sync_rate_floor_radps: float = 1.0
     min_speed: float = 0.3
     warp_aerobatic_factor: float = 0.3
@@ -144,6 +145,7 @@ class PilotConfig:
         if self.delay_s > 0.5:
             raise ValueError(f"PilotConfig.delay_s: {self.delay_s} s above 0.5 s")
         for name in ("position_gain_aerobatic", "rotation_error_prob", "plan_gain_weight",
+                     "plan_gain_hover_weight",
                      "warp_aerobatic_factor",
                      "feedforward_speed_scaling"):
             if getattr(self, name) > 1.0:
@@ -366,6 +368,15 @@ def fly(intended: IntendedTrajectory, world, rng: np.random.Generator,
     Kp, Kr = K[:, :3].copy(), K[:, 3:].copy()
     Kplan = np.ascontiguousarray(intended.K[:, :, :12]) * c.plan_gain_scale  # rigid columns
     alpha = c.plan_gain_weight if np.any(Kplan != 0.0) else 0.0
+    # where the plan's gains are used: aerobatic phases and wherever the plan is tilted
+    # beyond aerobatic_tilt_rad (inverted hover: the upright hover gain does not apply);
+    # elsewhere the hover gain, blended with weight plan_gain_hover_weight
+    cos_tilt = 1.0 - 2.0 * (X[:, 4] ** 2 + X[:, 5] ** 2)
+    n_r = max(1, int(round(0.3 / intended.dt)))
+    tilted = uniform_filter1d((cos_tilt < np.cos(c.aerobatic_tilt_rad)).astype(float),
+                              size=n_r, mode="nearest")
+    w_gain = np.maximum(w_plan, tilted)  # (T+1,) at the plan samples
+    w_gain = c.plan_gain_hover_weight + (1.0 - c.plan_gain_hover_weight) * w_gain
     dt_plan = intended.dt
     # the plan holds u[k] over [t_k, t_k+1) (one plan step = several world steps): the pilot's
     # smooth stick pattern places u[k] mid-way through its world steps, so its mean over
@@ -414,12 +425,13 @@ def fly(intended: IntendedTrajectory, world, rng: np.random.Generator,
         gain_ff = r_t[k] * (1.0 + c.feedforward_speed_scaling * (speed - 1.0))
         u = uf.copy()
         u[:3] = u_trim[:3] + gain_ff * (uf[:3] - u_trim[:3])
-        if alpha < 1.0:
-            u -= (1.0 - alpha) * (pos_scale * (Kp @ ej[:3]) + Kr @ ej[3:])
-        if alpha > 0.0:
+        a_k = alpha * w_gain[min(int(tau[j] / dt_plan), w_gain.size - 1)]
+        if a_k < 1.0:
+            u -= (1.0 - a_k) * (pos_scale * (Kp @ ej[:3]) + Kr @ ej[3:])
+        if a_k > 0.0:
             ew = EW[j]
             kp = Kplan[min(int(tau[j] / dt_plan), Kplan.shape[0] - 1)]
-            u += alpha * (pos_scale * (kp[:, :3] @ ew[:3]) + kp[:, 3:] @ ew[3:])
+            u += a_k * (pos_scale * (kp[:, :3] @ ew[:3]) + kp[:, 3:] @ ew[3:])
         u += s_noise[k]
         if excitation is not None and k < excitation.shape[0]:
             u += excitation[k]

@@ -21,7 +21,8 @@ import numpy as np  # noqa: E402
 
 from aerobat.geometry import euler_batch  # noqa: E402
 
-__all__ = ["plot_demonstrations", "plot_demonstrations_dir", "load_demonstrations_dir"]
+__all__ = ["plot_demonstrations", "plot_demonstrations_dir", "load_demonstrations_dir",
+           "draw_views", "plot_family"]
 
 
 def load_demonstrations_dir(path):
@@ -51,13 +52,13 @@ def _start_heading(x0: np.ndarray) -> float:
     return float(np.arctan2(2.0 * (q[0] * q[3] + q[1] * q[2]), 1.0 - 2.0 * (q[2] ** 2 + q[3] ** 2)))
 
 
-def plot_demonstrations(logs, intended=None, *, title: str = "", origin=None):
-    """Two figures: views (side, top) and attitude angles against time.
+def draw_views(side, top, logs, intended=None, *, origin=None, legend: bool = True) -> None:
+    """Draw the side and top views of ``logs`` over ``intended`` onto two axes.
 
-    ``logs`` FlightLogs (their recorded ``x`` is drawn), ``intended`` an
-    :class:`~aerobat.pilot.intended.IntendedTrajectory` or None. Positions relative to
-    ``origin`` (3,) m NED (default the intended start, else the first log's start);
-    side view: altitude (−z) against the distance along the start heading.
+    Positions relative to ``origin`` (3,) m NED (default the intended start, else the
+    first log's start); side view: altitude (−z) against the distance along the start
+    heading; top view: north against east. Demonstrations thin and coloured (their
+    recorded ``x``), the intended trajectory bold black with its start marked.
     """
     ref = intended.x if intended is not None else None
     first = np.asarray(logs[0].x)
@@ -66,8 +67,6 @@ def plot_demonstrations(logs, intended=None, *, title: str = "", origin=None):
     psi = _start_heading(ref[0] if ref is not None else first[0])
     fwd = np.array([np.cos(psi), np.sin(psi)])
     colors = plt.get_cmap("tab10")(np.arange(len(logs)) % 10)
-
-    fig, (side, top) = plt.subplots(1, 2, figsize=(12, 5.2), constrained_layout=True)
     for i, lg in enumerate(logs):
         p = np.asarray(lg.x)[:, 0:3] - o
         lab = f"demo {i}" + ("" if lg.info.get("truth", {}).get("completed", True) else " (ended)")
@@ -80,14 +79,40 @@ def plot_demonstrations(logs, intended=None, *, title: str = "", origin=None):
             ax.plot(a[0], b[0], "o", color="black", ms=6)
     side.set_xlabel(f"along start heading ({np.degrees(psi):.0f}° from north), m")
     side.set_ylabel("altitude (−z), m")
-    side.set_title("side view")
     top.set_xlabel("east, m")
     top.set_ylabel("north, m")
-    top.set_title("top view")
     for ax in (side, top):
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(alpha=0.3)
-    side.legend(fontsize=8, loc="best")
+    if legend:
+        side.legend(fontsize=7, loc="best")
+
+
+def plot_family(entries, *, title: str = ""):
+    """One figure, a row per maneuver: ``entries`` = [(name, logs, intended), ...]; side
+    view left, top view right (:func:`draw_views`)."""
+    n = len(entries)
+    fig, axes = plt.subplots(n, 2, figsize=(12, 4.6 * n), constrained_layout=True,
+                             squeeze=False)
+    for r, (name, logs, intended) in enumerate(entries):
+        draw_views(axes[r, 0], axes[r, 1], logs, intended, legend=r == 0)
+        axes[r, 0].set_title(f"{name}: side view")
+        axes[r, 1].set_title(f"{name}: top view")
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def plot_demonstrations(logs, intended=None, *, title: str = "", origin=None):
+    """Two figures: the views (side, top; :func:`draw_views`) and the attitude angles
+    against time. ``logs`` FlightLogs (their recorded ``x`` is drawn), ``intended`` an
+    :class:`~aerobat.pilot.intended.IntendedTrajectory` or None."""
+    ref = intended.x if intended is not None else None
+    colors = plt.get_cmap("tab10")(np.arange(len(logs)) % 10)
+    fig, (side, top) = plt.subplots(1, 2, figsize=(12, 5.2), constrained_layout=True)
+    draw_views(side, top, logs, intended, origin=origin)
+    side.set_title("side view")
+    top.set_title("top view")
     name = title or (intended.maneuver if intended is not None else logs[0].maneuver)
     fig.suptitle(f"{name}: {len(logs)} demonstrations over the intended trajectory")
 
