@@ -346,16 +346,13 @@ def _bw(ndx, nu, na, Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu, se
     augmented state is [A δx + B δu; δu], so with F = [A B] (ndx × (ndx+nu)) and V'
     partitioned into Vss (ndx×ndx), Vsp (ndx×na), Vpp (na×na), vs, vp:
     H = Fᵀ Vss F gives Qxx (state block) and the Bᵀ·A / Bᵀ·B parts of Qux and Quu;
-    Y = Fᵀ [Vss Vsp] is formed once from the nonzeros of F (rows of F are sparse for
-    the helicopter: about half its entries are structural zeros); only the upper
-    triangles of the symmetric H and Vxx are computed.
+    Y = Fᵀ [Vss Vsp] is formed once, skipping the structural zeros of F (about half
+    of the helicopter's entries) with dense inner loops; only the upper triangles of
+    the symmetric H and Vxx are computed.
     """
     T = us.shape[0]
     n = ndx + na
     nz = ndx + nu
-    fv = np.empty((ndx, nz))
-    fc = np.empty((ndx, nz), dtype=np.int64)
-    cnt = np.empty(ndx, dtype=np.int64)
     Y = np.empty((nz, n))
     Yt = np.empty((ndx, nz))
     H = np.empty((nz, nz))
@@ -394,48 +391,43 @@ def _bw(ndx, nu, na, Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu, se
     for t in range(T - 1, -1, -1):
         A = Af[t]
         B = Bf[t]
-        # nonzeros of F = [A B], row by row
-        for r in range(ndx):
-            c = 0
-            for j in range(ndx):
-                v = A[r, j]
-                if v != 0.0:
-                    fv[r, c] = v
-                    fc[r, c] = j
-                    c += 1
-            for j in range(nu):
-                v = B[r, j]
-                if v != 0.0:
-                    fv[r, c] = v
-                    fc[r, c] = ndx + j
-                    c += 1
-            cnt[r] = c
-        # Y = Fᵀ [Vss Vsp] (nz × n);  g = Fᵀ vs
+        # Y = Fᵀ [Vss Vsp] (nz × n);  g = Fᵀ vs   (branch on structural zeros)
         for c in range(nz):
             g[c] = 0.0
             for j in range(n):
                 Y[c, j] = 0.0
         for r in range(ndx):
             vr = Vx[r]
-            for q in range(cnt[r]):
-                c = fc[r, q]
-                f = fv[r, q]
-                g[c] += f * vr
-                for j in range(n):
-                    Y[c, j] += f * Vxx[r, j]
+            for c in range(ndx):
+                f = A[r, c]
+                if f != 0.0:
+                    g[c] += f * vr
+                    for j in range(n):
+                        Y[c, j] += f * Vxx[r, j]
+            for c in range(nu):
+                f = B[r, c]
+                if f != 0.0:
+                    g[ndx + c] += f * vr
+                    for j in range(n):
+                        Y[ndx + c, j] += f * Vxx[r, j]
         # H = Fᵀ Vss F, upper triangle: H[c, d] = Σ_r F[r, c] (Vss F)[r, d], (Vss F)[r, d] = Y[d, r]
         for r in range(ndx):
             for d in range(nz):
                 Yt[r, d] = Y[d, r]
         for c in range(nz):
-            for d in range(c, nz):
+            for d in range(nz):
                 H[c, d] = 0.0
         for r in range(ndx):
-            for q in range(cnt[r]):
-                c = fc[r, q]
-                f = fv[r, q]
-                for d in range(c, nz):
-                    H[c, d] += f * Yt[r, d]
+            for c in range(ndx):
+                f = A[r, c]
+                if f != 0.0:
+                    for d in range(c, nz):
+                        H[c, d] += f * Yt[r, d]
+            for c in range(nu):
+                f = B[r, c]
+                if f != 0.0:
+                    for d in range(ndx + c, nz):
+                        H[ndx + c, d] += f * Yt[r, d]
         # Q blocks
         for i in range(ndx):
             Qx[i] = lx[t, i] + g[i]
