@@ -207,7 +207,7 @@ def box_qp(H, g, lo, hi, x, free, m, maxiter=100):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _stage_cost(e, uo, t, u_prev0, uref, wx, wu, wdu, ndx, nu, use_du):
     """Stage cost at step t of controls ``uo`` (T, nu) (index-based: no array views)."""
     c = 0.0
@@ -222,15 +222,11 @@ def _stage_cost(e, uo, t, u_prev0, uref, wx, wu, wdu, ndx, nu, use_du):
     return 0.5 * c
 
 
-@njit(cache=True)
-def _forward(alpha, Kg, kf, xnom, unom, xo, uo, x0, p, tv, xref, uref, wx, wu, wdu,
-             u_prev0, lb, ub, use_box, use_du, e, dxv):
-    """Closed-loop rollout u = ū + αk + K (x ⊟ x̄, u_prev − ū_prev) from x0; returns the cost."""
+@njit(cache=True, inline="always")
+def _fwd(ndx, nu, na, alpha, Kg, kf, xnom, unom, xo, uo, x0, p, tv, xref, uref, wx, wu, wdu,
+         u_prev0, lb, ub, use_box, use_du, e, dxv):
     T = unom.shape[0]
-    nu = unom.shape[1]
     nx = x0.shape[0]
-    ndx = wx.shape[1]
-    na = nu if use_du else 0
     n = ndx + na
     cost = 0.0
     xo[0, :] = x0
@@ -261,6 +257,20 @@ def _forward(alpha, Kg, kf, xnom, unom, xo, uo, x0, p, tv, xref, uref, wx, wu, w
         if not math.isfinite(xo[T, i]):
             return np.inf
     return cost
+
+
+@njit(cache=True)
+def _forward(alpha, Kg, kf, xnom, unom, xo, uo, x0, p, tv, xref, uref, wx, wu, wdu,
+             u_prev0, lb, ub, use_box, use_du, e, dxv):
+    """Closed-loop rollout u = ū + αk + K (x ⊟ x̄, u_prev − ū_prev) from x0; returns the cost
+    (constant sizes for the 12-state/4-stick/Δu case)."""
+    nu = unom.shape[1]
+    ndx = wx.shape[1]
+    if ndx == 12 and nu == 4 and use_du:
+        return _fwd(12, 4, 4, alpha, Kg, kf, xnom, unom, xo, uo, x0, p, tv, xref, uref, wx, wu,
+                    wdu, u_prev0, lb, ub, use_box, True, e, dxv)
+    return _fwd(ndx, nu, nu if use_du else 0, alpha, Kg, kf, xnom, unom, xo, uo, x0, p, tv, xref,
+                uref, wx, wu, wdu, u_prev0, lb, ub, use_box, use_du, e, dxv)
 
 
 @njit(cache=True, fastmath=_FM, inline="always")
