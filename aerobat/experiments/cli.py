@@ -8,7 +8,9 @@ metric keys in docs/experiments.md):
 * ``tic-toc`` (Figure 5c): the hand-coded attempt and the learned one, over the expert's
   demonstrations;
 * ``model-improvement`` (§6.3 on a single maneuver, ``--maneuver``, default flips): fly,
-  add the flight's data, refit, learn, fly again; RMS position error per round.
+  add the flights' data to the model (``--mode biases``: the trajectory's time-varying
+  biases from the flights' residuals; ``refit``: refit the crude model, learn again), fly
+  again; RMS position error per round.
 
 The learned arm needs trajectory learning (aerobat.trajectory); without it the
 experiment stops with a clear message (``--baseline-only`` runs the demonstrations and
@@ -42,7 +44,7 @@ def _settings(quick: bool, seed: int) -> dict:
     if quick:
         return {"n_demos": 2, "seeds": [seed], "tuning_trials": 1, "rounds": 1}
     return {"n_demos": 5, "seeds": [seed + k for k in range(5)], "tuning_trials": 10,
-            "rounds": 2}
+            "rounds": 3}
 
 
 def _fmt(v, unit: str = "", nd: int = 2) -> str:
@@ -117,7 +119,8 @@ def _code_version() -> str:
 
 
 def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int = 0,
-                   baseline_only: bool = False, maneuver: str = "flips", model=None,
+                   baseline_only: bool = False, maneuver: str = "flips",
+                   improve_mode: str = "biases", model=None,
                    corpus=None, target_provider=None,
                    progress: Callable[[str], None] | None = None) -> dict:
     """Run experiment ``name`` into ``out`` (module docstring); returns the metrics dict.
@@ -172,11 +175,12 @@ def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int
         from aerobat.experiments.improve import improve
 
         man = mans[0]
-        if corpus is None:
+        if corpus is None and improve_mode == "refit":
             corpus = corpus_logs(progress=say)
-        imp = improve(results[man], model, corpus, rounds=st["rounds"],
+        imp = improve(results[man], model, corpus, rounds=st["rounds"], mode=improve_mode,
                       target_provider=target_provider, progress=say)
         metrics["maneuvers"][man].update(imp.metrics())
+        metrics["maneuvers"][man]["improvement_mode"] = improve_mode
         F.save(F.rounds_figure(imp.rms_pos_by_round_m, f"model improvement: {man}"),
                outd / "rounds.png")
         figs.append("rounds.png")
@@ -219,7 +223,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
 
             m = run_experiment(args.name, args.out, quick=args.quick, seed=args.seed,
                                baseline_only=args.baseline_only, maneuver=args.maneuver,
-                               progress=say)
+                               improve_mode=args.mode, progress=say)
     except TrajectoryLearningUnavailable as exc:
         raise ValueError(str(exc)) from None
     con.print(_summary_table(m))
@@ -241,4 +245,7 @@ def add_commands(subparsers) -> None:
                    help="only the demonstrations and the hand-coded arm")
     p.add_argument("--maneuver", default="flips",
                    help="maneuver of model-improvement (default flips)")
+    p.add_argument("--mode", choices=("biases", "refit"), default="biases",
+                   help="model-improvement: correct the trajectory's biases from the "
+                   "flights (default) or refit the crude model and learn again")
     p.set_defaults(func=_cmd_experiment)

@@ -86,6 +86,7 @@ def test_quick_model_improvement_refits_and_reflies(tmp_path, model):
         return intended_provider(model)(demos, m, name)
 
     m = run_experiment("model-improvement", tmp_path, quick=True, maneuver="flips",
+                       improve_mode="refit",
                        model=BodyAccelModel.from_crude_params(model), corpus=corpus,
                        target_provider=prov)
     mm = m["maneuvers"]["flips"]
@@ -96,3 +97,33 @@ def test_quick_model_improvement_refits_and_reflies(tmp_path, model):
     assert len(seen) == 2 and seen[1] is not seen[0]
     assert not np.allclose(seen[1].theta, seen[0].theta)
     assert (tmp_path / "rounds.png").exists()
+
+
+def test_bias_residuals_recover_a_known_bias(model):
+    """A 'flight' of the crude model itself with a hidden bias β(t): the residuals of the
+    bias-free model are exactly β (closed form of the semi-implicit step)."""
+    from types import SimpleNamespace
+
+    from aerobat.experiments.autonomous import Target
+    from aerobat.experiments.improve import bias_residuals
+    from aerobat.logs import FlightLog
+    from aerobat.model.crude_dynamics import crude_rollout
+
+    rng = np.random.default_rng(0)
+    N, dt = 40, 0.05
+    x0 = np.zeros(13)
+    x0[3] = 1.0
+    x0[2] = -25.0
+    u = model.hover_controls() + 0.05 * rng.standard_normal((N, 4))
+    beta = 0.5 * rng.standard_normal((N, 6))
+    xs = crude_rollout(x0, u, model, dt, beta)
+    log = FlightLog(t=np.arange(N + 1) * dt, x=xs, u=np.vstack([u, u[-1:]]), rate_hz=20.0,
+                    source="test")
+    target = Target(xs, u, dt)
+    r, flown = bias_residuals(SimpleNamespace(log=log, u=u), target, model)
+    assert flown.all()
+    assert np.allclose(r, beta, atol=1e-9)
+    # with the true bias in the target's model nothing is left
+    r2, _ = bias_residuals(SimpleNamespace(log=log, u=u),
+                           Target(xs, u, dt, np.vstack([beta, beta[-1:]])), model)
+    assert np.allclose(r2, 0.0, atol=1e-9)
