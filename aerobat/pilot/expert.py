@@ -33,6 +33,11 @@ How the pilot flies an :class:`~aerobat.pilot.intended.IntendedTrajectory`
    delayed loop stable (spectral radius < 1, checked in the tests), while the
    undelayed full gain becomes unstable beyond ~0.1 s of delay. It is "weak" by
    design: the pilot flies by feed-forward and only trims out slow errors.
+   In aerobatic phases and wherever the plan is tilted beyond ``aerobatic_tilt_rad``
+   (inverted hover) the feedback uses instead the plan's own time-varying gains (their
+   rigid-state columns, on the world-frame error, times ``plan_gain_scale``) with weight
+   ``plan_gain_weight``; the hover gain remains in upright hover and cruise
+   (``plan_gain_hover_weight``).
 6. **Weak position correction in aerobatics**: in aerobatic phases (the
    maneuver library's phases with AEROBATIC, PATH or FUNNEL tolerances, or, for
    plans without a library maneuver, where the plan rotates faster than
@@ -97,6 +102,14 @@ class PilotConfig:
         sync_gain_per_s: how strongly the pilot's clock waits for (or hurries after) the
             aircraft: ``dtau/dt = pace + sync_gain_per_s · lead`` with ``lead`` (s) the
             perceived rotation phase lead ``δθ·ω_ref / (|ω_ref|² + floor²)``, 1/s.
+        plan_gain_weight: weight (0 .. 1) of the plan's own feedback gains (their rigid
+            13-state columns, :data:`aerobatic_weight` phases and wherever the plan is tilted
+            beyond ``aerobatic_tilt_rad``); the rest of the feedback is the hover gain.
+        plan_gain_scale: scale of the plan's gains (designed without delay; reduced for
+            the pilot's ``delay_s``), dimensionless.
+        plan_gain_hover_weight: plan-gain weight (0 .. 1) in upright hover and cruise
+            (0: the hover gain there, which tolerates the delay; measured: the plan gains
+            there rocked the hover by up to 60° of pitch).
         sync_rate_floor_radps: the floor ``floor`` above (rad/s): no synchronisation in
             slow flight.
         min_speed: lowest pilot clock speed ``dtau/dt`` (> 0, keeps the warp monotone).
