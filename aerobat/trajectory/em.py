@@ -21,7 +21,13 @@ from aerobat.model.crude_dynamics import CrudeModelParams
 from aerobat.trajectory.align import band_around, d_from_tau, viterbi_warp_banded
 from aerobat.trajectory.eks import NB, dynamics_stats, linearise_crude, rts_smoother
 from aerobat.trajectory.learned import LearnedTrajectory
-from aerobat.trajectory.model import Demo, LearnOptions, prepare_demo, prior_blocks
+from aerobat.trajectory.model import (
+    Demo,
+    LearnOptions,
+    observed_bias,
+    prepare_demo,
+    prior_blocks,
+)
 
 __all__ = ["learn_trajectory", "em_noise_update", "Observations", "build_observations",
            "OBS_VAR_FLOOR", "PROC_VAR_FLOOR"]
@@ -263,6 +269,14 @@ def _zero_mean_drift(dn, weights, n, std):
     return (w * Hm.T @ Hm, w * r @ Hm, w * np.sum(r * r, axis=1), 3 * math.log(std * std), 3)
 
 
+def _feasible_bias(x, u, p, dt):
+    """β (H, 6) with which (x, u) solves the crude step exactly in v and ω (last row
+    repeated): the smoothed β_t plus the leftover process noise, as accelerations."""
+    b = observed_bias(x, u, p, dt)
+    b[-1] = b[-2]
+    return b
+
+
 def _log_tau(tau, log_d):
     steps = np.diff(tau)
     return float(np.sum(log_d[steps - 1]))
@@ -469,6 +483,7 @@ def learn_trajectory(demos: Sequence, model=None, priors: Sequence = (),
     H_end = int(max(taus[k][-1] for k in range(M) if inc[k])) + 1
     return LearnedTrajectory(
         t=t_hidden[:H_end], x=xn[:H_end], u=un[:H_end], bias=bn[:H_end],
+        bias_feasible=_feasible_bias(xn[:H_end], un[:H_end], p, dt),
         std=std[:H_end], drift=dn[:, :H_end], params=p, dt=dt,
         taus=taus, d=np.exp(np.array(log_ds)), weights=weights,
         demo_t=[d.t for d in D], demo_x=[d.x for d in D], demo_u=[d.u for d in D],

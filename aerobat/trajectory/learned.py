@@ -1,7 +1,10 @@
 """The learned trajectory: container, time-varying model f_t = f + β_t, NPZ file.
 
 :class:`LearnedTrajectory` holds the hidden trajectory (times ``t`` (H,) s from 0, states
-``x`` (H, 13), sticks ``u`` (H, 4), biases ``bias`` (H, 6) m/s² body / rad/s², smoothed
+``x`` (H, 13), sticks ``u`` (H, 4), biases ``bias`` (H, 6) m/s² body / rad/s² (the
+smoothed slow random walk β_t of the paper) and ``bias_feasible`` (H, 6) (β_t plus the
+smoother's leftover process noise as accelerations: with it the learned trajectory is an
+exact solution of f_t in velocity and body rate, what a controller wants), smoothed
 standard deviations ``std`` (H, 22) of ``[δx (12), δu (4), δβ (6)]``), per demonstration
 the drift ``drift`` (M, H, 3) m, alignment ``taus[k]`` (N_k,) (hidden step of every
 sample), step probabilities ``d`` (M, 3), weight (0 = excluded), the aligned
@@ -15,6 +18,7 @@ File format ``aerobat.learned_trajectory/1`` (``.npz``, written atomically, read
 ``meta``            0-d unicode JSON: ``names``, ``options``, ``priors``, ``messages``,
                     ``iterations``, ``converged``, ``dt`` (hidden step, s)
 ``t``               (H,) s        ``x`` (H, 13)     ``u`` (H, 4)     ``bias`` (H, 6)
+``bias_feasible``   (H, 6)
 ``std``             (H, 22)       ``drift`` (M, H, 3) m
 ``params``          (15,) crude-model parameters (:class:`CrudeModelParams` layout)
 ``tau``             (ΣN,) int64 concatenated alignments; ``offsets`` (M+1,) int64
@@ -120,8 +124,11 @@ class LearnedTrajectory:
     messages: list
     options: dict
     priors: list
+    bias_feasible: np.ndarray | None = None
 
     def __post_init__(self) -> None:
+        if self.bias_feasible is None:   # not given: the smooth β_t
+            object.__setattr__(self, "bias_feasible", self.bias)
         _validate(self, "learned trajectory")
 
     @property
@@ -132,9 +139,11 @@ class LearnedTrajectory:
     def crude_params(self) -> CrudeModelParams:
         return CrudeModelParams.from_array(self.params)
 
-    def model(self) -> TimeVaryingModel:
-        """f_t = f + β_t along the hidden grid (step :attr:`dt`)."""
-        return TimeVaryingModel(self.crude_params, self.dt, self.bias)
+    def model(self, feasible: bool = True) -> TimeVaryingModel:
+        """f_t = f + β_t along the hidden grid (step :attr:`dt`); ``feasible``: with
+        :attr:`bias_feasible` (the learned trajectory solves f_t), else the smooth β_t."""
+        return TimeVaryingModel(self.crude_params, self.dt,
+                                self.bias_feasible if feasible else self.bias)
 
     def resampled(self, rate_hz: float = 20.0):
         """``(t, x, u, bias)`` every m-th hidden step for a controller grid at ``rate_hz``
@@ -146,9 +155,18 @@ class LearnedTrajectory:
         m = int(round(m))
         return self.t[::m], self.x[::m], self.u[::m], self.bias[::m]
 
-    def controller_model(self, rate_hz: float = 20.0) -> TimeVaryingModel:
-        """f_t at the controller's step ``1 / rate_hz`` s with the biases of :meth:`resampled`."""
-        _, _, _, b = self.resampled(rate_hz)
+    def controller_model(self, rate_hz: float = 20.0, feasible: bool = True) -> TimeVaryingModel:
+        """f_t at the controller's step ``1 / rate_hz`` s along :meth:`resampled`.
+
+        ``feasible``: β_t such that the resampled trajectory solves f_t exactly in velocity
+        and body rate at that step (:func:`aerobat.trajectory.model.observed_bias`; the
+        last row repeats); else the smooth β_t of :meth:`resampled`."""
+        _, x, u, b = self.resampled(rate_hz)
+        if feasible:
+            from aerobat.trajectory.model import observed_bias
+
+            b = observed_bias(x, u, self.params, 1.0 / rate_hz)
+            b[-1] = b[-2]
         return TimeVaryingModel(self.crude_params, 1.0 / rate_hz, b)
 
     def aligned(self, k: int):
@@ -186,6 +204,7 @@ def _validate(lt: LearnedTrajectory, where: str) -> None:
         raise _fail(where, "x", "quaternions are not unit")
     _arr(where, "u", lt.u, (H, 4))
     _arr(where, "bias", lt.bias, (H, BIAS_DIM))
+    _arr(where, "bias_feasible", lt.bias_feasible, (H, BIAS_DIM))
     _arr(where, "std", lt.std, (H, 22))
     M = len(lt.taus)
     if M < 2:
@@ -229,7 +248,8 @@ def save(lt: LearnedTrajectory, path: str | os.PathLike) -> Path:
             "converged": bool(lt.converged), "dt": float(lt.dt)}
     arrays = {
         "format": np.array(FORMAT), "meta": np.array(json.dumps(meta, allow_nan=False)),
-        "t": lt.t, "x": lt.x, "u": lt.u, "bias": lt.bias, "std": lt.std, "drift": lt.drift,
+        "t": lt.t, "x": lt.x, "u": lt.u, "bias": lt.bias, "bias_feasible": lt.bias_feasible,
+        "std": lt.std, "drift": lt.drift,
         "params": lt.params, "tau": np.concatenate(lt.taus).astype(np.int64),
         "offsets": offsets, "d": lt.d, "weights": lt.weights,
         "demo_t": np.concatenate(lt.demo_t), "demo_x": np.concatenate(lt.demo_x),
@@ -240,9 +260,9 @@ def save(lt: LearnedTrajectory, path: str | os.PathLike) -> Path:
     return atomic_write(path, lambda f: np.savez(f, **arrays))
 
 
-_KEYS = ("format", "meta", "t", "x", "u", "bias", "std", "drift", "params", "tau", "offsets",
-         "d", "weights", "demo_t", "demo_x", "demo_u", "demo_b", "obs_var", "proc_var",
-         "drift_walk_var", "loglik", "changed")
+_KEYS = ("format", "meta", "t", "x", "u", "bias", "bias_feasible", "std", "drift", "params",
+         "tau", "offsets", "d", "weights", "demo_t", "demo_x", "demo_u", "demo_b", "obs_var",
+         "proc_var", "drift_walk_var", "loglik", "changed")
 
 
 def load(path: str | os.PathLike) -> LearnedTrajectory:
@@ -285,7 +305,8 @@ def load(path: str | os.PathLike) -> LearnedTrajectory:
 
     try:
         return LearnedTrajectory(
-            t=data["t"], x=data["x"], u=data["u"], bias=data["bias"], std=data["std"],
+            t=data["t"], x=data["x"], u=data["u"], bias=data["bias"],
+            bias_feasible=data["bias_feasible"], std=data["std"],
             drift=data["drift"], params=data["params"], dt=float(meta["dt"]), taus=split(tau),
             d=data["d"], weights=data["weights"], demo_t=split(data["demo_t"]),
             demo_x=split(data["demo_x"]), demo_u=split(data["demo_u"]),

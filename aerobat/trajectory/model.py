@@ -274,10 +274,12 @@ def priors_from_kinds(kinds: Sequence[str], demos: Sequence[Demo], duration_s: f
                       maneuver: str = "", altitude_margin_m: float = 1.0) -> list[Annotation]:
     """Annotations for the CLI's ``--prior`` kinds, placed from the demonstrations.
 
-    ``in-place``: position at the median demonstration position (m); ``plane``: the best
-    vertical plane through all demonstration positions (least squares on the horizontal
-    spread); ``heading``: the circular mean of the starting headings; ``altitude``: within
-    ``altitude_margin_m`` of the mean starting altitude; all over ``[0, duration_s]``.
+    ``in-place``: position at the mean starting position (m: the pilot starts where he
+    means to and drifts later, so the median of all positions would carry the common
+    drift); ``plane``: the vertical plane through the mean start whose normal is the
+    least-spread horizontal direction of all positions; ``heading``: the circular mean of
+    the starting headings; ``altitude``: within ``altitude_margin_m`` of the mean starting
+    altitude; all over ``[0, duration_s]``.
     ``maneuver``: the library's own annotations for ``maneuver`` (e.g. the logs' maneuver
     name), placed at the mean start position and heading.  Default stds of the priors.
     """
@@ -289,16 +291,17 @@ def priors_from_kinds(kinds: Sequence[str], demos: Sequence[Demo], duration_s: f
         starts.append(d.x[ok[0]])
     starts = np.array(starts)
     yaw0 = float(np.angle(np.mean(np.exp(1j * _yaw(starts[:, 3:7])))))
+    p0 = starts[:, 0:3].mean(axis=0)
     out = []
     for k in kinds:
         if k == "in-place":
-            out.append(Annotation(InPlace(center=np.median(allp, axis=0)), 0.0, duration_s,
-                                  InPlace().std, "in-place"))
+            out.append(Annotation(InPlace(center=p0), 0.0, duration_s, InPlace().std,
+                                  "in-place"))
         elif k == "plane":
             c = allp[:, 0:2].mean(axis=0)
             _, _, vt = np.linalg.svd(allp[:, 0:2] - c, full_matrices=False)
             nrm = np.array([vt[-1, 0], vt[-1, 1], 0.0])
-            out.append(Annotation(VerticalPlane(point=(c[0], c[1], 0.0), normal=nrm), 0.0,
+            out.append(Annotation(VerticalPlane(point=(p0[0], p0[1], 0.0), normal=nrm), 0.0,
                                   duration_s, VerticalPlane().std, "plane"))
         elif k == "heading":
             out.append(Annotation(FixedHeading(yaw=yaw0), 0.0, duration_s, FixedHeading().std,
@@ -312,8 +315,7 @@ def priors_from_kinds(kinds: Sequence[str], demos: Sequence[Demo], duration_s: f
 
             if not maneuver:
                 raise ValueError("--prior maneuver: the demonstrations name no maneuver")
-            sk = maneuvers.get(maneuver).sketch(rate_hz=10.0,
-                                                start=(starts[:, 0:3].mean(axis=0), yaw0))
+            sk = maneuvers.get(maneuver).sketch(rate_hz=10.0, start=(p0, yaw0))
             out.extend(sk.annotations)
         else:
             raise ValueError(f"prior: unknown kind {k!r}; valid: {', '.join(PRIOR_KINDS)}")

@@ -37,6 +37,7 @@ def _lt(rng=None, H=30, M=2):
         dtt.append(np.arange(N) * 0.02)
     return LearnedTrajectory(
         t=np.arange(H) * 0.01, x=x, u=rng.uniform(-1, 1, (H, 4)), bias=rng.normal(size=(H, 6)),
+        bias_feasible=rng.normal(size=(H, 6)),
         std=rng.uniform(0.01, 1, (H, 22)), drift=rng.normal(size=(M, H, 3)),
         params=CrudeModelParams().to_array(), dt=0.01, taus=taus,
         d=np.array([[0.2, 0.7, 0.1]] * M), weights=np.ones(M), demo_t=dtt, demo_x=dx,
@@ -48,8 +49,8 @@ def _lt(rng=None, H=30, M=2):
 
 
 def _eq(a, b):
-    for f in ("t", "x", "u", "bias", "std", "drift", "params", "d", "weights", "obs_var",
-              "proc_var", "drift_walk_var", "loglik", "changed"):
+    for f in ("t", "x", "u", "bias", "bias_feasible", "std", "drift", "params", "d", "weights",
+              "obs_var", "proc_var", "drift_walk_var", "loglik", "changed"):
         np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
     for f in ("taus", "demo_t", "demo_x", "demo_u", "demo_b"):
         for u, v in zip(getattr(a, f), getattr(b, f), strict=True):
@@ -128,7 +129,8 @@ def test_atomic_write_leaves_nothing_on_failure(tmp_path):
 
 def test_time_varying_model_is_crude_plus_bias():
     lt = _lt()
-    f = lt.model()
+    np.testing.assert_array_equal(lt.model().bias, lt.bias_feasible)
+    f = lt.model(feasible=False)
     p = CrudeModelParams()
     rng = np.random.default_rng(1)
     for t in (0, 7, 29):
@@ -159,6 +161,12 @@ def test_resampled_for_the_controller_grid():
     np.testing.assert_array_equal(t, lt.t[::5])
     np.testing.assert_array_equal(b, lt.bias[::5])
     assert lt.controller_model(20.0).dt == 0.05
+    np.testing.assert_array_equal(lt.controller_model(20.0, feasible=False).bias, b)
+    # the feasible controller model reproduces the resampled trajectory's v and ω exactly
+    fm = lt.controller_model(20.0)
+    for k in range(len(t) - 1):
+        nxt = crude_step(x[k], u[k], CrudeModelParams(), 0.05, fm.bias[k])
+        np.testing.assert_allclose(nxt[7:13], x[k + 1, 7:13], atol=1e-9)
     with pytest.raises(ValueError, match="rate_hz"):
         lt.resampled(30.0)
 
