@@ -117,6 +117,57 @@ def em_noise_update(res, F, c, obs: Observations, n_obs_dims: int):
 
 
 @njit(cache=True)
+def _obs_e2(m, P, t, a, b, r):
+    """E[(r − e_a − e_b)²] (K,) of every scalar observation under the smoothed marginals."""
+    out = np.empty(t.shape[0])
+    for i in range(t.shape[0]):
+        ti, ai, bi = t[i], a[i], b[i]
+        mu = m[ti, ai]
+        v = P[ti, ai, ai]
+        if bi >= 0:
+            mu += m[ti, bi]
+            v += 2.0 * P[ti, ai, bi] + P[ti, bi, bi]
+        e = r[i] - mu
+        out[i] = e * e + v
+    return out
+
+
+GROUP = np.array([0, 0, 0, 1, 1, 1, 2, 2, 2, 3, 3, 3, 4, 4, 4, 4, 5, 5, 5, 5, 5, 5])
+"""Observation component → group (position, attitude, velocity, rate, sticks, bias) of the
+per-demonstration noise scales."""
+
+
+def demo_scale_update(res, obs: Observations, var, scales, rounds: int = 3):
+    """ECM M-step of the observation noise with per-demonstration, per-group scales:
+    ``Var v = var[dim] · scales[k, GROUP[dim]]``.  Alternates the exact conditional
+    maximisers (shared ``var`` given the scales, scales given ``var``) ``rounds`` times;
+    the scales of each group are normalised to a geometric mean of 1 over the demos
+    present.  Returns (var (22,), scales (M, 6))."""
+    e2 = _obs_e2(res.m, res.P, obs.t, obs.a, obs.b, obs.r)
+    M = scales.shape[0]
+    g = GROUP[obs.dim]
+    kg = obs.k * 6 + g
+    cnt_d = np.bincount(obs.dim, minlength=22)
+    cnt_kg = np.bincount(kg, minlength=M * 6).reshape(M, 6)
+    present = cnt_kg > 0
+    s = scales.copy()
+    var = np.asarray(var, float).copy()
+    for _ in range(rounds):
+        num = np.bincount(obs.dim, weights=e2 / s[obs.k, g], minlength=22)
+        var = np.where(cnt_d > 0, num / np.maximum(cnt_d, 1), var)
+        var = np.maximum(var, OBS_VAR_FLOOR)
+        num = np.bincount(kg, weights=e2 / var[obs.dim], minlength=M * 6).reshape(M, 6)
+        s = np.where(present, num / np.maximum(cnt_kg, 1), s)
+        s = np.clip(s, 1e-2, 1e2)
+        for j in range(6):
+            if present[:, j].any():
+                s[:, j] /= np.exp(np.mean(np.log(s[present[:, j], j])))
+    num = np.bincount(obs.dim, weights=e2 / s[obs.k, g], minlength=22)
+    var = np.maximum(np.where(cnt_d > 0, num / np.maximum(cnt_d, 1), var), OBS_VAR_FLOOR)
+    return var, s
+
+
+@njit(cache=True)
 def _obs_stats(m, P, t, a, b, r, scale, dim, nd):
     """Per component: Σ scale · E[(r − e_a − e_b)²] and the count of observations."""
     num = np.zeros(nd)
@@ -356,6 +407,7 @@ def learn_trajectory(demos: Sequence, model=None, priors: Sequence = (),
     converged = False
     it_done = 0
 
+    demo_s = np.ones((M, 6))
     drift_on = opts.drift and not opts.drift_after_alignment
     drift_from = 0 if drift_on else -1
 
@@ -375,7 +427,8 @@ def learn_trajectory(demos: Sequence, model=None, priors: Sequence = (),
             m0[NB:] = -dn[:, 0, :].reshape(-1)
         J, h, s, ld, dd = prior_blocks(priors, t_hidden, xn)
         r = rts_smoother(m0, P0[:ne, :ne], F_, c_, q[:ne], obs.ptr, obs.a, obs.b, obs.r,
-                         obs.precision(var_obs), J, h, s, ld, dd, lag_one=False,
+                         obs.scale / (var_obs[obs.dim] * demo_s[obs.k, GROUP[obs.dim]]),
+                         J, h, s, ld, dd, lag_one=False,
                          static=_zero_mean_drift(dn, weights, n, opts.drift_mean_std_m)
                          if drift_on and opts.drift_mean_std_m is not None else None)
         return r, obs, F_, c_
@@ -389,11 +442,14 @@ def learn_trajectory(demos: Sequence, model=None, priors: Sequence = (),
             dn = dn + r.m[:, NB:].reshape(H, M, 3).transpose(1, 0, 2)
 
     def m_step(r, obs, F_, c_):
-        nonlocal var_obs, q
+        nonlocal var_obs, q, demo_s
         if not opts.learn_noise:
             return
         qn, Rn = em_noise_update(r, F_, c_, obs, 22)
-        var_obs = np.where(np.isfinite(Rn), np.maximum(Rn, OBS_VAR_FLOOR), var_obs)
+        if opts.demo_scales:
+            var_obs, demo_s = demo_scale_update(r, obs, var_obs, demo_s)
+        else:
+            var_obs = np.where(np.isfinite(Rn), np.maximum(Rn, OBS_VAR_FLOOR), var_obs)
         q[:NB] = np.maximum(qn[:NB], PROC_VAR_FLOOR)
         if drift_on and opts.learn_drift:
             qd = qn[NB:].reshape(M, 3)[weights > 0].mean(axis=0)
@@ -426,7 +482,7 @@ def learn_trajectory(demos: Sequence, model=None, priors: Sequence = (),
             else:
                 hw = int(min(half, max(MIN_BAND, 4 * last_move[k])))
             band = band_around(taus[k], H, hw)
-            wr = _warp(D[k], xn, un, bn, dn[k], var_obs, band, log_ds[k])
+            wr = _warp(D[k], xn, un, bn, dn[k], var_obs * demo_s[k, GROUP], band, log_ds[k])
             changed += int(np.sum(wr.tau != taus[k])) if weights[k] > 0 else 0
             last_move[k] = int(np.max(np.abs(wr.tau - taus[k])))
             nll[k] = wr.neg_log_lik / D[k].n

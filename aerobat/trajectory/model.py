@@ -91,6 +91,7 @@ class LearnOptions:
     drift_passes: int = 3
     learn_drift: bool = False
     learn_noise: bool = True
+    demo_scales: bool = False
     obs_std: tuple = (0.5, 0.5, 0.5, 0.1, 0.1, 0.1, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5,
                       0.1, 0.1, 0.1, 0.1, 3.0, 3.0, 3.0, 5.0, 5.0, 5.0)
     proc_std: tuple = (0.01, 0.01, 0.01, 0.02, 0.02, 0.02, 1.0, 1.0, 1.0, 3.0, 3.0, 3.0,
@@ -125,7 +126,8 @@ class LearnOptions:
             raise ValueError(f"LearnOptions.change_tol: {self.change_tol!r} must be in [0, 0.5)")
         if not (math.isfinite(self.d_prior_count) and self.d_prior_count > 0):
             raise ValueError(f"LearnOptions.d_prior_count: {self.d_prior_count} must be > 0")
-        for name in ("drift", "learn_drift", "learn_noise", "drift_after_alignment"):
+        for name in ("drift", "learn_drift", "learn_noise", "drift_after_alignment",
+                     "demo_scales"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"LearnOptions.{name}: must be true or false")
         object.__setattr__(self, "obs_std", _std_tuple(self.obs_std, 22, "obs_std"))

@@ -256,3 +256,29 @@ def test_too_few_demonstrations():
     p, x, u, taus, demos = _demos(0, M=2)
     with pytest.raises(ValueError, match="at least 2"):
         learn_trajectory(demos[:1], p, options=OPTS)
+
+
+def test_demo_scale_m_step_is_a_conditional_maximum():
+    """Per-demonstration scales: the ECM update must not lower the expected complete-data
+    observation log-likelihood Σ −½[log(var·s) + E[e²]/(var·s)] (computed here directly)."""
+    from aerobat.trajectory.em import GROUP, _obs_e2, demo_scale_update
+
+    rng = np.random.default_rng(4)
+    F, c, obs, m0, P0 = _linear_chain(rng, T=60)
+    obs.dim = obs.dim.copy()
+    obs.dim[obs.dim == 1] = 6            # put the second component in another group
+    q = np.array([0.05, 0.2, 0.1])
+    var = np.full(22, 0.7)
+    s = np.ones((2, 6))
+    res = rts_smoother(m0, P0, F, c, q, obs.ptr, obs.a, obs.b, obs.r,
+                       1.0 / (var[obs.dim] * s[obs.k, GROUP[obs.dim]]))
+    e2 = _obs_e2(res.m, res.P, obs.t, obs.a, obs.b, obs.r)
+
+    def Q(v, sc):
+        w = v[obs.dim] * sc[obs.k, GROUP[obs.dim]]
+        return float(np.sum(-0.5 * (np.log(w) + e2 / w)))
+
+    v2, s2 = demo_scale_update(res, obs, var, s)
+    assert Q(v2, s2) >= Q(var, s) - 1e-9
+    # demo 1 was simulated with half the noise variance: its scales come out smaller
+    assert s2[1, 0] < s2[0, 0] and s2[1, 2] < s2[0, 2]
