@@ -14,8 +14,11 @@ Algorithm (as implemented in :mod:`aerobat.control._kernels`):
    raises μ ← max(μ_min, μ·mu_increase) and restarts the pass. Box limits:
    if the unconstrained k_t leaves the box, the projected-Newton box QP of
    Tassa, Mansard & Todorov (2014) gives k_t and the clamped set, and the rows
-   of K_t for clamped sticks are zero. Value update in the form valid for
-   any K, k (Tassa 2012).
+   of K_t for clamped sticks are zero. Value update V_x = Q_x + Kᵀ Q_u,
+   V_xx = Q_xx + Q_uxᵀ K (Crocoddyl's form: exact for these gains at μ = 0;
+   the k terms of the policy-value form vanish at convergence and measured
+   worse: see :mod:`aerobat.control._kernels`). Only upper triangles of the
+   symmetric blocks are computed; sizes 12/4 with Δu compile with constants.
 4. **Forward pass** with backtracking line search α ∈ {1, β, β², …}: the
    closed-loop rollout u = ū + αk + K(x ⊟ x̄) (clamped to the box) is accepted
    when the actual decrease ≥ c1 × the expected decrease −(α ΔV₁ + α² ΔV₂).

@@ -55,8 +55,10 @@ def _dense_backward(Af, Bf, lx, lxx, lu, us, wu, wdu, lb, ub, mu, use_du):
         if free.any():
             K[free] = -np.linalg.solve(H[np.ix_(free, free)], Qux[free])
         K_all[t], k_all[t] = K, k
-        Vx = Qx + K.T @ Quu @ k + K.T @ Qu + Qux.T @ k
-        Vxx = Qxx + K.T @ Quu @ K + K.T @ Qux + Qux.T @ K
+        # value update of the solver (Crocoddyl's form; for μ = 0 and free-block gains
+        # Qxx + Kᵀ Quu K + Kᵀ Qux + Quxᵀ K is the same matrix)
+        Vx = Qx + K.T @ Qu
+        Vxx = Qxx + Qux.T @ K
         Vxx = 0.5 * (Vxx + Vxx.T)
     return K_all, k_all, nclamped
 
