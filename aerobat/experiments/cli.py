@@ -10,7 +10,9 @@ metric keys in docs/experiments.md):
 * ``model-improvement`` (§6.3 on a single maneuver, ``--maneuver``, default flips): fly,
   add the flights' data to the model (``--mode biases``: the trajectory's time-varying
   biases from the flights' residuals; ``refit``: refit the crude model, learn again), fly
-  again; RMS position error per round.
+  again; RMS position error per round;
+* ``airshow``: the complete airshow flown autonomously (learned arm only: there is no
+  hand-coded airshow), with the model-improvement rounds (``rms_pos_by_round_m``).
 
 The learned arm needs trajectory learning (aerobat.trajectory); without it the
 experiment stops with a clear message (``--baseline-only`` runs the demonstrations and
@@ -36,6 +38,7 @@ EXPERIMENTS = {
     "flips-rolls": ("flips", "rolls"),
     "tic-toc": ("tictoc",),
     "model-improvement": None,
+    "airshow": ("airshow",),
 }
 """Experiment name → maneuvers (model-improvement: from ``--maneuver``)."""
 
@@ -137,8 +140,8 @@ def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int
 
     if name not in EXPERIMENTS:
         raise ValueError(f"experiment: {name!r} unknown; available: {', '.join(EXPERIMENTS)}")
-    if name == "model-improvement" and baseline_only:
-        raise ValueError("--baseline-only: model-improvement needs the learned arm")
+    if name in ("model-improvement", "airshow") and baseline_only:
+        raise ValueError(f"--baseline-only: {name} needs the learned arm")
     if not baseline_only and target_provider is None:
         trajectory_module()  # a clear error now, before any flight
     say = progress or (lambda s: None)
@@ -158,8 +161,11 @@ def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int
         notes.append("**Baseline only**: the learned arm was not run (`--baseline-only`); "
                      "no autonomous results are reported.")
     for man in mans:
+        from aerobat.maneuvers import HAND_CODED
+
         r = run_maneuver(man, model, n_demos=st["n_demos"], seeds=st["seeds"],
                          demo_seed=seed, tuning_trials=st["tuning_trials"],
+                         handcoded=man in HAND_CODED,
                          learned=not baseline_only, target_provider=target_provider,
                          progress=say)
         results[man] = r
@@ -171,7 +177,7 @@ def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int
             if arm is not None and arm.tuning is not None:
                 atomic_write_json(outd / f"tuning_{man}_{arm.kind}.json",
                                   json.loads(json.dumps(arm.tuning.to_dict())))
-    if name == "model-improvement":
+    if name in ("model-improvement", "airshow"):
         from aerobat.experiments.improve import improve
 
         man = mans[0]
