@@ -144,7 +144,15 @@ def _rts(m0, P0, F, c, q, obs_ptr, obs_a, obs_b, obs_r, obs_w,
     m = np.empty((T, n))
     P = np.empty((T, n, n))
     Pinv_pred = np.empty((T if keep_pinv else 1, n, n))
+    Ppred = np.empty((T if keep_pinv else 1, n, n))
+    mpred = np.empty((T, n))
     Pi = np.empty((n, n))
+    FnT = np.empty((n, n))
+    G = np.empty((n, n))
+    GT = np.empty((n, n))
+    B1 = np.empty((n, n))
+    X = np.empty((n, n))
+    dmv = np.empty(n)
     C = np.empty((max(T - 1, 0) if want_lag else 0, n, n))
     FCd = np.zeros((max(T - 1, 0), n))
     J = np.empty((n, n))
@@ -158,6 +166,9 @@ def _rts(m0, P0, F, c, q, obs_ptr, obs_a, obs_b, obs_r, obs_w,
     loglik = 0.0
     log2pi = math.log(2.0 * math.pi)
     for t in range(T):
+        mpred[t] = mp
+        if keep_pinv:
+            Ppred[t] = Pp
         # ---- information of all observations at t
         for i in range(n):
             h[i] = 0.0
@@ -218,28 +229,41 @@ def _rts(m0, P0, F, c, q, obs_ptr, obs_a, obs_b, obs_r, obs_w,
     # ---- backward (RTS) pass; filtered arrays are overwritten by smoothed ones
     for t in range(T - 2, -1, -1):
         _full_F(F[t], n, Fn)
-        _predict_mean(F[t], m[t], c[t], mp)
-        _predict_cov(Fn, P[t], q[t], Pp)
-        Pt = P[t]
-        if keep_pinv:
-            Pi[:, :] = Pinv_pred[t + 1]
+        for i in range(n):
+            for j in range(n):
+                FnT[i, j] = Fn[j, i]
+        if keep_pinv:           # predicted moments and information stored by the filter
+            Ppn = Ppred[t + 1]
+            Pin = Pinv_pred[t + 1]
         else:
+            _predict_cov(Fn, P[t], q[t], Pp)
             _chol_inv_logdet(Pp, Pi, S1, S2)
-        G = Pt @ Fn.T @ Pi
-        m[t] = m[t] + G @ (m[t + 1] - mp)
-        D = P[t + 1] - Pp
-        X = G @ D @ G.T
+            Ppn = Pp
+            Pin = Pi
+        mpn = mpred[t + 1]
+        Pt = P[t]
+        np.dot(Pt, FnT, B1)
+        np.dot(B1, Pin, G)            # G = P_t Fᵀ (P⁻_{t+1})⁻¹
+        for i in range(n):
+            dmv[i] = m[t + 1, i] - mpn[i]
+        m[t] = m[t] + G @ dmv
+        for i in range(n):
+            for j in range(n):
+                GT[i, j] = G[j, i]
+                X[i, j] = P[t + 1, i, j] - Ppn[i, j]
+        np.dot(G, X, B1)
+        np.dot(B1, GT, X)             # X = G (P_{t+1} − P⁻_{t+1}) Gᵀ
         for i in range(n):
             for j in range(n):
                 P[t, i, j] = Pt[i, j] + 0.5 * (X[i, j] + X[j, i])
         if want_lag:
             C[t] = G @ P[t + 1]
-        FG = Fn @ G                   # diag(F C_t) = diag(F G P_{t+1}) without forming C_t
+        np.dot(Fn, G, B1)             # diag(F C_t) = diag(F G P_{t+1}) without forming C_t
         Pn = P[t + 1]
         for i in range(n):
             acc = 0.0
             for k in range(n):
-                acc += FG[i, k] * Pn[k, i]
+                acc += B1[i, k] * Pn[k, i]
             FCd[t, i] = acc
     return m, P, C, FCd, loglik
 
@@ -268,9 +292,9 @@ def rts_smoother(m0, P0, F, c, q, obs_ptr, obs_a, obs_b, obs_r, obs_w,
     no block observations).  ``static``: an observation present at every step with a
     constant design, ``(J (n, n), h (T, n), s (T,), ld float, d int)`` in the same
     information form (e.g. "the drifts average to zero").  ``lag_one``: also return the
-    full ``C``; ``keep_pinv``: store the predicted information matrices for the backward
-    pass (faster, T·n² more memory; default when that is below 2·10⁷ numbers) instead of
-    recomputing them.
+    full ``C``; ``keep_pinv``: store the predicted covariances and information matrices
+    for the backward pass (faster, 2·T·n² more memory; default when T·n² ≤ 10⁷) instead
+    of recomputing them.
     """
     m0 = np.ascontiguousarray(m0, float)
     n = m0.shape[0]
@@ -289,7 +313,7 @@ def rts_smoother(m0, P0, F, c, q, obs_ptr, obs_a, obs_b, obs_r, obs_w,
         static = (np.zeros((n, n)), np.zeros((T, n)), np.zeros(T), 0.0, 0)
     st_J, st_h, st_s, st_ld, st_d = static
     if keep_pinv is None:
-        keep_pinv = T * n * n <= 20_000_000
+        keep_pinv = T * n * n <= 10_000_000
     m, P, C, FCd, ll = _rts(m0, np.ascontiguousarray(P0, float), F,
                        np.ascontiguousarray(c, float).reshape(max(T - 1, 0), n),
                        np.ascontiguousarray(q), np.ascontiguousarray(obs_ptr, np.int64),
