@@ -85,23 +85,32 @@ def _chol_inv_logdet(A, out, L, Li):
         inv = 1.0 / L[i, i]
         for j in range(i + 1):
             Li[i, j] *= inv
-    X = Li.T @ Li
+    # out = Liᵀ Li with one BLAS product (L is free now: it holds Liᵀ)
     for i in range(n):
-        for j in range(i, n):
-            v = 0.5 * (X[i, j] + X[j, i])
+        for j in range(n):
+            L[i, j] = Li[j, i]
+    np.dot(L, Li, out)
+    for i in range(n):
+        for j in range(i + 1, n):
+            v = 0.5 * (out[i, j] + out[j, i])
             out[i, j] = v
             out[j, i] = v
     return ld
 
 
 @njit(cache=True)
-def _predict_cov(Fn, P, q, out):
-    """out ← Fn P Fnᵀ + diag q (symmetrised); Fn (n, n) the full transition."""
-    X = Fn @ P @ Fn.T
+def _predict_cov(Fn, P, q, out, FnT, B):
+    """out ← Fn P Fnᵀ + diag q (symmetrised); Fn (n, n) the full transition; ``FnT``
+    (n, n) receives Fnᵀ, ``B`` (n, n) scratch."""
     n = P.shape[0]
     for i in range(n):
-        for j in range(i, n):
-            v = 0.5 * (X[i, j] + X[j, i])
+        for j in range(n):
+            FnT[i, j] = Fn[j, i]
+    np.dot(Fn, P, B)
+    np.dot(B, FnT, out)
+    for i in range(n):
+        for j in range(i + 1, n):
+            v = 0.5 * (out[i, j] + out[j, i])
             out[i, j] = v
             out[j, i] = v
         out[i, i] += q[i]
@@ -225,7 +234,7 @@ def _rts(m0, P0, F, c, q, obs_ptr, obs_a, obs_b, obs_r, obs_w,
         if t + 1 < T:
             _full_F(F[t], n, Fn)
             _predict_mean(F[t], m[t], c[t], mp)
-            _predict_cov(Fn, P[t], q[t], Pp)
+            _predict_cov(Fn, P[t], q[t], Pp, FnT, B1)
     # ---- backward (RTS) pass; filtered arrays are overwritten by smoothed ones
     for t in range(T - 2, -1, -1):
         _full_F(F[t], n, Fn)
@@ -236,7 +245,7 @@ def _rts(m0, P0, F, c, q, obs_ptr, obs_a, obs_b, obs_r, obs_w,
             Ppn = Ppred[t + 1]
             Pin = Pinv_pred[t + 1]
         else:
-            _predict_cov(Fn, P[t], q[t], Pp)
+            _predict_cov(Fn, P[t], q[t], Pp, FnT, B1)
             _chol_inv_logdet(Pp, Pi, S1, S2)
             Ppn = Pp
             Pin = Pi
