@@ -280,6 +280,9 @@ def run_maneuver(name: str, model, *, n_demos: int = 5, seeds=(0, 1, 2, 3, 4),
     if len(idx) >= n_demos:
         demos = [attempts[k] for k in idx[:n_demos]]
         n_crashed = idx[n_demos - 1] + 1 - n_demos  # crashed attempts before the n-th good one
+    elif len(idx) >= 2:  # fewer completed than asked for: all the completed ones
+        demos = [attempts[k] for k in idx]
+        n_crashed = len(attempts) - len(idx)
     else:
         demos = list(attempts[:n_demos])
         n_crashed = len(attempts) - len(idx)
