@@ -282,3 +282,46 @@ def test_demo_scale_m_step_is_a_conditional_maximum():
     assert Q(v2, s2) >= Q(var, s) - 1e-9
     # demo 1 was simulated with half the noise variance: its scales come out smaller
     assert s2[1, 0] < s2[0, 0] and s2[1, 2] < s2[0, 2]
+
+
+def test_prepare_demo_masks_gaps_instead_of_interpolating():
+    from aerobat.trajectory.model import prepare_demo
+
+    t = np.arange(0, 2.0, 0.01)
+    t = np.delete(t, np.arange(50, 80))            # 0.3 s of lost samples
+    x = np.tile(hover_state((0, 0, -5)), (t.size, 1))
+    x[:, 0] = t                                     # position = time, to see which sample
+    u = np.zeros((t.size, 4))
+    d = prepare_demo(t, x, u, 20.0, CrudeModelParams().to_array(), "gap")
+    grid = np.arange(d.n) * 0.05
+    # brute force: the sample nearest each grid point, if within a quarter period
+    dist = np.abs(t[None, :] - grid[:, None])
+    near = np.argmin(dist, axis=1)
+    lost = dist[np.arange(d.n), near] > 0.0125
+    assert lost.sum() == 5      # 0.55 … 0.75 s
+    assert np.isnan(d.x[lost]).all() and np.isnan(d.u[lost]).all()
+    np.testing.assert_allclose(d.x[~lost, 0], t[near[~lost]], atol=1e-12)
+    # observed biases next to the gap are masked too
+    j = np.where(lost)[0]
+    assert np.isnan(d.b[j[0] - 1]).all() and np.isnan(d.b[-1]).all()
+
+
+def test_demonstrations_of_very_different_lengths():
+    p, x, u, taus, demos = _demos(3, M=3)
+    rng = np.random.default_rng(9)
+    H = x.shape[0]
+    long_tau = _warp(rng, H - 1, int(0.75 * H), (0.6, 0.35, 0.05))    # slow: 1.5x samples
+    short_tau = _warp(rng, H - 1, int(0.36 * H), (0.05, 0.35, 0.6))   # fast: 0.7x samples
+    extra = [_demo(rng, p, x, u, long_tau, name="slow"), _demo(rng, p, x, u, short_tau,
+                                                              name="fast")]
+    lt = learn_trajectory(demos + extra, p, options=dataclasses.replace(OPTS, drift=False))
+    true = taus + [long_tau, short_tau]
+    # H = 2 mean N is 3-4 % longer than the true hidden length here, so the learned
+    # clock may run at a slightly different rate: compare up to one common affine map
+    tl = np.concatenate(lt.taus).astype(float)
+    tt = np.concatenate(true).astype(float)
+    a, b = np.polyfit(tt, tl, 1)
+    assert abs(a - 1) < 0.1
+    errs = [np.mean(np.abs(lt.taus[k] - (a * true[k] + b))) for k in range(5)]
+    assert max(errs) <= 2.0, errs
+    assert np.all(lt.weights == 1.0)
