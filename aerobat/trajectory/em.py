@@ -375,10 +375,11 @@ def learn_trajectory(demos: Sequence, model=None, priors: Sequence = (),
         raise ValueError(f"{D[k].name}: {Ns[k]} samples is longer than the hidden trajectory "
                          f"({H} steps); demonstrations of very different lengths need a "
                          "larger hidden_factor")
-    if np.any(3 * (Ns - 1) < H // 3):
+    if np.any(3 * (Ns - 1) < 0.8 * (H - 1)):
         k = int(np.argmin(Ns))
-        warnings.warn(f"{D[k].name}: much shorter ({Ns[k]} samples) than the others",
-                      stacklevel=2)
+        warnings.warn(f"{D[k].name}: {Ns[k]} samples cannot cover most of the hidden "
+                      f"trajectory ({H} steps, at most 3 per sample): much shorter than the "
+                      "others", stacklevel=2)
     dt = opts.dt_hidden
     t_hidden = np.arange(H) * dt
     n = NB + (3 * M if opts.drift else 0)

@@ -325,3 +325,17 @@ def test_demonstrations_of_very_different_lengths():
     errs = [np.mean(np.abs(lt.taus[k] - (a * true[k] + b))) for k in range(5)]
     assert max(errs) <= 2.0, errs
     assert np.all(lt.weights == 1.0)
+
+
+def test_too_long_and_too_short_demonstrations_are_reported():
+    p, x, u, taus, demos = _demos(0, M=2)
+    d = demos[0]
+    short = Demo(d.t[:40], d.x[:40], d.u[:40], d.b[:40], "short one")
+    with pytest.warns(UserWarning, match="short one"):
+        learn_trajectory([demos[1], demos[1], short], p,
+                         options=dataclasses.replace(OPTS, max_iter=2, min_iter=0))
+    n = 5 * demos[1].n      # H = 2 mean N = 2 (5 + 1 + 1) N / 3 < 5 N
+    long = Demo(np.arange(n) / RATE, np.tile(d.x[:1], (n, 1)), np.tile(d.u[:1], (n, 1)),
+                np.full((n, 6), np.nan), "long one")
+    with pytest.raises(ValueError, match="long one.*longer than the hidden trajectory"):
+        learn_trajectory([demos[1], demos[1], long], p, options=OPTS)
