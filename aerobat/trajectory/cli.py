@@ -27,8 +27,9 @@ __all__ = ["add_commands", "cmd_learn_trajectory"]
 
 
 def _progress(quiet: bool, max_iter: int):
+    """(rich Progress, per-iteration callback, finish(n_iterations)) or Nones if quiet."""
     if quiet:
-        return None, None
+        return None, None, None
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     prog = Progress(TextColumn("EM"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
@@ -40,7 +41,10 @@ def _progress(quiet: bool, max_iter: int):
                     info=f"log-lik {d['loglik']:.1f}  changed {d['changed']}"
                          + (f"  excluded {d['excluded']}" if d["excluded"] else ""))
 
-    return prog, cb
+    def finish(n: int) -> None:
+        prog.update(task, total=max(n, 1), completed=n)
+
+    return prog, cb, finish
 
 
 def cmd_learn_trajectory(args: argparse.Namespace) -> int:
@@ -79,13 +83,14 @@ def cmd_learn_trajectory(args: argparse.Namespace) -> int:
                          f"({', '.join(names) or 'none'}), need exactly one")
     duration = float(np.mean([d.t[-1] for d in demos]))
     priors = priors_from_kinds(kinds, demos, duration, maneuver=names[0] if names else "")
-    prog, cb = _progress(args.quiet, opts.max_iter)
+    prog, cb, finish = _progress(args.quiet, opts.max_iter)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         if prog is not None:
             with prog:
                 lt = learn_trajectory(demos, params, priors, opts, names=args.demos,
                                       progress=cb)
+                finish(lt.iterations)
         else:
             lt = learn_trajectory(demos, params, priors, opts, names=args.demos)
     for w in caught:

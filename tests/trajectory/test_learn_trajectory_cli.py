@@ -92,3 +92,14 @@ def test_bad_input_exit_2_one_line_nothing_written(inputs, capsys, case):
         assert w in err, err
     assert not out.exists()
     assert not any(p.name.startswith(".never") for p in d.iterdir())
+
+
+def test_progress_bar_path(inputs, capsys):
+    d, paths, model = inputs
+    out = d / "traj_progress.npz"
+    rc = main(["learn-trajectory", *paths[:2], "--model", model, "--out", str(out), "--rate",
+               "25", "--max-iter", "4"])
+    assert rc == 0 and out.exists()
+    lt = load(out)
+    assert "EM" in capsys.readouterr().out
+    assert lt.iterations <= 4 and lt.loglik.size >= lt.iterations
