@@ -11,6 +11,8 @@ metric keys in docs/experiments.md):
   add the flights' data to the model (``--mode biases``: the trajectory's time-varying
   biases from the flights' residuals; ``refit``: refit the crude model, learn again), fly
   again; RMS position error per round;
+* ``vs-expert``: every library maneuver but the airshow, the learned arm's RMS position
+  and attitude error to the intent beside each demonstration's;
 * ``airshow``: the complete airshow flown autonomously (learned arm only: there is no
   hand-coded airshow), with the model-improvement rounds (``rms_pos_by_round_m``).
 
@@ -39,6 +41,9 @@ EXPERIMENTS = {
     "tic-toc": ("tictoc",),
     "model-improvement": None,
     "airshow": ("airshow",),
+    "vs-expert": ("hover", "inverted_hover", "flips", "rolls", "tictoc", "loop",
+                  "loop_pirouette", "split_s", "snap_roll", "stall_turn", "stall_turn_pirouette",
+                  "hurricane", "tail_in_funnel", "nose_in_funnel", "knife_edge"),
 }
 """Experiment name → maneuvers (model-improvement: from ``--maneuver``)."""
 
@@ -88,6 +93,17 @@ def _report(name: str, metrics: dict, figures: list[str], settings: dict,
             ("maneuver not flown (RMS attitude error > 0.5 rad to target and intent)",
              "maneuver_not_flown_autonomous", "maneuver_not_flown_handcoded", None, ""),
             ("flight failed (crash/abort)", "crashed", "handcoded_crashed", None, "")]
+    if name == "vs-expert":
+        lines += ["## Summary", "", "| maneuver | autonomous RMS pos (m) | demos RMS pos (m) | "
+                  "autonomous RMS att (rad) | demos RMS att (rad) | better than every demo |",
+                  "|---|---|---|---|---|---|"]
+        for man, m in metrics.get("maneuvers", {}).items():
+            a, d = m.get("rms_pos_autonomous_m"), m.get("rms_pos_demos_m") or []
+            better = a is not None and d and a < min(d)
+            att = _fmt(m.get("rms_att_autonomous_rad"))
+            lines.append(f"| {man} | {_fmt(a)} | {_fmt(d)} | {att}"
+                         f" | {_fmt(m.get('rms_att_demos_rad'))} | {_fmt(bool(better))} |")
+        lines.append("")
     for man, m in metrics.get("maneuvers", {}).items():
         lines += [f"## {man}", "", "| measure | learned (this work) | hand-coded baseline | "
                   "demonstrations |", "|---|---|---|---|"]
@@ -165,7 +181,7 @@ def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int
 
         r = run_maneuver(man, model, n_demos=st["n_demos"], seeds=st["seeds"],
                          demo_seed=seed, tuning_trials=st["tuning_trials"],
-                         handcoded=man in HAND_CODED,
+                         handcoded=man in HAND_CODED and name != "vs-expert",
                          learned=not baseline_only, target_provider=target_provider,
                          progress=say)
         results[man] = r

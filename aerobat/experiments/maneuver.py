@@ -286,9 +286,11 @@ def run_maneuver(name: str, model, *, n_demos: int = 5, seeds=(0, 1, 2, 3, 4),
     else:
         demos = list(attempts[:n_demos])
         n_crashed = len(attempts) - len(idx)
-    d_rms, d_hov, d_col = [], [], []
+    d_rms, d_hov, d_col, d_att = [], [], [], []
     for lg in demos:
-        d_rms.append(deviation(lg, intended, alignment="true_warp").rms_position_m)
+        dev = deviation(lg, intended, alignment="true_warp")
+        d_rms.append(dev.rms_position_m)
+        d_att.append(dev.rms_attitude_rad)
         xt = np.asarray(lg.extras["x_true"])
         d_hov.append(float(np.sqrt(np.mean(np.sum((xt[:, 0:3] - hover_point) ** 2, axis=1)))))
         d_col.append(float(np.mean(np.abs(lg.u[:, 3]))))
@@ -327,5 +329,6 @@ def run_maneuver(name: str, model, *, n_demos: int = 5, seeds=(0, 1, 2, 3, 4),
         le = arm("learned", tgt, p)
     return ManeuverResult(name, ref, tuple(demos), tuple(d_rms), tuple(d_hov), tuple(d_col),
                           hc, le, tuple(int(s) for s in seeds),
-                          extra={"demos_completed": ok, "demos_learned_from": int(sum(ok)),
+                          extra={"rms_att_demos_rad": d_att,
+                                 "demos_completed": ok, "demos_learned_from": int(sum(ok)),
                                  "demo_attempts_crashed": int(n_crashed)})
