@@ -15,18 +15,26 @@ Measured for both solvers:
   with a different parameter set and bias as the plant: each tick reads the
   state, shifts the previous solution, runs exactly ONE full iteration
   (derivatives, backward pass, line-searched forward pass; Crocoddyl:
-  ``solve(maxiter=1)``), then applies the first stick; median and p99 of the tick time.
+  ``solve(maxiter=1)``), then applies the first stick; median and p99 of the tick time
+  pooled over ``--rounds`` closed loops, ours and Crocoddyl's alternating round by round
+  so both see the same machine load (the machine is shared: ``*_over_*`` ratios and
+  the load average at start and end are recorded; compare ratios, not raw times);
+* ``same_optimum``: besides the relative cost difference from the same start
+  (``same_optimum_signed_rel_diff``: negative = ours lower), each solver restarted
+  at the other's solution (``*_restart_rel_diff``): on the longer flip problems the two
+  can settle in different local optima, both stationary for both solvers.
 
 Crocoddyl here runs its C++ box-DDP with the model and cost as Python callbacks
 (:mod:`aerobat.control.crocoddyl_bridge`, calling the same compiled functions).
 
 Run:  python benchmarks/ddp.py            (JSON object on the last line)
-      python benchmarks/ddp.py --quick    (fewer ticks, for smoke tests)
+      python benchmarks/ddp.py --quick    (fewer ticks, one round, for smoke tests)
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import time
 
@@ -41,6 +49,7 @@ from aerobat.model.crude_dynamics import CrudeModelParams, crude_step
 LO, HI = -np.ones(4), np.ones(4)
 PLANT_PARAMS = CrudeModelParams(A_x=-0.35, A_z=-0.9, C_2=28.0, C_4=-33.0)
 PLANT_BIAS = np.array([0.2, -0.1, 0.4, 0.05, 0.3, -0.05])
+TIGHT = ILQROptions(tol_decrement=1e-14, tol_cost=0)
 
 
 def _target(T, dt, n_ticks):
@@ -62,13 +71,13 @@ def _pct(a):
     return float(np.median(a)), float(np.percentile(a, 99))
 
 
-def bench_aerobat(T, dt, n_ticks, target):
+def bench_aerobat(T, dt, target):
     dyn = crude_helicopter(dt=dt, horizon=target.horizon)
     window = heli_tracking_cost(target.x_ref[: T + 1], target.u_ref[:T])
     prob = Problem(dyn, window, LO, HI)
     x0 = target.x_ref[0].copy()
     x0[0] += 0.3
-    tight = solve(prob, x0, window.u_ref, options=ILQROptions(tol_decrement=1e-14, tol_cost=0))
+    tight = solve(prob, x0, window.u_ref, options=TIGHT)
     solve(prob, x0, window.u_ref)  # warm-up (compiled code is cached on disk anyway)
     ts = []
     for _ in range(5):
@@ -76,6 +85,14 @@ def bench_aerobat(T, dt, n_ticks, target):
         cold = solve(prob, x0, window.u_ref)
         ts.append(time.perf_counter() - t0)
     cold_ms = 1e3 * float(np.median(ts))
+    return {
+        "tight_cost": tight.cost, "cold_ms": cold_ms, "cold_iterations": cold.iterations,
+        "per_iteration_ms": cold_ms / max(cold.iterations, 1),
+    }, (dyn, window, x0, prob, tight)
+
+
+def aerobat_loop(T, dt, n_ticks, target, dyn):
+    """One closed loop of ``n_ticks`` ticks; (tick seconds, iterations, max error, fallbacks)."""
     cfg = RecedingHorizonConfig(rate_hz=1.0 / dt, horizon_s=T * dt, iterations_per_tick=1)
     ctl = RecedingHorizonController(dyn, target, cfg, LO, HI)
     x = target.x_ref[0].copy()
@@ -89,43 +106,58 @@ def bench_aerobat(T, dt, n_ticks, target):
         iters.append(info.iterations)
         x = _plant_step(x, u, dt)
         errs.append(np.linalg.norm(x[:3] - target.x_ref[i + 1, :3]))
-    med, p99 = _pct(ticks[1:])
-    return {
-        "tight_cost": tight.cost, "cold_ms": cold_ms, "cold_iterations": cold.iterations,
-        "per_iteration_ms": cold_ms / max(cold.iterations, 1),
-        "tick_ms": med, "tick_p99_ms": p99, "tick_iterations": float(np.mean(iters[1:])),
-        "closed_loop_max_pos_err_m": float(np.max(errs)),
-        "fallbacks": sum(e.kind == "fallback" for e in ctl.events),
-    }, (dyn, window, x0)
+    fallbacks = sum(e.kind == "fallback" for e in ctl.events)
+    return ticks[1:], iters[1:], float(np.max(errs)), fallbacks
 
 
-def bench_crocoddyl(T, dt, n_ticks, target, dyn, window, x0):
+def _rollout_aug(dyn, x0_, us, up):
+    xs = dyn.rollout(x0_, us)
+    return [np.concatenate([x, u]) for x, u in zip(xs, np.vstack([up, us]), strict=True)]
+
+
+def bench_crocoddyl(T, dt, dyn, window, x0, prob_ours, tight_ours):
     import crocoddyl
 
     from aerobat.control import crocoddyl_bridge as cb
-
-    def rollout_aug(x0_, us, up):
-        xs = dyn.rollout(x0_, us)
-        return [np.concatenate([x, u]) for x, u in zip(xs, np.vstack([up, us]), strict=True)]
 
     prob, win = cb.build_problem(T, dyn.params, dyn.tv, window.x_ref, window.u_ref,
                                  window.w_state, window.w_input, window.w_rate, x0,
                                  window.u_prev, LO, HI)
     s = crocoddyl.SolverBoxDDP(prob)
     s.th_stop = 1e-14
-    s.solve(rollout_aug(x0, window.u_ref, window.u_prev), list(window.u_ref), 500, False)
+    s.solve(_rollout_aug(dyn, x0, window.u_ref, window.u_prev), list(window.u_ref), 500, False)
     tight = s.cost
+    us_croc = np.array(s.us)
+    # restarts at the other solver's solution
+    s = crocoddyl.SolverBoxDDP(prob)
+    s.th_stop = 1e-14
+    s.solve(_rollout_aug(dyn, x0, tight_ours.controls, window.u_prev),
+            list(tight_ours.controls), 500, False)
+    croc_from_ours = s.cost
+    ours_from_croc = solve(prob_ours, x0, us_croc, options=TIGHT).cost
     ts, its = [], []
     for _ in range(3):
         s = crocoddyl.SolverBoxDDP(prob)
         s.th_stop = 1e-9
-        xs0 = rollout_aug(x0, window.u_ref, window.u_prev)
+        xs0 = _rollout_aug(dyn, x0, window.u_ref, window.u_prev)
         t0 = time.perf_counter()
         s.solve(xs0, list(window.u_ref), 500, False)
         ts.append(time.perf_counter() - t0)
         its.append(s.iter)
     cold_ms = 1e3 * float(np.median(ts))
-    # closed loop over the long target
+    return {
+        "tight_cost": tight, "cold_ms": cold_ms, "cold_iterations": int(np.median(its)),
+        "per_iteration_ms": cold_ms / max(int(np.median(its)), 1),
+        "restart_at_ours_cost": croc_from_ours, "ours_restart_at_crocoddyl_cost": ours_from_croc,
+    }
+
+
+def crocoddyl_loop(T, dt, n_ticks, target, dyn):
+    """Crocoddyl's closed loop (same plant, one ``solve(maxiter=1)`` per tick)."""
+    import crocoddyl
+
+    from aerobat.control import crocoddyl_bridge as cb
+
     N = target.horizon
     idx_x = np.minimum(np.arange(N + T + 1), N)
     idx_u = np.minimum(np.arange(N + T), N - 1)
@@ -137,7 +169,7 @@ def bench_crocoddyl(T, dt, n_ticks, target, dyn, window, x0):
     prob, win = cb.build_problem(T, dyn.params, tv, xr, ur, wx, wu, wdu, x, u_prev, LO, HI)
     s = crocoddyl.SolverBoxDDP(prob)
     s.th_stop = 1e-9
-    s.solve(rollout_aug(x, ur[:T], u_prev), list(ur[:T]), 50, False)
+    s.solve(_rollout_aug(dyn, x, ur[:T], u_prev), list(ur[:T]), 50, False)
     ticks, errs = [], []
     for i in range(n_ticks):
         t0 = time.perf_counter()
@@ -157,13 +189,7 @@ def bench_crocoddyl(T, dt, n_ticks, target, dyn, window, x0):
         x = _plant_step(x, u, dt)
         u_prev = u
         errs.append(np.linalg.norm(x[:3] - target.x_ref[i + 1, :3]))
-    med, p99 = _pct(ticks[1:])
-    return {
-        "tight_cost": tight, "cold_ms": cold_ms, "cold_iterations": int(np.median(its)),
-        "per_iteration_ms": cold_ms / max(int(np.median(its)), 1),
-        "tick_ms": med, "tick_p99_ms": p99, "tick_iterations": 1.0,
-        "closed_loop_max_pos_err_m": float(np.max(errs)),
-    }
+    return ticks[1:], float(np.max(errs))
 
 
 def bench_lq_floor(T, reps=200):
@@ -204,18 +230,34 @@ def bench_lq_floor(T, reps=200):
     return out
 
 
+def _no_gc(f, *args):
+    """Run a timed closed loop with the cyclic garbage collector off (as timeit does), so
+    neither solver pays for collecting the other's garbage."""
+    gc.collect()
+    gc.disable()
+    try:
+        return f(*args)
+    finally:
+        gc.enable()
+
+
+def _load():
+    try:  # the machine is shared: record how busy it was
+        with open("/proc/loadavg") as f:
+            return float(f.read().split()[0])
+    except OSError:
+        return None
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="30 ticks instead of 220")
+    ap.add_argument("--quick", action="store_true", help="30 ticks, one round")
+    ap.add_argument("--rounds", type=int, default=3, help="closed loops per solver (default 3)")
     ap.add_argument("--no-crocoddyl", action="store_true", help="skip the Crocoddyl side")
     args = ap.parse_args(argv)
     n_ticks = 30 if args.quick else 220
-    out = {"n_ticks": n_ticks}
-    try:  # the machine is shared: record how busy it was
-        with open("/proc/loadavg") as f:
-            out["loadavg_1min_start"] = float(f.read().split()[0])
-    except OSError:
-        out["loadavg_1min_start"] = None
+    rounds = 1 if args.quick else max(1, args.rounds)
+    out = {"n_ticks": n_ticks, "rounds": rounds, "loadavg_1min_start": _load()}
     try:
         import crocoddyl  # noqa: F401
 
@@ -227,23 +269,54 @@ def main(argv=None):
         target = _target(T, dt, n_ticks)
         for k, v in bench_lq_floor(T).items():
             out[f"{k}_T{T}"] = v
-        a, setup = bench_aerobat(T, dt, n_ticks, target)
+        a, (dyn, window, x0, prob, tight) = bench_aerobat(T, dt, target)
+        c = bench_crocoddyl(T, dt, dyn, window, x0, prob, tight) if have_croc else None
+        ta, tc, iters, err_a, err_c, fb = [], [], [], 0.0, 0.0, 0
+        for _ in range(rounds):
+            t, it, e, f = _no_gc(aerobat_loop, T, dt, n_ticks, target, dyn)
+            ta += t
+            iters += it
+            err_a, fb = max(err_a, e), fb + f
+            if have_croc:
+                t, e = _no_gc(crocoddyl_loop, T, dt, n_ticks, target, dyn)
+                tc += t
+                err_c = max(err_c, e)
+        a["tick_ms"], a["tick_p99_ms"] = _pct(ta)
+        a["tick_iterations"] = float(np.mean(iters))
+        a["closed_loop_max_pos_err_m"] = err_a
+        a["fallbacks"] = fb
         for k, v in a.items():
             out[f"{k}_T{T}"] = v
+        lq = out[f"lq16_iteration_ms_T{T}"]
+        out[f"tick_over_lq16_iteration_T{T}"] = a["tick_ms"] / lq
         print(f"T={T}: aerobat tick {a['tick_ms']:.3f} ms (p99 {a['tick_p99_ms']:.3f}), cold "
               f"{a['cold_ms']:.2f} ms / {a['cold_iterations']} it, "
               f"{a['per_iteration_ms']:.3f} ms/it")
         if not have_croc:
             out[f"crocoddyl_tick_ms_T{T}"] = None
-        else:
-            c = bench_crocoddyl(T, dt, n_ticks, target, *setup)
-            for k, v in c.items():
-                out[f"crocoddyl_{k}_T{T}"] = v
-            rel = abs(c["tight_cost"] - a["tight_cost"]) / abs(a["tight_cost"])
-            out[f"same_optimum_rel_diff_T{T}"] = rel
-            print(f"T={T}: crocoddyl tick {c['tick_ms']:.3f} ms (p99 {c['tick_p99_ms']:.3f}), "
-                  f"cold {c['cold_ms']:.2f} ms / {c['cold_iterations']} it; "
-                  f"optimum rel diff {rel:.2e}")
+            continue
+        c["tick_ms"], c["tick_p99_ms"] = _pct(tc)
+        c["tick_iterations"] = 1.0
+        c["closed_loop_max_pos_err_m"] = err_c
+        for k, v in c.items():
+            out[f"crocoddyl_{k}_T{T}"] = v
+        ref = c["tight_cost"]
+        out[f"same_optimum_rel_diff_T{T}"] = abs(a["tight_cost"] - ref) / abs(ref)
+        out[f"same_optimum_signed_rel_diff_T{T}"] = (a["tight_cost"] - ref) / abs(ref)
+        out[f"crocoddyl_restart_rel_diff_T{T}"] = (
+            abs(c["restart_at_ours_cost"] - a["tight_cost"]) / abs(a["tight_cost"]))
+        out[f"ours_restart_rel_diff_T{T}"] = abs(c["ours_restart_at_crocoddyl_cost"] - ref) / ref
+        out[f"crocoddyl_tick_over_tick_T{T}"] = c["tick_ms"] / a["tick_ms"]
+        cpp = out.get(f"crocoddyl_cpp_lq16_iteration_ms_T{T}")
+        if cpp:
+            out[f"lq16_iteration_over_crocoddyl_cpp_T{T}"] = lq / cpp
+            out[f"tick_over_crocoddyl_cpp_lq16_iteration_T{T}"] = a["tick_ms"] / cpp
+        print(f"T={T}: crocoddyl tick {c['tick_ms']:.3f} ms (p99 {c['tick_p99_ms']:.3f}), "
+              f"cold {c['cold_ms']:.2f} ms / {c['cold_iterations']} it; optimum rel diff "
+              f"{out[f'same_optimum_signed_rel_diff_T{T}']:+.2e} (restarts "
+              f"{out[f'crocoddyl_restart_rel_diff_T{T}']:.1e} / "
+              f"{out[f'ours_restart_rel_diff_T{T}']:.1e})")
+    out["loadavg_1min_end"] = _load()
     print(json.dumps(out))
 
 
