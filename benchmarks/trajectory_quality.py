@@ -47,14 +47,31 @@ import trajectory_data  # noqa: E402
 from aerobat.trajectory import metrics as M  # noqa: E402
 from aerobat.trajectory.baselines import Candidate, dba, from_log, time_index_mean  # noqa: E402
 
-PRIORS = {"flips": ["in-place", "heading"], "rolls": ["in-place", "heading"],
-          "tictoc": ["in-place", "heading", "plane"], "loop": ["plane", "heading"]}
+# One prior setting for every maneuver: the library's own annotations (``--prior maneuver``:
+# aerobat.maneuvers, placed at the demonstrations' mean start and heading). ``--priors data``
+# uses the earlier per-maneuver kinds placed from the data instead (for comparison).
+PRIORS_DATA = {"flips": ["in-place", "heading"], "rolls": ["in-place", "heading"],
+               "tictoc": ["in-place", "heading", "plane"], "loop": ["plane", "heading"]}
 IN_PLACE = {"flips", "rolls", "tictoc"}
 PLANAR = {"loop", "tictoc"}
+CTRL_HZ = 20.0   # the controller's grid: dynamics residuals are measured there
+DYN_FT_BIAS = ("every candidate on the 20 Hz controller grid, beta_t = "
+               "LearnedTrajectory.controller_model(20).bias (the feasible bias the controller "
+               "uses), carried to a baseline's samples by DTW against the learned trajectory; "
+               "for the learned trajectory its own, so its v/omega residual is ~0 by "
+               "construction")
+DYN_SMOOTH_BIAS = ("as dyn_ft but with the smooth random-walk beta_t (LearnedTrajectory.bias "
+                   "every 2nd hidden step), the same carried bias for every candidate")
 
 
-def learn(logs, model, kinds, maneuver, options):
-    """The learned trajectory with the given prior kinds (trajcore's API)."""
+def prior_kinds(name: str, mode: str) -> list[str]:
+    return ["maneuver"] if mode == "maneuver" else PRIORS_DATA.get(name, [])
+
+
+def learn(logs, model, kinds, maneuver, options, drop_plane=False):
+    """The learned trajectory with the given prior kinds (trajcore's API); ``drop_plane``
+    removes every vertical-plane annotation (the loop's "without the plane prior")."""
+    from aerobat.maneuvers.priors import VerticalPlane
     from aerobat.trajectory.em import _params_of, learn_trajectory
     from aerobat.trajectory.model import prepare_demo, priors_from_kinds
 
@@ -63,7 +80,9 @@ def learn(logs, model, kinds, maneuver, options):
              for i, lg in enumerate(logs)]
     dur = float(np.mean([d.t[-1] for d in demos]))
     pri = priors_from_kinds(kinds, demos, dur, maneuver=maneuver) if kinds else []
-    return learn_trajectory(demos, model, pri, options), demos
+    if drop_plane:
+        pri = [a for a in pri if not isinstance(a.prior, VerticalPlane)]
+    return learn_trajectory(demos, model, pri, options), demos, pri
 
 
 def on_grid(c: Candidate, dt: float) -> Candidate:
@@ -81,17 +100,26 @@ def carried_bias(c: Candidate, learned: Candidate, bias_l: np.ndarray) -> np.nda
     return b / np.maximum(n, 1)[:, None]
 
 
-def measure(c: Candidate, ref_x, dt, model, bias=None) -> dict:
+def measure(c: Candidate, ref_x, dt, model, c20: Candidate, bias_ctrl, bias_smooth) -> dict:
+    """Errors of candidate ``c`` (on the intent's grid ``dt``) and dynamics residuals of
+    ``c20`` (the same candidate on the controller's 20 Hz grid) under the crude f, under the
+    controller's f_t (``bias_ctrl``) and under the smooth β_t (``bias_smooth``), both (T, 6)
+    on ``c20``'s samples."""
     te = M.tracking_errors(c.x, ref_x)
+    d20 = 1.0 / CTRL_HZ
     out = {"rms_pos_m": te.rms_position_m, "rms_att_rad": te.rms_attitude_rad,
-           "dyn_crude_mps2": M.dynamics_residual(c.x, c.u, dt, model)["lin_mps2"],
+           "dyn_crude_mps2": M.dynamics_residual(c20.x, c20.u, d20, model)["lin_mps2"],
            "jerk_mps3": M.jerk_rms(c.x, dt),
            "in_place_m": M.in_place_deviation(c.x[:, 0:3]),
            "plane_m": M.vertical_plane_distance(c.x[:, 0:3])[0]}
-    if bias is not None:
-        r = M.dynamics_residual(c.x, c.u, dt, model, bias=bias)
-        out["dyn_ft_mps2"] = r["lin_mps2"]
-        out["dyn_ft_ang_radps2"] = r["ang_radps2"]
+    r = M.dynamics_residual(c20.x, c20.u, d20, model, bias=bias_ctrl)
+    out["dyn_ft_mps2"] = r["lin_mps2"]
+    out["dyn_ft_ang_radps2"] = r["ang_radps2"]
+    out["dyn_ft_pos_mps"] = r["pos_mps"]
+    out["dyn_ft_rot_radps"] = r["rot_radps"]
+    r = M.dynamics_residual(c20.x, c20.u, d20, model, bias=bias_smooth)
+    out["dyn_ft_smooth_mps2"] = r["lin_mps2"]
+    out["dyn_ft_smooth_ang_radps2"] = r["ang_radps2"]
     return out
 
 
@@ -131,7 +159,7 @@ def _filled(x):
     return x[idx]
 
 
-def run_maneuver(name, n, seed, model, options, log=print) -> dict:
+def run_maneuver(name, n, seed, model, options, prior_mode="maneuver", log=print) -> dict:
     from aerobat.trajectory.em import _params_of
 
     t0 = time.perf_counter()
@@ -141,22 +169,32 @@ def run_maneuver(name, n, seed, model, options, log=print) -> dict:
     dt = float(intended.dt)
     params = _params_of(model)
     cands = [from_log(lg, f"demo {i}") for i, lg in enumerate(logs)]
+    kinds = prior_kinds(name, prior_mode)
     t1 = time.perf_counter()
-    lt, demos = learn(logs, model, PRIORS.get(name, []), name, options)
+    lt, demos, pri = learn(logs, model, kinds, name, options)
     t_learn = time.perf_counter() - t1
     log(f"{name}: learned in {t_learn:.1f} s, {lt.iterations} iterations, converged "
         f"{lt.converged}, d {np.round(lt.d.mean(0), 3).tolist()}, weights {lt.weights.tolist()}"
         + (f", messages {lt.messages}" if lt.messages else ""))
     learned = on_grid(Candidate(lt.t, lt.x, lt.u, "learned"), dt)
-    bias_l = np.stack([np.interp(learned.t, lt.t, lt.bias[:, i]) for i in range(6)], 1)
+    # the controller's f_t: every 2nd hidden step (20 Hz) with the feasible β_t there
+    t20, x20, u20, b20_smooth = lt.resampled(CTRL_HZ)
+    b20_ctrl = lt.controller_model(CTRL_HZ).bias
+    learned20 = Candidate(t20, x20, u20, "learned")
     t1 = time.perf_counter()
-    base = {"naive": on_grid(time_index_mean(cands), dt), "dba": on_grid(dba(cands), dt)}
+    base = {"naive": time_index_mean(cands), "dba": dba(cands)}
     t_base = time.perf_counter() - t1
-    demos_g = [on_grid(c, dt) for c in cands]
-    res = {"learned": measure(learned, ref_x, dt, params, bias_l)}
+
+    def scored(c: Candidate, own: bool = False) -> dict:
+        c20 = learned20 if own else on_grid(c, 1.0 / CTRL_HZ)
+        bc = b20_ctrl if own else carried_bias(c20, learned20, b20_ctrl)
+        bs = b20_smooth if own else carried_bias(c20, learned20, b20_smooth)
+        return measure(learned if own else on_grid(c, dt), ref_x, dt, params, c20, bc, bs)
+
+    res = {"learned": scored(learned, own=True)}
     for k, c in base.items():
-        res[k] = measure(c, ref_x, dt, params, carried_bias(c, learned, bias_l))
-    dm = [measure(c, ref_x, dt, params, carried_bias(c, learned, bias_l)) for c in demos_g]
+        res[k] = scored(c)
+    dm = [scored(c) for c in cands]
     ib = int(np.argmin([m["rms_pos_m"] for m in dm]))
     res["best_demo"] = dm[ib]
     res["mean_demo"] = {k: float(np.mean([m[k] for m in dm])) for k in dm[0]}
@@ -166,20 +204,25 @@ def run_maneuver(name, n, seed, model, options, log=print) -> dict:
            "demo_indices": [int(lg.info.get("demo_index", -1)) for lg in logs],
            "learn_seconds": t_learn, "baselines_seconds": t_base,
            "iterations": int(lt.iterations), "converged": bool(lt.converged),
-           "excluded": int(np.sum(lt.weights <= 0)), "best_demo_index": ib,
-           "priors": PRIORS.get(name, []),
+           "excluded": int(np.sum(lt.weights <= 0)),
+           "weights": [float(w) for w in lt.weights], "messages": list(lt.messages),
+           "best_demo_index": ib, "prior_mode": prior_mode, "priors": kinds,
+           "annotations": [f"{a.label or type(a.prior).__name__}: {a.prior.describe()} "
+                           f"std {a.std:g} [{a.t_start:.2f}, {a.t_end:.2f}] s" for a in pri],
            "alignment_error_samples": pair, "alignment_error_vs_intent_samples": vs,
            "alignment_error_plain_dtw_samples": pair_dtw,
-           "alignment_error_uniform_scaling_samples": pair_lin}
+           "alignment_error_uniform_scaling_samples": pair_lin,
+           "per_demo_rms_pos_m": [m["rms_pos_m"] for m in dm]}
     names = {"learned": "learned", "mean_demo": "mean_demo", "best_demo": "best_demo",
              "dba": "dba", "naive": "naive"}
     for key, lab in names.items():
         r = res[key]
         out[f"rms_pos_{lab}_m"] = r["rms_pos_m"]
         out[f"rms_att_{lab}_rad"] = r["rms_att_rad"]
-        out[f"dyn_ft_{lab}_mps2"] = r["dyn_ft_mps2"]
-        out[f"dyn_ft_ang_{lab}_radps2"] = r["dyn_ft_ang_radps2"]
-        out[f"dyn_crude_{lab}_mps2"] = r["dyn_crude_mps2"]
+        for q in ("dyn_ft_mps2", "dyn_ft_ang_radps2", "dyn_ft_pos_mps", "dyn_ft_rot_radps",
+                  "dyn_ft_smooth_mps2", "dyn_ft_smooth_ang_radps2", "dyn_crude_mps2"):
+            stem, unit = q.rsplit("_", 1)
+            out[f"{stem}_{lab}_{unit}"] = r[q]
         out[f"jerk_{lab}_mps3"] = r["jerk_mps3"]
         if name in IN_PLACE:
             out[f"in_place_{lab}_m"] = r["in_place_m"]
@@ -191,12 +234,15 @@ def run_maneuver(name, n, seed, model, options, log=print) -> dict:
     out["pass_half_mean_demo"] = bool(rl <= 0.5 * out["rms_pos_mean_demo_m"])
     out["pass_below_best_demo"] = bool(rl < out["rms_pos_best_demo_m"])
     out["pass_dba_0.8"] = bool(rl <= 0.8 * out["rms_pos_dba_m"])
+    bases = ("mean_demo", "best_demo", "dba", "naive")
     out["pass_dynamics"] = bool(all(out["dyn_ft_learned_mps2"] < out[f"dyn_ft_{b}_mps2"]
-                                    for b in ("mean_demo", "best_demo", "dba", "naive")))
+                                    for b in bases))
+    # the same under the smooth β_t (not constructed from the learned trajectory's own noise)
+    out["dynamics_smooth_bias_lower"] = bool(all(
+        out["dyn_ft_smooth_learned_mps2"] < out[f"dyn_ft_smooth_{b}_mps2"] for b in bases))
     out["pass_alignment_2_samples"] = bool(pair <= 2.0)
     if name == "loop":
-        kinds = [k for k in PRIORS["loop"] if k != "plane"]
-        lt0, _ = learn(logs, model, kinds, name, options)
+        lt0, _, _ = learn(logs, model, kinds, name, options, drop_plane=True)
         out["plane_learned_no_prior_m"] = M.vertical_plane_distance(lt0.x[:, 0:3])[0]
         out["plane_learned_with_prior_m"] = M.vertical_plane_distance(lt.x[:, 0:3])[0]
         out["rms_pos_learned_no_plane_prior_m"] = M.tracking_errors(
@@ -205,11 +251,12 @@ def run_maneuver(name, n, seed, model, options, log=print) -> dict:
                                        < out["plane_learned_no_prior_m"])
     out["seconds"] = time.perf_counter() - t0
     lab_w = max(len(k) for k in names)
-    log(f"  {'candidate':<{lab_w}}  pos m   att rad  dyn f_t  dyn f  jerk m/s3")
+    log(f"  {'candidate':<{lab_w}}  pos m   att rad  dyn f_t  (smooth β)  dyn f  jerk m/s3")
     for key in names:
         r = res[key]
         log(f"  {key:<{lab_w}}  {r['rms_pos_m']:6.3f}  {r['rms_att_rad']:6.3f}  "
-            f"{r['dyn_ft_mps2']:7.2f}  {r['dyn_crude_mps2']:6.2f}  {r['jerk_mps3']:8.1f}")
+            f"{r['dyn_ft_mps2']:7.2f}  {r['dyn_ft_smooth_mps2']:9.2f}  "
+            f"{r['dyn_crude_mps2']:6.2f}  {r['jerk_mps3']:8.1f}")
     log(f"  alignment error {pair:.2f} samples (pairwise), {vs:.2f} (vs intent); plain DTW "
         f"between demonstrations {pair_dtw:.2f}, uniform time scaling {pair_lin:.2f}")
     return out
@@ -222,6 +269,9 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--corpus-minutes", type=float, default=10.0)
+    ap.add_argument("--priors", choices=("maneuver", "data"), default="maneuver",
+                    help="maneuver: the library's annotations for every maneuver (default); "
+                         "data: in-place/plane/heading kinds placed from the demonstrations")
     args = ap.parse_args(argv)
     from aerobat.trajectory.model import LearnOptions
 
@@ -232,9 +282,13 @@ def main(argv=None) -> int:
     print(f"crude model: {model.name}, dt {model.dt} s ({time.perf_counter() - t0:.1f} s)")
     out = {"format": "aerobat.bench.trajectory_quality/1", "quick": bool(args.quick),
            "n": args.n, "seed": args.seed, "corpus_minutes": args.corpus_minutes,
+           "learn_rate_hz": options.rate_hz, "dynamics_grid_hz": CTRL_HZ,
+           "dyn_ft_bias": DYN_FT_BIAS, "dyn_ft_smooth_bias": DYN_SMOOTH_BIAS,
+           "dba_window": "none (unconstrained DTW; see baselines.dba)",
            "maneuvers": {}}
     for name in names:
-        out["maneuvers"][name] = run_maneuver(name, args.n, args.seed, model, options)
+        out["maneuvers"][name] = run_maneuver(name, args.n, args.seed, model, options,
+                                              args.priors)
     flags = [v for m in out["maneuvers"].values() for k, v in m.items() if k.startswith("pass_")]
     out["all_pass"] = bool(all(flags))
     print(json.dumps(out))

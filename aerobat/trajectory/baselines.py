@@ -192,7 +192,12 @@ def dba(cands: Sequence[Candidate], *, max_it: int = 10, window: int | None = No
 
     Args:
         max_it: DBA iterations (dtaidistance ``dba_loop``; stops earlier on convergence).
-        window: Sakoe–Chiba half-width in samples (default: 20 % of the mean length + 10).
+        window: Sakoe–Chiba half-width in samples; default None = unconstrained DTW (the
+            original DBA).  dtaidistance 2.5.1's C DBA corrupts the heap (``free(): invalid
+            next size``, an abort, not an exception) when a window is given and a series is
+            longer than the barycenter (e.g. the loop's 161–180-sample demos, barycenter 171,
+            window 54); equal lengths or no window run clean.  So an explicit window with
+            ``use_c`` and series of unequal lengths is a ValueError.
         length: barycenter length (default: the mean length).
         use_c: use dtaidistance's C implementation.
     """
@@ -202,9 +207,13 @@ def dba(cands: Sequence[Candidate], *, max_it: int = 10, window: int | None = No
     scales = _feature_scales(cands)
     feats = [_to_features(c.x, scales) for c in cands]
     init = _to_features(time_index_mean(cands, L).x, scales)
-    w = int(0.2 * L) + 10 if window is None else int(window)
-    # dtaidistance's window is absolute |i - j|: widen by the length differences
-    w = w + max(abs(len(f) - L) for f in feats)
+    w = None
+    if window is not None:
+        if use_c and any(len(f) != L for f in feats):
+            raise ValueError("dba: window with series of unequal lengths crashes dtaidistance's "
+                             "C DBA (heap corruption); use window=None or use_c=False")
+        # dtaidistance's window is absolute |i - j|: widen by the length differences
+        w = int(window) + max(abs(len(f) - L) for f in feats)
     bary = dtw_barycenter.dba_loop(feats, c=init, max_it=int(max_it), use_c=use_c, window=w)
     bary = np.asarray(bary, float)
     x = _from_features(bary, scales)

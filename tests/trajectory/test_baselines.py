@@ -121,3 +121,23 @@ def test_dba_missing_dependency_message(monkeypatch):
     x, u = _traj(t)
     with pytest.raises(ImportError, match="dtaidistance"):
         B.dba([B.Candidate(t, x, u)])
+
+
+def test_dba_unequal_lengths_longer_than_barycenter_runs_and_window_is_refused():
+    """The loop benchmark's lengths (161–180 samples, barycenter 171): dtaidistance's C DBA
+    aborted with a heap error when given a window; the default (no window) must run and stay
+    on the path, an explicit window with the C code is refused with a message."""
+    pytest.importorskip("dtaidistance")
+    rng = np.random.default_rng(7)
+    cands = []
+    for n in (176, 161, 173, 180, 167):
+        s = np.linspace(0, 1, n)
+        warp = s + 0.05 * np.sin(2 * np.pi * s) * rng.uniform(-1, 1)
+        xk, uk = _traj(warp * 4.0)
+        cands.append(B.Candidate(s * 4.0, xk, uk))
+    bary = B.dba(cands)
+    assert len(bary.t) == 171
+    r = np.hypot(bary.x[:, 0], bary.x[:, 2] + 20)
+    assert np.max(np.abs(r - 3.0)) < 0.05
+    with pytest.raises(ValueError, match="window"):
+        B.dba(cands, window=40)
