@@ -187,7 +187,8 @@ class Trial:
 
     def to_dict(self) -> dict:
         return {"index": self.index, "weights": self.weights, "autonomous": self.autonomous,
-                "log_ratio": self.log_ratio, "worst": self.worst, "moved": self.moved,
+                "log_ratio": self.log_ratio,
+                "worst": self.worst if math.isfinite(self.worst) else None, "moved": self.moved,
                 "factor": self.factor, "note": self.note}
 
 

@@ -4,6 +4,7 @@ References: SciPy's discrete Riccati and Lyapunov solvers (the closed-loop stati
 feature averages of a scalar LQR) and SciPy rotations (the attitude features).
 """
 
+import json
 import math
 
 import numpy as np
@@ -90,6 +91,7 @@ def test_failed_flight_is_logged_and_undone():
     res = tune_weights(fly, expert, weights(1.0, 1.0), max_trials=4, step=4.0,
                        tolerance=1.01)
     assert res.trials[1].note.startswith("flight failed")
+    json.dumps(res.to_dict(), allow_nan=False)  # a failed trial is still valid JSON
     moved = res.trials[0].moved
     i = HELI_FEATURES.index(moved)
     # the third flight retries the first move with half the (log) step
