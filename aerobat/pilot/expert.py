@@ -106,7 +106,8 @@ class PilotConfig:
             13-state columns, :data:`aerobatic_weight` phases and wherever the plan is tilted
             beyond ``aerobatic_tilt_rad``); the rest of the feedback is the hover gain.
         plan_gain_scale: scale of the plan's gains (designed without delay; reduced for
-            the pilot's ``delay_s``), dimensionless.
+            the pilot's ``delay_s``), dimensionless (measured on the shipped plans, 5
+            demonstrations: 0.5 crashes 3 of 5 flips, 0.25 gives 6.5 m RMS, 0.15 2.3 m).
         plan_gain_hover_weight: plan-gain weight (0 .. 1) in upright hover and cruise
             (0: the hover gain there, which tolerates the delay; measured: the plan gains
             there rocked the hover by up to 60° of pitch).
@@ -137,11 +138,11 @@ class PilotConfig:
     aerobatic_rate_radps: float = 1.5
     aerobatic_tilt_rad: float = 1.0
     feedforward_speed_scaling: float = 1.0
-    sync_gain_per_s: float = 1.0
+    sync_gain_per_s: float = 10.0
     plan_gain_weight: float = 1.0
-    plan_gain_scale: float = 0.25
+    plan_gain_scale: float = 0.15
     plan_gain_hover_weight: float = 0.0
-    sync_rate_floor_radps: float = 1.0
+    sync_rate_floor_radps: float = 5.0
     min_speed: float = 0.3
     warp_aerobatic_factor: float = 0.3
 

@@ -9,7 +9,6 @@ intended trajectory (ground truth), the pilot's own recorded clock, a second run
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 
 import numpy as np
@@ -71,12 +70,12 @@ def test_same_seed_identical(flips, flip_demos):
     np.testing.assert_array_equal(again.extras["truth_tau_s"], first.extras["truth_tau_s"])
 
 
-@pytest.mark.parametrize("name", ["loop", "rolls", "inverted_hover"])
+@pytest.mark.parametrize("name", ["flips", "rolls", "loop", "split_s", "inverted_hover"])
 def test_perfect_pilot_flies_the_plan(name):
     """A pilot without imperfections (plan pace, no delay or noise, calm air), using only
-    the rigid-state columns of the plan's gains, stays within 0.3 m of the plan."""
+    the rigid-state columns of the plan's gains (at the default scale), stays within
+    0.3 m of the plan."""
     plan = shipped.load_current(name)
-    cfg = dataclasses.replace(CALM_PERFECT, pilot=dataclasses.replace(PERFECT,
-                                                                     plan_gain_scale=1.0))
-    (lg,) = Dm.demonstrations(plan, 1, 0, cfg)
+    (lg,) = Dm.demonstrations(plan, 1, 0, CALM_PERFECT)
+    assert lg.info["truth"]["completed"]
     assert Dm.deviation(lg, plan, alignment="true_warp").max_position_m < 0.3
