@@ -155,6 +155,35 @@ def test_smoother_matches_dense_joint_gaussian(seed, keep, static):
     assert abs(res.loglik - ll) < 1e-8
 
 
+@pytest.mark.parametrize("seed,r,keep", [(6, 2, True), (7, 1, False), (8, 0, True),
+                                         (9, 3, False)])
+def test_smoother_with_unit_rows_in_F_matches_dense_joint_gaussian(seed, r, keep):
+    """F's rows ≥ r are unit rows (random walks, as the sticks and biases of the crude
+    model's F_t): the structured prediction must give the dense posterior too.  One step
+    breaks the pattern at a lower row (r is the largest over t)."""
+    rng = np.random.default_rng(seed)
+    pb = _problem(rng, T=7, n=6, nb=4)
+    F = pb["F"]
+    F[:, r:, :] = np.eye(4)[r:]
+    if r >= 2:
+        F[2, r - 1, :] = np.eye(4)[r - 1]   # a unit row at one step only: still general
+    res = rts_smoother(pb["m0"], pb["P0"], F, pb["c"], pb["q"], pb["ptr"], pb["a"],
+                       pb["b"], pb["r"], pb["w"], *_blocks(pb), keep_pinv=keep)
+    m, P, ll = _dense(pb)
+    n, T = pb["n"], pb["T"]
+    np.testing.assert_allclose(res.m, m, atol=1e-8, rtol=0)
+    for t in range(T):
+        np.testing.assert_allclose(res.P[t], P[t * n:(t + 1) * n, t * n:(t + 1) * n],
+                                   atol=1e-8, rtol=0)
+    for t in range(T - 1):
+        Ct = P[t * n:(t + 1) * n, (t + 1) * n:(t + 2) * n]
+        np.testing.assert_allclose(res.C[t], Ct, atol=1e-8, rtol=0)
+        Fn = np.eye(n)
+        Fn[:4, :4] = F[t]
+        np.testing.assert_allclose(res.FCd[t], np.diag(Fn @ Ct), atol=1e-8, rtol=0)
+    assert abs(res.loglik - ll) < 1e-8
+
+
 def test_smoother_without_observations_is_the_prior():
     pb = _problem(np.random.default_rng(5))
     T = pb["T"]
