@@ -346,8 +346,8 @@ def _chol_inv(L, Linv, Qinv, n):
 
 
 @njit(cache=True, fastmath=_FM, inline="always")
-def _bw(ndx, nu, na, Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu, second, use_box,
-        use_du, k, Knew, knew):
+def _bw(ndx, nu, na, tri, Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu, second,
+        use_box, use_du, k, Knew, knew):
     """One Riccati sweep at regularisation ``mu``: gains into Knew, knew.
 
     Returns (ok, ΔV₁, ΔV₂); ok False when a Cholesky factorisation fails.
@@ -430,12 +430,12 @@ def _bw(ndx, nu, na, Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu, se
             for c in range(ndx):
                 f = A[r, c]
                 if f != 0.0:
-                    for d in range(c, nz):
+                    for d in range(c if tri else 0, nz):
                         H[c, d] += f * Yt[r, d]
             for c in range(nu):
                 f = B[r, c]
                 if f != 0.0:
-                    for d in range(ndx + c, nz):
+                    for d in range(ndx + c if tri else 0, nz):
                         H[ndx + c, d] += f * Yt[r, d]
         # Q blocks
         for i in range(ndx):
@@ -562,14 +562,15 @@ def _bw(ndx, nu, na, Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu, se
 def _backward(Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu, second, use_box, use_du,
               k, Knew, knew):
     """One Riccati sweep (see :func:`_bw`); the 12-state/4-input/Δu case is compiled with
-    constant sizes (unrolled loops)."""
+    constant sizes (unrolled loops) and forms only the upper triangle of H (other sizes:
+    full rows, measured faster without constant sizes)."""
     nu = us.shape[1]
     ndx = Af.shape[1]
     if ndx == 12 and nu == 4 and use_du:
-        return _bw(12, 4, 4, Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu, second,
-                   use_box, True, k, Knew, knew)
-    return _bw(ndx, nu, nu if use_du else 0, Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub,
-               mu, second, use_box, use_du, k, Knew, knew)
+        return _bw(12, 4, 4, True, Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu,
+                   second, use_box, True, k, Knew, knew)
+    return _bw(ndx, nu, nu if use_du else 0, False, Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu,
+               lb, ub, mu, second, use_box, use_du, k, Knew, knew)
 
 
 @njit(cache=True, fastmath=_FM)
