@@ -23,6 +23,14 @@ CACHE = Path(os.environ.get("AEROBAT_TRAJ_BENCH",
                             Path.home() / ".cache" / "aerobat" / "trajectory_bench"))
 
 
+def demo_dir(maneuver: str, n: int = 5, seed: int = 0, rate_hz: float = 50.0,
+             completed_only: bool = True) -> Path:
+    """The cache folder of :func:`demos` (not keyed by the pilot's code: delete it to fly the
+    demonstrations again with a changed pilot)."""
+    tag = "-completed" if completed_only else ""
+    return CACHE / "demos" / f"{maneuver}-n{n}-s{seed}-{rate_hz:g}hz{tag}"
+
+
 def demos(maneuver: str, n: int = 5, seed: int = 0, rate_hz: float = 50.0,
           completed_only: bool = True):
     """(list[FlightLog], IntendedTrajectory) of ``maneuver``: cached, else flown by the pilot.
@@ -39,8 +47,7 @@ def demos(maneuver: str, n: int = 5, seed: int = 0, rate_hz: float = 50.0,
         write_demonstrations,
     )
 
-    tag = "-completed" if completed_only else ""
-    d = CACHE / "demos" / f"{maneuver}-n{n}-s{seed}-{rate_hz:g}hz{tag}"
+    d = demo_dir(maneuver, n, seed, rate_hz, completed_only)
     files = sorted(d.glob("demo_*.npz"))
     ip = d / "evaluation_only" / "intended.npz"
     if files and ip.exists() and (d / "manifest.json").exists():

@@ -1,38 +1,58 @@
 """Trajectory learning vs baselines on the pilot's demonstrations, judged against the intent.
 
 Run: ``python benchmarks/trajectory_quality.py [--quick] [--maneuvers flips rolls tictoc loop]
-[--n 5] [--seed 0]``.
+[--n 5] [--seed 0] [--rate HZ] [--priors maneuver|data]``.
 
-Per maneuver: the first ``n`` completed (not crashed) demonstrations by the synthetic pilot
-at 50 Hz (``demo_indices`` in the JSON say which of seed ``seed``'s flights)
-(:func:`aerobat.pilot.demonstrate.demonstrations`, cached by ``benchmarks/trajectory_data.py``;
-the recorded ``x`` is the post-flight smoother's estimate) and a paper-form crude model fitted
-on a pilot corpus (cached under ``~/.cache/aerobat/trajectory_bench/``). Candidates:
+Per maneuver: the first ``n`` completed (not crashed) demonstrations by the synthetic pilot,
+logged at the learning rate (``--rate``, default ``LearnOptions().rate_hz`` = 20 Hz;
+``demo_indices`` in the JSON say which of seed ``seed``'s flights)
+(:func:`aerobat.pilot.demonstrate.demonstrations`, cached by ``benchmarks/trajectory_data.py``
+under ``~/.cache/aerobat/trajectory_bench/``; the cache is NOT keyed by the pilot's code —
+``demo_cache_written_utc`` says when it was flown; delete the folder to fly again; the
+recorded ``x`` is the post-flight smoother's estimate) and a paper-form crude model fitted on
+a 10-minute pilot corpus (cached too). Candidates:
 
-- learned: :func:`aerobat.trajectory.em.learn_trajectory` with the maneuver's priors
-  (in-place + heading for flips, rolls, tic-toc; vertical plane + heading for the loop; the
-  loop is also learned without its plane prior). "The airshow's loops" are the library's
+- learned: :func:`aerobat.trajectory.em.learn_trajectory`, default options, with ONE prior
+  setting for every maneuver: the library's own annotations (``--prior maneuver``: in-place
+  hover/maneuver windows, heading, the loop's and tic-toc's vertical plane; placed at the
+  demonstrations' mean start and heading). ``--priors data`` uses the older per-maneuver kinds
+  placed from the data (in-place + heading; tic-toc + plane; loop plane + heading). The loop
+  is also learned without its plane annotation. "The airshow's loops" are the library's
   ``loop`` maneuver (the airshow's loop segment flown on its own);
 - mean demo / best demo: each demonstration itself (mean of its errors / the one with the
   lowest RMS position error: an oracle choice);
-- naive: time-index mean; DBA: DTW barycenter averaging (dtaidistance).
+- naive: time-index mean; DBA: DTW barycenter averaging (dtaidistance, unconstrained DTW:
+  see :func:`aerobat.trajectory.baselines.dba` for the C crash with a window).
+  Baselines average all demonstrations, including any the EM excluded.
 
-Every candidate is resampled to the intended trajectory's 50 Hz grid, then measured with
-:mod:`aerobat.trajectory.metrics`: RMS position / attitude error after DTW alignment,
-dynamics residual under the crude f (``dyn_crude``) and under f_t = f + β_t with the learned
-biases carried onto the candidate's time by DTW against the learned trajectory
-(``dyn_ft``; m/s², the velocity part), RMS jerk, in-place deviation, distance to the best
-vertical plane; for the learned trajectory also the alignment error against the pilot's
-true warp (``alignment_error_samples``: pairwise between demonstrations, in 50 Hz samples;
-``alignment_error_vs_intent_samples``: through the DTW of the learned trajectory against
-the intent; for reference the same pairwise measure for plain DTW of every demonstration
-against the first and for uniform time scaling). The JSON object (last line) has per
-maneuver the issue's keys and pass flags.
+Measures (:mod:`aerobat.trajectory.metrics`): RMS position / attitude error after DTW
+alignment to the intent, every candidate resampled to the intent's 50 Hz grid; RMS jerk,
+in-place deviation, distance to the best vertical plane. Dynamics residuals (m/s², velocity
+part; ``_ang`` rad/s², ``_pos`` m/s, ``_rot`` rad/s the other rows) on the controller's
+20 Hz grid, every candidate resampled to it:
+
+- ``dyn_ft``: under the f_t the controller uses, ``LearnedTrajectory.controller_model(20)``
+  (β_t = the feasible bias on the 20 Hz grid). For the learned trajectory this bias is built
+  from the trajectory itself, so its velocity/rate residual is ~0 by construction; every
+  other candidate gets the same β_t carried onto its samples by DTW against the learned
+  trajectory (``dyn_ft_bias`` in the JSON);
+- ``dyn_ft_smooth``: the same with the smooth random-walk β_t (``LearnedTrajectory.bias``),
+  which is not built from the learned trajectory's own process noise: the fairer comparison;
+- ``dyn_crude``: under the crude f alone (β = 0).
+
+For the learned trajectory also the alignment error against the pilot's true warp
+(``alignment_error_samples``: pairwise between demonstrations, in samples of the learning
+grid, ``alignment_error_ms`` the same in ms; ``alignment_error_vs_intent_samples``: through the
+DTW of the learned trajectory against the intent; for reference the same pairwise measure for
+plain DTW of every demonstration against the first and for uniform time scaling). The JSON
+object (last line) has per maneuver the issue's keys and pass flags.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import datetime
 import json
 import sys
 import time
@@ -200,7 +220,11 @@ def run_maneuver(name, n, seed, model, options, prior_mode="maneuver", log=print
     res["mean_demo"] = {k: float(np.mean([m[k] for m in dm])) for k in dm[0]}
     pair, vs, pair_dtw, pair_lin = alignment_errors(lt, logs, demos, ref_t, ref_x,
                                                     options.rate_hz)
+    man = trajectory_data.demo_dir(name, n, seed, options.rate_hz) / "manifest.json"
     out = {"n_demos": len(logs),
+           "demo_cache": str(man.parent),
+           "demo_cache_written_utc": datetime.datetime.fromtimestamp(
+               man.stat().st_mtime, datetime.UTC).strftime("%Y-%m-%d %H:%M"),
            "demo_indices": [int(lg.info.get("demo_index", -1)) for lg in logs],
            "learn_seconds": t_learn, "baselines_seconds": t_base,
            "iterations": int(lt.iterations), "converged": bool(lt.converged),
@@ -210,6 +234,7 @@ def run_maneuver(name, n, seed, model, options, prior_mode="maneuver", log=print
            "annotations": [f"{a.label or type(a.prior).__name__}: {a.prior.describe()} "
                            f"std {a.std:g} [{a.t_start:.2f}, {a.t_end:.2f}] s" for a in pri],
            "alignment_error_samples": pair, "alignment_error_vs_intent_samples": vs,
+           "alignment_error_ms": 1000.0 * pair / options.rate_hz,
            "alignment_error_plain_dtw_samples": pair_dtw,
            "alignment_error_uniform_scaling_samples": pair_lin,
            "per_demo_rms_pos_m": [m["rms_pos_m"] for m in dm]}
@@ -269,6 +294,8 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--corpus-minutes", type=float, default=10.0)
+    ap.add_argument("--rate", type=float, default=None,
+                    help="learning grid and demonstration log rate, Hz (default: LearnOptions)")
     ap.add_argument("--priors", choices=("maneuver", "data"), default="maneuver",
                     help="maneuver: the library's annotations for every maneuver (default); "
                          "data: in-place/plane/heading kinds placed from the demonstrations")
@@ -277,6 +304,8 @@ def main(argv=None) -> int:
 
     names = args.maneuvers or (["flips"] if args.quick else ["flips", "rolls", "tictoc", "loop"])
     options = LearnOptions(max_iter=8) if args.quick else LearnOptions()
+    if args.rate is not None:
+        options = dataclasses.replace(options, rate_hz=float(args.rate))
     t0 = time.perf_counter()
     model = trajectory_data.crude_model(args.corpus_minutes, args.seed)
     print(f"crude model: {model.name}, dt {model.dt} s ({time.perf_counter() - t0:.1f} s)")
