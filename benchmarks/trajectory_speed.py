@@ -1,6 +1,6 @@
 """Speed of trajectory learning: 5 × 2,000 samples, 5 × a 3-minute airshow at 50 Hz.
 
-Run: ``python benchmarks/trajectory_speed.py [--quick]``.
+Run: ``python benchmarks/trajectory_speed.py [--quick] [--rate HZ]``.
 
 Inputs are synthetic, so that the timing does not depend on flying the pilot (a 3-minute
 airshow plan and five flights of it take far longer than the learning): a smooth random
@@ -83,11 +83,11 @@ def demos(n: int, n_samples: int, seed: int = 0, rate_hz: float = 50.0):
     return out
 
 
-def time_learn(logs) -> tuple[float, int]:
+def time_learn(logs, options=None) -> tuple[float, int]:
     from aerobat.trajectory.em import learn_trajectory
 
     t0 = time.perf_counter()
-    lt = learn_trajectory(logs, None)
+    lt = learn_trajectory(logs, None, options=options)
     return time.perf_counter() - t0, int(lt.iterations)
 
 
@@ -111,9 +111,15 @@ def time_kernel(N: int, rate_hz: float = 50.0, band_s: float = 1.5, hidden_facto
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="5 x 2000 only")
+    ap.add_argument("--rate", type=float, default=None,
+                    help="learning grid, Hz (default: LearnOptions().rate_hz = 20)")
     args = ap.parse_args(argv)
+    from aerobat.trajectory.model import LearnOptions
+
+    opts = LearnOptions() if args.rate is None else LearnOptions(rate_hz=float(args.rate))
     out = {"format": "aerobat.bench.trajectory_speed/1", "quick": bool(args.quick),
-           "data": "synthetic warped demonstrations at 50 Hz (module docstring)"}
+           "data": "synthetic warped demonstrations at 50 Hz (module docstring)",
+           "learn_rate_hz": opts.rate_hz}
     k2, W2 = time_kernel(2000)
     k9, W9 = time_kernel(9000)
     out.update(dtw_kernel_2000_s=k2, dtw_kernel_2000_band=W2, dtw_kernel_9000_s=k9,
@@ -121,8 +127,8 @@ def main(argv=None) -> int:
     print(f"banded time warp: N=2000 W={W2}: {k2 * 1e3:.2f} ms; N=9000 W={W9}: "
           f"{k9 * 1e3:.2f} ms")
     logs = demos(5, 2000, seed=0)
-    time_learn(demos(2, 200, seed=1))  # compile / load every kernel once, outside the timing
-    s, it = time_learn(logs)
+    time_learn(demos(2, 200, seed=1), opts)  # compile / load every kernel once, outside the timing
+    s, it = time_learn(logs, opts)
     out.update(seconds_5x2000=s, iterations_5x2000=it)
     print(f"learn 5 x 2000: {s:.2f} s ({it} iterations)")
     try:
@@ -136,7 +142,7 @@ def main(argv=None) -> int:
         print(f"DBA skipped: {e}")
     if not args.quick:
         logs = demos(5, 9000, seed=2)
-        s, it = time_learn(logs)
+        s, it = time_learn(logs, opts)
         out.update(seconds_airshow=s, iterations_airshow=it)
         print(f"learn 5 x 9000 (3-minute airshow at 50 Hz): {s:.2f} s ({it} iterations)")
     out["pass_5x2000_5s"] = bool(out["seconds_5x2000"] <= 5.0)
