@@ -1,7 +1,7 @@
 """Trajectory learning vs baselines on the pilot's demonstrations, judged against the intent.
 
 Run: ``python benchmarks/trajectory_quality.py [--quick] [--maneuvers flips rolls tictoc loop]
-[--n 5] [--seed 0] [--rate HZ] [--priors maneuver|data]``.
+[--n 5] [--seed 0] [--rate HZ] [--priors maneuver|data] [--figures DIR]``.
 
 Per maneuver: the first ``n`` completed (not crashed) demonstrations by the synthetic pilot,
 logged at the learning rate (``--rate``, default ``LearnOptions().rate_hz`` = 20 Hz;
@@ -26,7 +26,10 @@ a 10-minute pilot corpus (cached too). Candidates:
   Baselines average all demonstrations, including any the EM excluded.
 
 Measures (:mod:`aerobat.trajectory.metrics`): RMS position / attitude error after DTW
-alignment to the intent, every candidate resampled to the intent's 50 Hz grid; RMS jerk,
+alignment to the intent, every candidate resampled to the intent's 50 Hz grid, each reference
+sample counted once (``rms_pos_*_m``, the pass flags); for reference ``rms_pos_*_cand_m`` on the
+same path with each of the candidate's own samples counted once (an excursion that DTW folds
+onto a few reference samples then counts; ``cand_weighted_*`` the targets under it); RMS jerk,
 in-place deviation, distance to the best vertical plane. Dynamics residuals (m/s², velocity
 part; ``_ang`` rad/s², ``_pos`` m/s, ``_rot`` rad/s the other rows) on the controller's
 20 Hz grid, every candidate resampled to it:
@@ -126,8 +129,14 @@ def measure(c: Candidate, ref_x, dt, model, c20: Candidate, bias_ctrl, bias_smoo
     controller's f_t (``bias_ctrl``) and under the smooth β_t (``bias_smooth``), both (T, 6)
     on ``c20``'s samples."""
     te = M.tracking_errors(c.x, ref_x)
+    # the same DTW path, but each of the candidate's own samples counted once: an excursion
+    # of the candidate that DTW folds onto a few reference samples is not hidden
+    i, j = te.path[:, 0], te.path[:, 1]
+    dp2 = np.sum((c.x[i, 0:3] - ref_x[j, 0:3]) ** 2, axis=1)
+    per_c = np.bincount(i, dp2, len(c.x)) / np.maximum(np.bincount(i, minlength=len(c.x)), 1)
     d20 = 1.0 / CTRL_HZ
     out = {"rms_pos_m": te.rms_position_m, "rms_att_rad": te.rms_attitude_rad,
+           "rms_pos_cand_m": float(np.sqrt(np.mean(per_c))),
            "dyn_crude_mps2": M.dynamics_residual(c20.x, c20.u, d20, model)["lin_mps2"],
            "jerk_mps3": M.jerk_rms(c.x, dt),
            "in_place_m": M.in_place_deviation(c.x[:, 0:3]),
@@ -179,7 +188,27 @@ def _filled(x):
     return x[idx]
 
 
-def run_maneuver(name, n, seed, model, options, prior_mode="maneuver", log=print) -> dict:
+def save_figures(lt, name: str, folder: Path) -> list[str]:
+    """The four Figure 4 analogues of ``lt`` as ``folder/<name>_{a,b,c,d}.png``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from aerobat.viz.trajectory import plot_learned
+
+    folder.mkdir(parents=True, exist_ok=True)
+    out = []
+    for letter, fig in zip("abcd", plot_learned(lt), strict=True):
+        f = folder / f"{name}_{letter}.png"
+        fig.savefig(f, dpi=80)
+        plt.close(fig)
+        out.append(str(f))
+    return out
+
+
+def run_maneuver(name, n, seed, model, options, prior_mode="maneuver", log=print,
+                 figures: Path | None = None) -> dict:
     from aerobat.trajectory.em import _params_of
 
     t0 = time.perf_counter()
@@ -244,6 +273,7 @@ def run_maneuver(name, n, seed, model, options, prior_mode="maneuver", log=print
         r = res[key]
         out[f"rms_pos_{lab}_m"] = r["rms_pos_m"]
         out[f"rms_att_{lab}_rad"] = r["rms_att_rad"]
+        out[f"rms_pos_{lab}_cand_m"] = r["rms_pos_cand_m"]
         for q in ("dyn_ft_mps2", "dyn_ft_ang_radps2", "dyn_ft_pos_mps", "dyn_ft_rot_radps",
                   "dyn_ft_smooth_mps2", "dyn_ft_smooth_ang_radps2", "dyn_crude_mps2"):
             stem, unit = q.rsplit("_", 1)
@@ -259,6 +289,13 @@ def run_maneuver(name, n, seed, model, options, prior_mode="maneuver", log=print
     out["pass_half_mean_demo"] = bool(rl <= 0.5 * out["rms_pos_mean_demo_m"])
     out["pass_below_best_demo"] = bool(rl < out["rms_pos_best_demo_m"])
     out["pass_dba_0.8"] = bool(rl <= 0.8 * out["rms_pos_dba_m"])
+    # the same targets with every candidate's own samples counted once (best demo re-picked)
+    best_c = float(min(m["rms_pos_cand_m"] for m in dm))
+    out["rms_pos_best_demo_cand_m"] = best_c
+    rc = out["rms_pos_learned_cand_m"]
+    out["cand_weighted_half_mean_demo"] = bool(rc <= 0.5 * out["rms_pos_mean_demo_cand_m"])
+    out["cand_weighted_below_best_demo"] = bool(rc < best_c)
+    out["cand_weighted_dba_0.8"] = bool(rc <= 0.8 * out["rms_pos_dba_cand_m"])
     bases = ("mean_demo", "best_demo", "dba", "naive")
     out["pass_dynamics"] = bool(all(out["dyn_ft_learned_mps2"] < out[f"dyn_ft_{b}_mps2"]
                                     for b in bases))
@@ -274,6 +311,8 @@ def run_maneuver(name, n, seed, model, options, prior_mode="maneuver", log=print
             on_grid(Candidate(lt0.t, lt0.x, lt0.u), dt).x, ref_x).rms_position_m
         out["pass_plane_prior"] = bool(out["plane_learned_with_prior_m"]
                                        < out["plane_learned_no_prior_m"])
+    if figures is not None:
+        out["figures"] = save_figures(lt, name, figures)
     out["seconds"] = time.perf_counter() - t0
     lab_w = max(len(k) for k in names)
     log(f"  {'candidate':<{lab_w}}  pos m   att rad  dyn f_t  (smooth β)  dyn f  jerk m/s3")
@@ -299,6 +338,8 @@ def main(argv=None) -> int:
     ap.add_argument("--priors", choices=("maneuver", "data"), default="maneuver",
                     help="maneuver: the library's annotations for every maneuver (default); "
                          "data: in-place/plane/heading kinds placed from the demonstrations")
+    ap.add_argument("--figures", type=Path, default=None,
+                    help="write each maneuver's Figure 4 analogues (PNG) into this folder")
     args = ap.parse_args(argv)
     from aerobat.trajectory.model import LearnOptions
 
@@ -317,7 +358,7 @@ def main(argv=None) -> int:
            "maneuvers": {}}
     for name in names:
         out["maneuvers"][name] = run_maneuver(name, args.n, args.seed, model, options,
-                                              args.priors)
+                                              args.priors, figures=args.figures)
     flags = [v for m in out["maneuvers"].values() for k, v in m.items() if k.startswith("pass_")]
     out["all_pass"] = bool(all(flags))
     print(json.dumps(out))
