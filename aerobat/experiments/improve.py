@@ -32,8 +32,12 @@ from aerobat.geometry import quat_to_rotmat
 from aerobat.model.crude_dynamics import CrudeModelParams, crude_step
 from aerobat.model.fit import refit
 
-__all__ = ["ImprovementResult", "bias_residuals", "improve"]
+__all__ = ["ImprovementResult", "align_to_target", "attribute", "bias_residuals",
+           "improve"]
 
+
+MODES = ("biases", "refit", "refit+biases")
+"""Ways to use a round's flights (module docstring)."""
 
 DATA_SEED = 20_000
 """World seeds of the bias-refinement data flights: ``DATA_SEED + 100 round + seed``."""
@@ -59,10 +63,98 @@ def bias_residuals(res: FlightResult, target: Target, params: CrudeModelParams
     return out, np.arange(N) < n
 
 
-def _refine_biases(target: Target, flights, params, gain: float, smooth_s: float) -> Target:
-    rs = [bias_residuals(f, target, params)[0] for f in flights]
-    r = np.nanmean(np.stack(rs), axis=0) if rs else np.zeros((target.steps, 6))
-    r = np.where(np.isfinite(r), r, 0.0)
+def align_to_target(p: np.ndarray, target_p: np.ndarray, max_shift: int) -> np.ndarray:
+    """Target index (n,) int the flight is at, by dynamic time warping of positions.
+
+    ``p`` (n, 3) the flight's positions at the control ticks, ``target_p`` (N+1, 3) the
+    target's (m, world). Each flight step maps to one target index; the index starts at
+    0, advances by 0, 1 or 2 per step (the flight may stall or catch up, never go back)
+    and stays within ``max_shift`` steps of the flight's own index. Cost: the summed
+    squared distance, minimised exactly (banded DTW, O(n · max_shift))."""
+    p = np.asarray(p, float)
+    q = np.asarray(target_p, float)
+    n, M = p.shape[0], q.shape[0]
+    W = int(max_shift)
+    if n == 0:
+        return np.zeros(0, dtype=int)
+    offs = np.arange(-W, W + 1)
+    big = np.inf
+    D = np.full((n, offs.size), big)
+    B = np.zeros((n, offs.size), dtype=np.int8)  # index advance taken into each cell
+    for i in range(n):
+        j = i + offs
+        ok = (j >= 0) & (j < M)
+        c = np.full(offs.size, big)
+        c[ok] = np.sum((q[j[ok]] - p[i]) ** 2, axis=1)
+        if i == 0:
+            D[0] = np.where(j == 0, c, big)
+            continue
+        # cell (i, j) from (i-1, j-a), a in {0,1,2}; in band coordinates o = j - i:
+        # previous offset o' = (j - a) - (i - 1) = o + 1 - a
+        cand = np.full((3, offs.size), big)
+        for a in range(3):
+            k = np.arange(offs.size) + 1 - a
+            v = (k >= 0) & (k < offs.size)
+            cand[a, v] = D[i - 1, k[v]]
+        a_best = np.argmin(cand, axis=0)
+        D[i] = c + cand[a_best, np.arange(offs.size)]
+        B[i] = a_best
+    o = int(np.argmin(D[-1]))
+    idx = np.empty(n, dtype=int)
+    for i in range(n - 1, -1, -1):
+        idx[i] = i + offs[o]
+        if i:
+            o = o + 1 - int(B[i, o])
+    return idx
+
+
+def attribute(residuals: np.ndarray, idx: np.ndarray, steps: int) -> np.ndarray:
+    """Mean (steps, 6) of the rows of ``residuals`` (n, 6) placed at target indices
+    ``idx`` (n,); NaN rows are skipped, indices no row reached interpolated linearly
+    (held at the ends; zeros if none)."""
+    acc = np.zeros((steps, 6))
+    cnt = np.zeros(steps)
+    ok = np.all(np.isfinite(residuals), axis=1) & (idx >= 0) & (idx < steps)
+    np.add.at(acc, idx[ok], residuals[ok])
+    np.add.at(cnt, idx[ok], 1.0)
+    have = cnt > 0
+    if not have.any():
+        return acc
+    out = np.empty_like(acc)
+    ts = np.arange(steps)
+    for j in range(6):
+        out[:, j] = np.interp(ts, ts[have], acc[have, j] / cnt[have])
+    return out
+
+
+def _place_residuals(res: FlightResult, target: Target, params, max_shift: int
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """A flight's residuals (N, 6) and target index (N,) of each step it flew."""
+    r, mask = bias_residuals(res, target, params)
+    n = int(mask.sum())
+    m = int(round(target.dt * res.log.rate_hz))
+    pos = np.asarray(res.log.x)[::m][:n, 0:3]
+    idx = np.full(target.steps, -1)
+    idx[:n] = align_to_target(pos, target.x[:, 0:3], max_shift)
+    return r, idx
+
+
+def _refine_biases(target: Target, flights, params, gain: float, smooth_s: float,
+                   attribution: str = "time", max_shift_s: float = 5.0) -> Target:
+    N = target.steps
+    if attribution == "time":
+        rs = [bias_residuals(f, target, params)[0] for f in flights]
+        r = np.nanmean(np.stack(rs), axis=0) if rs else np.zeros((N, 6))
+        r = np.where(np.isfinite(r), r, 0.0)
+    else:
+        # the residual of step t is relative to the bias flown at t: add β_t back, place
+        # the total at the target index the flight was at, and subtract that index's β
+        W = int(round(max_shift_s / target.dt))
+        b0 = target.biases if target.biases is not None else np.zeros((N + 1, 6))
+        pr = [_place_residuals(f, target, params, W) for f in flights]
+        r = (attribute(np.concatenate([a + b0[:N] for a, _ in pr]),
+                       np.concatenate([i for _, i in pr]), N) - b0[:N]
+             if pr else np.zeros((N, 6)))
     k = max(1, int(round(smooth_s / target.dt)) | 1)
     if k > 1:
         ker = np.ones(k) / k
@@ -95,6 +187,7 @@ class ImprovementResult:
 
 def improve(first: ManeuverResult, model, corpus: list | None = None, *, rounds: int = 2,
             mode: str = "biases", gain: float = 1.0, smooth_s: float = 0.25,
+            attribution: str = "time", max_shift_s: float = 5.0,
             new_weight: float = 3.0, config: FlightConfig | None = None,
             target_provider: TargetProvider | None = None,
             progress: Callable[[str], None] | None = None) -> ImprovementResult:
@@ -102,9 +195,11 @@ def improve(first: ManeuverResult, model, corpus: list | None = None, *, rounds:
     learned arm); ``model`` the corpus ``BodyAccelModel``, ``corpus`` its logs."""
     if first.learned is None:
         raise ValueError("improve: the first run has no learned arm")
-    if mode not in ("biases", "refit"):
-        raise ValueError(f"mode: {mode!r}, expected 'biases' or 'refit'")
-    if mode == "refit" and corpus is None:
+    if mode not in MODES:
+        raise ValueError(f"mode: {mode!r}, expected one of {', '.join(MODES)}")
+    if attribution not in ("time", "place"):
+        raise ValueError(f"attribution: {attribution!r}, expected 'time' or 'place'")
+    if mode in ("refit", "refit+biases") and corpus is None:
         raise ValueError("improve: mode 'refit' needs the corpus logs")
     say = progress or (lambda s: None)
     cfg = config or FlightConfig()
@@ -118,13 +213,23 @@ def improve(first: ManeuverResult, model, corpus: list | None = None, *, rounds:
     cur = model
     tgt, p = arm.target, arm.model
     for r in range(1, rounds + 1):
-        if mode == "biases":
+        if mode == "refit+biases":
+            new_logs += [strip(f.log) for f in flights[-1] if f.log.n_samples > 40]
+            say(f"{first.name}: improvement round {r}: refit + relearn, then biases")
+            cur = refit(cur, corpus, new_logs, new_weight=new_weight).model
+            used = [lg for lg, o in zip(first.demos, first.extra.get(
+                "demos_completed", [True] * len(first.demos)), strict=True) if o]
+            old_b = tgt.biases
+            tgt, p = prov(used, cur, first.name)
+            if old_b is not None and old_b.shape == (tgt.steps + 1, 6):
+                tgt = Target(tgt.x, tgt.u, tgt.dt, old_b, tgt.name, tgt.kind)
+        if mode in ("biases", "refit+biases"):
             # data flights on their own seeds (never the reported ones): the wind differs
             data = [fly(tgt, p, arm.weights, config=cfg, seed=DATA_SEED + 100 * r + int(s),
                         reference=ref.x) for s in seeds]
             say(f"{first.name}: improvement round {r}: biases from {len(data)} data flights")
-            tgt = _refine_biases(tgt, data, p, gain, smooth_s)
-            models.append(tgt.biases)
+            tgt = _refine_biases(tgt, data, p, gain, smooth_s, attribution, max_shift_s)
+            models.append(tgt.biases if mode == "biases" else (cur, tgt.biases))
         else:
             new_logs += [strip(f.log) for f in flights[-1] if f.log.n_samples > 40]
             say(f"{first.name}: improvement round {r}: refit on the corpus + "
