@@ -14,7 +14,12 @@ metric keys in docs/experiments.md):
 * ``vs-expert``: every library maneuver but the airshow, the learned arm's RMS position
   and attitude error to the intent beside each demonstration's;
 * ``airshow``: the complete airshow flown autonomously (learned arm only: there is no
-  hand-coded airshow), with the model-improvement rounds (``rms_pos_by_round_m``).
+  hand-coded airshow), with the model-improvement rounds (``rms_pos_by_round_m``);
+* ``trajectory-learning`` (Figure 4): the loops learned from the pilot's demonstrations,
+  side and top views, the crude model's z-acceleration errors before and after alignment
+  (:mod:`aerobat.experiments.trajectory_learning`; no flight);
+* ``all``: every experiment above into DIR/<name>/ and the table of §6's claims
+  (:mod:`aerobat.experiments.all`, :mod:`aerobat.experiments.results`).
 
 The learned arm needs trajectory learning (aerobat.trajectory); without it the
 experiment stops with a clear message (``--baseline-only`` runs the demonstrations and
@@ -41,6 +46,7 @@ EXPERIMENTS = {
     "tic-toc": ("tictoc",),
     "model-improvement": None,
     "airshow": ("airshow",),
+    "trajectory-learning": ("loop",),
     "vs-expert": ("hover", "inverted_hover", "flips", "rolls", "tictoc", "loop",
                   "loop_pirouette", "split_s", "snap_roll", "stall_turn", "stall_turn_pirouette",
                   "hurricane", "tail_in_funnel", "nose_in_funnel", "knife_edge"),
@@ -165,6 +171,8 @@ def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int
     outd = Path(out)
     outd.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
+    if name == "trajectory-learning":
+        return _run_trajectory_learning(outd, quick, seed, model, say, t0)
     if model is None:
         model = crude_model(progress=say)
     mans = EXPERIMENTS[name] or (maneuver,)
@@ -216,6 +224,26 @@ def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int
     return metrics
 
 
+def _run_trajectory_learning(outd: Path, quick: bool, seed: int, model, say,
+                             t0: float) -> dict:
+    from aerobat.experiments import trajectory_learning as TL
+    from aerobat.experiments.maneuver import _finite
+
+    m = TL.run_trajectory_learning(outd, quick=quick, seed=seed, model=model, progress=say)
+    metrics = {"format": FORMAT, "experiment": "trajectory-learning", "quick": bool(quick),
+               "seed": int(seed), "settings": {"n_demos": m["n_demos"], "seeds": [int(seed)]},
+               "maneuvers": {TL.MANEUVER: m}, "figures": list(TL.FIGURES),
+               "seconds": time.perf_counter() - t0, "code": _code_version()}
+    metrics = _finite(metrics)
+    atomic_write_json(outd / "metrics.json", metrics)
+    lines = ["# Experiment `trajectory-learning` (§6.2, Figure 4)", ""]
+    lines += TL.report_lines(metrics["maneuvers"][TL.MANEUVER])
+    lines += ["Metrics: docs/experiments.md (trajectory-learning) defines every key.", ""]
+    lines += [f"![{f}]({f})\n" for f in TL.FIGURES]
+    atomic_write_text(outd / "report.md", "\n".join(lines) + "\n")
+    return metrics
+
+
 def _summary_table(metrics: dict):
     from rich.table import Table
 
@@ -236,6 +264,13 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     from aerobat.experiments.targets import TrajectoryLearningUnavailable
     from aerobat.sim.showcase import make_console
 
+    if args.name == "all":
+        from aerobat.experiments.all import cmd_all
+
+        try:
+            return cmd_all(args)
+        except TrajectoryLearningUnavailable as exc:
+            raise ValueError(str(exc)) from None
     con = make_console()
     try:
         with con.status("starting") as status:
@@ -258,7 +293,7 @@ def add_commands(subparsers) -> None:
     """Register ``experiment`` on the ``aerobat`` subparsers."""
     p = subparsers.add_parser("experiment", help="run one of the paper's §6 experiments",
                               description=__doc__.split("\n\n")[1] if __doc__ else "")
-    p.add_argument("name", choices=sorted(EXPERIMENTS), help="experiment")
+    p.add_argument("name", choices=[*sorted(EXPERIMENTS), "all"], help="experiment")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--quick", action="store_true",
                    help="2 demonstrations, 1 seed, 1 tuning trial (a smoke run)")
@@ -270,4 +305,10 @@ def add_commands(subparsers) -> None:
     p.add_argument("--mode", choices=("biases", "refit"), default="biases",
                    help="model-improvement: correct the trajectory's biases from the "
                    "flights (default) or refit the crude model and learn again")
+    p.add_argument("--resume", action="store_true",
+                   help="all: keep the experiments whose DIR/<name>/metrics.json exists "
+                   "(same --quick and --seed) instead of running them again")
+    p.add_argument("--results", default=None,
+                   help="all: where to write the claims table (default: docs/results.md of "
+                   "this checkout for a full run with --out inside it, else DIR/results.md)")
     p.set_defaults(func=_cmd_experiment)

@@ -1,0 +1,367 @@
+"""The table of §6's claims (``docs/results.md``), built from the experiments' metrics.json.
+
+:func:`load_metrics` reads ``DIR/<name>/metrics.json`` of every experiment that ran;
+:func:`claims` turns them into rows (the paper's statement, the paper's number where it
+has one, ours, reproduced yes / partly / no / not run, the figures); :func:`write_results`
+writes the Markdown file, copying the figures it links next to it when asked. Every number
+comes from the metrics files; nothing here is typed by hand except the paper's own
+statements and numbers (§6.2, §6.3 of Coates, Abbeel & Ng).
+
+Verdicts (the criteria, so that a reader can check them):
+
+* "better than the hand-coded baseline" (flips, rolls): **yes** at ≥ 2× lower RMS position
+  error to the intent (the issue's reading of "significantly outperforms"), **partly** if
+  lower but < 2×, **no** otherwise;
+* "lower collective": **yes** if the mean |collective| is lower by ≥ 2 %, **partly** if
+  lower by less (inside the flight-to-flight noise), **no** otherwise;
+* "outperforms the expert": **yes** if the autonomous RMS position error is below every
+  demonstration's, else **no** (vs-expert: **yes** on all maneuvers, **partly** on more
+  than half);
+* model improvement 3.29 → 1.75 m: **yes** at ≥ 40 % reduction, **partly** at 5–40 %,
+  **no** below;
+* the hand-coded tic-toc fails: **yes** if a flight crashed or aborted, **partly** if it
+  stayed up but did not fly the maneuver (``maneuver_not_flown_handcoded``), **no**
+  otherwise.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from collections.abc import Callable
+from pathlib import Path
+
+from aerobat.io_utils import atomic_write_text
+
+__all__ = ["ORDER", "claims", "load_metrics", "render", "write_results"]
+
+ORDER = ("trajectory-learning", "flips-rolls", "tic-toc", "airshow", "model-improvement",
+         "vs-expert")
+"""The experiments of ``aerobat experiment all``, in the order they run."""
+
+
+def load_metrics(root: str | Path, names=ORDER) -> dict:
+    """``{name: metrics}`` of every ``root/<name>/metrics.json`` that exists."""
+    out = {}
+    for n in names:
+        f = Path(root) / n / "metrics.json"
+        if f.exists():
+            try:
+                out[n] = json.loads(f.read_text())
+            except json.JSONDecodeError as exc:
+                raise ValueError(f"{f}: not JSON: {exc.msg}") from None
+            if out[n].get("experiment") != n:
+                raise ValueError(f"{f}: field 'experiment': {out[n].get('experiment')!r}, "
+                                 f"expected {n!r}")
+    return out
+
+
+def _f(v, nd: int = 2, unit: str = "") -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "–"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    return f"{v:.{nd}f}{(' ' + unit) if unit else ''}"
+
+
+def _rng(v, nd: int = 2, unit: str = "m") -> str:
+    v = [x for x in (v or []) if x is not None]
+    if not v:
+        return "–"
+    return f"{min(v):.{nd}f}–{max(v):.{nd}f} {unit} ({len(v)})"
+
+
+class _Claim:
+    """One row: section, the paper's statement, its number, and how ours is read."""
+
+    def __init__(self, section: str, statement: str, paper: str, exp: str,
+                 fn: Callable[[dict], tuple[str, str, list[str]]]):
+        self.section, self.statement, self.paper, self.exp, self.fn = (
+            section, statement, paper, exp, fn)
+
+
+def _man(M: dict, exp: str, man: str) -> dict:
+    return M[exp]["maneuvers"][man]
+
+
+def _tl_rounder(M):
+    m = _man(M, "trajectory-learning", "loop")
+    ok = m["rms_pos_learned_m"] is not None and m["learned_below_every_demo"]
+    ours = (f"learned loop {_f(m['rms_pos_learned_m'])} m RMS from the intent (DTW) vs "
+            f"demonstrations {_rng(m['rms_pos_demos_m'])}; attitude "
+            f"{_f(m['rms_att_learned_rad'])} vs {_rng(m['rms_att_demos_rad'], unit='rad')}")
+    return ours, "yes" if ok else "no", ["loop_side.png"]
+
+
+def _tl_plane(M):
+    m = _man(M, "trajectory-learning", "loop")
+    w, wo, d = (m["plane_learned_with_prior_m"], m["plane_learned_no_prior_m"],
+                m["plane_demos_m"])
+    ours = (f"distance to the best vertical plane: {_f(w)} m with the plane prior, {_f(wo)} m "
+            f"without; demonstrations {_rng(d)}; intent {_f(m['plane_intended_m'])} m")
+    v = "yes" if (w < wo and w < min(d)) else ("partly" if w < wo else "no")
+    return ours, v, ["loop_top.png"]
+
+
+def _tl_bias(M):
+    m = _man(M, "trajectory-learning", "loop")
+    g = 9.80665
+    lo, hi = m["bias_z_learned_min_mps2"], m["bias_z_learned_max_mps2"]
+    ours = (f"loop only (not the whole airshow): inferred β_z {lo / g:+.2f} … {hi / g:+.2f} G "
+            f"({_f(lo)} … {_f(hi)} m/s²)")
+    return ours, "partly" if lo <= -0.5 * g else "no", ["loop_bias_own_time.png"]
+
+
+def _tl_align(M):
+    m = _man(M, "trajectory-learning", "loop")
+    own, al = m["bias_z_spread_own_time_mps2"], m["bias_z_spread_aligned_mps2"]
+    ours = (f"spread of the demonstrations' z-acceleration errors: {_f(own)} m/s² at equal own "
+            f"time, {_f(al)} m/s² after alignment; alignment error vs the pilot's true warp "
+            f"{_f(m['alignment_error_samples'])} samples ({_f(m['alignment_error_ms'], 0)} ms; "
+            f"uniform time scaling {_f(m['alignment_error_uniform_scaling_samples'])})")
+    return ours, "yes" if al < own else "no", ["loop_bias_aligned.png"]
+
+
+def _vs_handcoded(man: str):
+    def fn(M):
+        m = _man(M, "flips-rolls", man)
+        a, h = m.get("rms_pos_autonomous_m"), m.get("rms_pos_handcoded_m")
+        if a is None or h is None:
+            return "–", "no", [f"{man}.png"]
+        r = h / a if a > 0 else math.inf
+        ours = (f"RMS position error to the intent: learned {_f(a)} m, hand-coded {_f(h)} m "
+                f"({r:.2f}×); from the hover point {_f(m.get('rms_hover_dev_autonomous_m'))} "
+                f"vs {_f(m.get('rms_hover_dev_handcoded_m'))} m; failed: learned "
+                f"{_f(m.get('crashed'))}, hand-coded {_f(m.get('handcoded_crashed'))}")
+        v = "yes" if r >= 2.0 else ("partly" if r > 1.0 else "no")
+        return ours, v, [f"{man}.png"]
+    return fn
+
+
+def _collective(man: str):
+    def fn(M):
+        m = _man(M, "flips-rolls", man)
+        a, h = m.get("mean_abs_collective_autonomous"), m.get("mean_abs_collective_handcoded")
+        if a is None or h is None:
+            return "–", "no", [f"{man}.png"]
+        ours = (f"mean \\|collective\\|: learned {_f(a, 3)}, hand-coded {_f(h, 3)}, "
+                f"demonstrations {_rng(m.get('mean_abs_collective_demos'), 3, '')}")
+        v = "yes" if a <= 0.98 * h else ("partly" if a < h else "no")
+        return ours, v, [f"{man}.png"]
+    return fn
+
+
+def _beats_demos(exp: str, man: str):
+    def fn(M):
+        m = _man(M, exp, man)
+        a, d = m.get("rms_pos_autonomous_m"), m.get("rms_pos_demos_m") or []
+        ok = a is not None and d and a < min(d)
+        ours = (f"autonomous {_f(a)} m RMS to the intent vs demonstrations {_rng(d)}"
+                + ("; maneuver not flown (attitude > 0.5 rad off)"
+                   if m.get("maneuver_not_flown_autonomous") else ""))
+        return ours, "yes" if ok else "no", [f"{man}.png"]
+    return fn
+
+
+def _tictoc_hc(M):
+    m = _man(M, "tic-toc", "tictoc")
+    c, nf = m.get("handcoded_crashed"), m.get("maneuver_not_flown_handcoded")
+    ours = (f"hand-coded: failed (crash/abort) {_f(c)}, maneuver not flown {_f(nf)} "
+            f"(RMS attitude error to its target {_f(m.get('rms_att_to_target_handcoded_rad'))} "
+            f"rad, to the intent {_f(m.get('rms_att_handcoded_rad'))} rad); "
+            f"{', '.join(m.get('status_handcoded') or [])}")
+    return ours, "yes" if c else ("partly" if nf else "no"), ["tictoc.png"]
+
+
+def _tictoc_learned(M):
+    m = _man(M, "tic-toc", "tictoc")
+    c, nf = m.get("crashed"), m.get("maneuver_not_flown_autonomous")
+    ours = (f"learned: failed {_f(c)}, maneuver not flown {_f(nf)} (attitude to its target "
+            f"{_f(m.get('rms_att_to_target_autonomous_rad'))} rad); the pilot crashed "
+            f"{m.get('demo_attempts_crashed', '–')} attempts before the completed "
+            "demonstrations")
+    return ours, "yes" if (c is False and not nf) else "no", ["tictoc.png"]
+
+
+def _airshow_flown(M):
+    m = _man(M, "airshow", "airshow")
+    st = m.get("status_autonomous") or []
+    ours = (f"{sum(s == 'completed' for s in st)} of {len(st)} flights completed; RMS position "
+            f"error to the intent {_f(m.get('rms_pos_autonomous_m'))} m (demonstrations "
+            f"{_rng(m.get('rms_pos_demos_m'))})")
+    return ours, "yes" if st and not m.get("crashed") else "no", ["airshow.png"]
+
+
+def _airshow_improve(M):
+    m = _man(M, "airshow", "airshow")
+    r = [x for x in (m.get("rms_pos_by_round_m") or []) if x is not None]
+    if len(r) < 2:
+        return "–", "no", ["rounds.png"]
+    red = 1.0 - r[-1] / r[0]
+    ours = (" → ".join(f"{x:.2f}" for x in r) + f" m ({-100 * red:+.0f} %, "
+            f"{m.get('improvement_mode', '?')} mode)")
+    v = "yes" if red >= 0.4 else ("partly" if red >= 0.05 else "no")
+    return ours, v, ["rounds.png"]
+
+
+def _mi_single(M):
+    m = M["model-improvement"]
+    man, mm = next(iter(m["maneuvers"].items()))
+    r = [x for x in (mm.get("rms_pos_by_round_m") or []) if x is not None]
+    if len(r) < 2:
+        return "–", "no", ["rounds.png"]
+    red = 1.0 - r[-1] / r[0]
+    ours = (f"{man}: " + " → ".join(f"{x:.2f}" for x in r)
+            + f" m ({-100 * red:+.0f} %, {mm.get('improvement_mode', '?')} mode)")
+    return ours, "yes" if red > 0.05 else "no", ["rounds.png"]
+
+
+def _vs_expert(M):
+    ms = M["vs-expert"]["maneuvers"]
+    better = [k for k, m in ms.items() if m.get("rms_pos_autonomous_m") is not None
+              and m.get("rms_pos_demos_m")
+              and m["rms_pos_autonomous_m"] < min(m["rms_pos_demos_m"])]
+    worse = [k for k in ms if k not in better]
+    ours = (f"{len(better)} of {len(ms)} maneuvers below every demonstration in RMS position "
+            "error to the intent" + (f"; not: {', '.join(worse)}" if worse else ""))
+    v = "yes" if len(better) == len(ms) else ("partly" if 2 * len(better) > len(ms) else "no")
+    return ours, v, []
+
+
+def _reliable(M):
+    bad, n = [], 0
+    for exp in ("flips-rolls", "tic-toc", "airshow", "vs-expert"):
+        for man, m in M.get(exp, {}).get("maneuvers", {}).items():
+            st = m.get("status_autonomous") or []
+            n += len(st)
+            bad += [f"{exp}/{man}: {s}" for s in st if s != "completed"]
+    ours = (f"{n - len(bad)} of {n} autonomous flights completed"
+            + (f"; failed: {', '.join(bad)}" if bad else ""))
+    return ours, "yes" if n and not bad else ("partly" if n and len(bad) < n / 10 else "no"), []
+
+
+CLAIMS = (
+    _Claim("6.2", "Learned loops: \"more rounded and more consistent in the inferred ideal "
+           "path\" than the demonstrations (Fig. 4a)", "–", "trajectory-learning", _tl_rounder),
+    _Claim("6.2", "\"the algorithm successfully inferred a trajectory that lies in a vertical "
+           "plane ... as a result of the included prior knowledge\" (Fig. 4b)", "–",
+           "trajectory-learning", _tl_plane),
+    _Claim("6.2", "Crude-model z-acceleration errors \"approximately in the −1G to −2G range "
+           "for the first 40 s of the airshow\" (Fig. 4c)", "−1 to −2 G",
+           "trajectory-learning", _tl_bias),
+    _Claim("6.2", "\"only the aligned biases precisely show the magnitudes and locations of "
+           "these errors\" (Fig. 4d)", "–", "trajectory-learning", _tl_align),
+    _Claim("6.3", "In-place rolls: better position performance than the hand-coded approach "
+           "of Abbeel et al. (Fig. 5a)", "–", "flips-rolls", _vs_handcoded("rolls")),
+    _Claim("6.3", "In-place rolls: lower overall collective (energy) (Fig. 5a)", "–",
+           "flips-rolls", _collective("rolls")),
+    _Claim("6.3", "In-place flips: \"significantly outperforms the previous approach\" in "
+           "position accuracy (Fig. 5b)", "–", "flips-rolls", _vs_handcoded("flips")),
+    _Claim("6.3", "In-place flips: lower control energy (collective) (Fig. 5b)", "–",
+           "flips-rolls", _collective("flips")),
+    _Claim("6.3", "Hand-coded tic-toc \"failed repeatedly\"", "–", "tic-toc", _tictoc_hc),
+    _Claim("6.3", "Learned tic-toc \"successfully flown on the first attempt\"", "–",
+           "tic-toc", _tictoc_learned),
+    _Claim("6.3", "Tic-toc: \"Our controller significantly outperforms the expert's "
+           "demonstrations\" (Fig. 5c)", "–", "tic-toc", _beats_demos("tic-toc", "tictoc")),
+    _Claim("6.3 / 7", "Flips and rolls flown better than the expert (\"outperforms our own "
+           "expert pilot\")", "–", "flips-rolls", lambda M: _pair(M)),
+    _Claim("6.3", "\"successfully fly a complete aerobatic airshow\"", "–", "airshow",
+           _airshow_flown),
+    _Claim("6.3", "Airshow model improvement: \"first autonomous airshow ... RMS position "
+           "error of 3.29 m ... improved performance to 1.75 m\"", "3.29 → 1.75 m (−47 %)",
+           "airshow", _airshow_improve),
+    _Claim("6.3", "Model improvement from flight data on a single maneuver (the same "
+           "procedure; not in the paper)", "–", "model-improvement", _mi_single),
+    _Claim("6.3", "The trajectory-specific models fly \"all the aforementioned maneuvers "
+           "reliably\"", "–", "airshow", _reliable),
+    _Claim("7", "\"outperforms our own expert pilot on a wide variety of difficult "
+           "maneuvers\"", "–", "vs-expert", _vs_expert),
+)
+
+
+def _pair(M):
+    a = [_beats_demos("flips-rolls", m)(M) for m in ("flips", "rolls")]
+    ours = f"flips: {a[0][0]}; rolls: {a[1][0]}"
+    n = sum(x[1] == "yes" for x in a)
+    return ours, "yes" if n == 2 else ("partly" if n == 1 else "no"), ["flips.png", "rolls.png"]
+
+
+def claims(M: dict) -> list[dict]:
+    """Rows ``{section, statement, paper, ours, reproduced, experiment, figures}`` for the
+    metrics ``M`` (``{name: metrics}``); an experiment that did not run gives "not run".
+    Figures are paths relative to the experiment's folder."""
+    rows = []
+    for c in CLAIMS:
+        need = ("flips-rolls", "tic-toc", "airshow") if c.fn is _reliable else (c.exp,)
+        if any(n not in M for n in need):
+            ours, v, figs = "not run", "not run", []
+        else:
+            ours, v, figs = c.fn(M)
+        rows.append({"section": c.section, "statement": c.statement, "paper": c.paper,
+                     "ours": ours, "reproduced": v, "experiment": c.exp,
+                     "figures": [f for f in figs if f]})
+    return rows
+
+
+def render(M: dict, fig_link: Callable[[str, str], str | None], *, header: list[str]) -> str:
+    """The Markdown of the claims table; ``fig_link(experiment, file)`` gives the link of a
+    figure (None: not available)."""
+    rows = claims(M)
+    lines = list(header)
+    lines += ["| § | the paper's statement | paper's number | ours | reproduced | figures |",
+              "|---|---|---|---|---|---|"]
+    for r in rows:
+        links = []
+        for f in r["figures"]:
+            link = fig_link(r["experiment"], f)
+            if link:
+                links.append(f"[{Path(f).stem}]({link})")
+        lines.append(f"| {r['section']} | {r['statement']} | {r['paper']} | {r['ours']} | "
+                     f"**{r['reproduced']}** | {', '.join(links) or '–'} |")
+    counts = {v: sum(r["reproduced"] == v for r in rows)
+              for v in ("yes", "partly", "no", "not run")}
+    lines += ["", "Reproduced: " + ", ".join(f"{v} {n}" for v, n in counts.items()), ""]
+    lines += ["## Runs", "", "| experiment | quick | seed | settings | seconds | code |",
+              "|---|---|---|---|---|---|"]
+    for n in ORDER:
+        if n in M:
+            m = M[n]
+            st = m.get("settings", {})
+            lines.append(f"| {n} | {_f(m.get('quick'))} | {m.get('seed')} | "
+                         f"{st.get('n_demos', '–')} demonstrations, world seeds "
+                         f"{st.get('seeds', '–')} | {_f(m.get('seconds'), 0)} | "
+                         f"{m.get('code', '–')} |")
+        else:
+            lines.append(f"| {n} | – | – | not run | – | – |")
+    return "\n".join(lines) + "\n"
+
+
+def write_results(root: str | Path, path: str | Path, *, figures_dir: str | Path | None = None,
+                  header: list[str] | None = None) -> Path:
+    """Write the claims table of the experiments under ``root`` to ``path``.
+
+    ``figures_dir``: copy every linked figure there as ``<experiment>_<file>`` and link the
+    copies (for docs/results.md, whose figures live in docs/figures/results/); default: link
+    the figures where they are (relative to ``path``'s folder)."""
+    import os
+
+    root, path = Path(root), Path(path)
+    M = load_metrics(root)
+
+    def link(exp: str, f: str) -> str | None:
+        src = root / exp / f
+        if not src.exists():
+            return None
+        if figures_dir is not None:
+            d = Path(figures_dir)
+            d.mkdir(parents=True, exist_ok=True)
+            dst = d / f"{exp}_{f}"
+            shutil.copyfile(src, dst)
+            src = dst
+        return Path(os.path.relpath(src.resolve(), path.resolve().parent)).as_posix()
+
+    text = render(M, link, header=header or ["# Results: the claims of §6", ""])
+    atomic_write_text(path, text)
+    return path

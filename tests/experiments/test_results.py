@@ -1,0 +1,124 @@
+"""``aerobat experiment trajectory-learning --quick`` and ``experiment all``'s claims table.
+
+One quick run of each (module-scoped: trajectory learning for real on 3 loop
+demonstrations with the tests' hand-calibrated crude model; the tic-toc with the intended
+trajectory as the learned arm's target, as in test_experiment_quick.py), then the table
+checked against the metrics.json files the runs wrote.
+"""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from aerobat.experiments.results import CLAIMS, claims, load_metrics, write_results
+
+pytest.importorskip("aerobat.trajectory.em")
+
+TL_KEYS = ("rms_pos_learned_m", "rms_pos_demos_m", "rms_pos_demos_true_warp_m",
+           "rms_pos_learned_no_plane_prior_m", "plane_learned_with_prior_m",
+           "plane_learned_no_prior_m", "plane_demos_m", "alignment_error_samples",
+           "altitude_loss_end_demos_m", "bias_z_spread_own_time_mps2",
+           "bias_z_spread_aligned_mps2")
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory, model):
+    from aerobat.experiments.all import run_all
+    from aerobat.experiments.targets import intended_target
+    from aerobat.pilot.demonstrate import intended_for
+
+    def prov(demos, _model, name):
+        return intended_target(intended_for(name), name=name), model
+
+    root = tmp_path_factory.mktemp("all")
+    path = run_all(root, quick=True, names=("trajectory-learning", "tic-toc"), model=model,
+                   target_provider=prov)
+    return root, path
+
+
+def test_trajectory_learning_quick_metrics_are_sane(runs):
+    from aerobat.pilot.demonstrate import intended_for
+    from aerobat.trajectory.metrics import vertical_plane_distance
+
+    root, _ = runs
+    d = root / "trajectory-learning"
+    m = json.loads((d / "metrics.json").read_text())
+    assert m["format"] == "aerobat.experiment/1" and m["quick"] is True
+    tl = m["maneuvers"]["loop"]
+    for k in TL_KEYS:
+        assert k in tl and tl[k] is not None, k
+    assert tl["n_demos"] == 3 and len(tl["rms_pos_demos_m"]) == 3
+    for k in ("rms_pos_learned_m", "rms_pos_learned_no_plane_prior_m"):
+        assert 0 < tl[k] < 20
+    assert all(0 < v < 50 for v in tl["rms_pos_demos_m"] + tl["rms_pos_demos_true_warp_m"])
+    # DTW on the estimate vs the pilot's true warp on the true state: two measures of the
+    # same flights, which agree within a few metres
+    assert all(abs(a - b) < 5 for a, b in zip(tl["rms_pos_demos_m"],
+                                              tl["rms_pos_demos_true_warp_m"], strict=True))
+    # the plane prior is honoured: the learned loop lies closer to a vertical plane with it
+    assert tl["plane_learned_with_prior_m"] < tl["plane_learned_no_prior_m"]
+    # the intent's own planarity, recomputed from the ground truth by SVD
+    ref = np.asarray(intended_for("loop").x)[:, 0:3]
+    h = ref[:, 0:2] - ref[:, 0:2].mean(axis=0)
+    s = np.linalg.svd(h, compute_uv=False)
+    assert math.isclose(tl["plane_intended_m"], s[-1] / math.sqrt(len(ref)), rel_tol=1e-9)
+    assert math.isclose(tl["plane_intended_m"], vertical_plane_distance(ref)[0], rel_tol=1e-9)
+    # learned alignments recover the true warp better than a uniform time scaling
+    assert 0 <= tl["alignment_error_samples"] < tl["alignment_error_uniform_scaling_samples"]
+    # altitude loss at the end: the intent's final altitude minus the demo's (true state)
+    assert all(abs(v) < 30 for v in tl["altitude_loss_end_demos_m"])
+    for f in m["figures"]:
+        assert (d / f).stat().st_size > 5000
+    assert "loop_side.png" in (d / "report.md").read_text()
+
+
+def test_claims_table_from_real_quick_metrics(runs, tmp_path):
+    root, path = runs
+    assert path == root / "results.md"  # --quick never writes docs/results.md
+    M = load_metrics(root)
+    assert set(M) == {"trajectory-learning", "tic-toc"}
+    rows = claims(M)
+    assert len(rows) == len(CLAIMS)
+    ran = {"trajectory-learning", "tic-toc"}
+    for r in rows:
+        if r["experiment"] in ran and r["experiment"] != "airshow":
+            assert r["reproduced"] in ("yes", "partly", "no"), r
+        else:
+            assert r["reproduced"] == "not run" and r["ours"] == "not run", r
+    text = path.read_text()
+    tl = M["trajectory-learning"]["maneuvers"]["loop"]
+    tt = M["tic-toc"]["maneuvers"]["tictoc"]
+    # numbers come from the metrics files
+    assert f"{tl['rms_pos_learned_m']:.2f} m" in text
+    assert f"{tl['plane_learned_with_prior_m']:.2f} m with the plane prior" in text
+    assert f"autonomous {tt['rms_pos_autonomous_m']:.2f} m" in text
+    assert "3.29 → 1.75 m" in text and "| 6.2 |" in text
+    # figures are linked where they are and exist
+    assert "(trajectory-learning/loop_side.png)" in text
+    assert "(tic-toc/tictoc.png)" in text
+    # a changed metrics value changes the table (nothing typed by hand)
+    f = root / "trajectory-learning" / "metrics.json"
+    m = json.loads(f.read_text())
+    m["maneuvers"]["loop"]["rms_pos_learned_m"] = 12.345
+    (tmp_path / "trajectory-learning").mkdir()
+    (tmp_path / "trajectory-learning" / "metrics.json").write_text(json.dumps(m))
+    out = write_results(tmp_path, tmp_path / "r.md", figures_dir=tmp_path / "figs")
+    assert "learned loop 12.35 m" in out.read_text()
+
+
+def test_results_rejects_a_mismatched_metrics_file(tmp_path):
+    (tmp_path / "tic-toc").mkdir()
+    (tmp_path / "tic-toc" / "metrics.json").write_text(json.dumps({"experiment": "airshow"}))
+    with pytest.raises(ValueError, match="metrics.json: field 'experiment'"):
+        load_metrics(tmp_path)
+
+
+def test_cli_lists_the_new_experiments():
+    from aerobat.cli import build_parser
+
+    p = build_parser()
+    for name in ("trajectory-learning", "all"):
+        a = p.parse_args(["experiment", name, "--out", "x", "--quick"])
+        assert a.name == name and a.quick
