@@ -129,7 +129,8 @@ def _report(name: str, metrics: dict, figures: list[str], settings: dict,
 
 
 def _code_version() -> str:
-    """``git describe``-like id of the checkout (commit, "+dirty"), or the version."""
+    """``git describe``-like id of the checkout (commit, "+dirty" if files under aerobat/
+    differ from it), or the version."""
     import subprocess
 
     from aerobat import __version__
@@ -138,7 +139,10 @@ def _code_version() -> str:
     try:
         c = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
                            capture_output=True, text=True, timeout=5, check=True).stdout.strip()
-        return c or __version__
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain",
+                                "--untracked-files=no", "--", "aerobat"], capture_output=True,
+                               text=True, timeout=5, check=True).stdout.strip()
+        return (c + ("+dirty" if dirty else "")) if c else __version__
     except (OSError, subprocess.SubprocessError):
         return __version__
 
@@ -171,8 +175,9 @@ def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int
     outd = Path(out)
     outd.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
+    code = _code_version()  # at the start: the code that runs (others may commit meanwhile)
     if name == "trajectory-learning":
-        return _run_trajectory_learning(outd, quick, seed, model, say, t0)
+        return _run_trajectory_learning(outd, quick, seed, model, say, t0, code)
     if model is None:
         model = crude_model(progress=say)
     mans = EXPERIMENTS[name] or (maneuver,)
@@ -215,7 +220,7 @@ def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int
                outd / "rounds.png")
         figs.append("rounds.png")
     metrics["seconds"] = time.perf_counter() - t0
-    metrics["code"] = _code_version()
+    metrics["code"] = code
     from aerobat.experiments.maneuver import _finite
 
     metrics = _finite(metrics)
@@ -225,7 +230,7 @@ def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int
 
 
 def _run_trajectory_learning(outd: Path, quick: bool, seed: int, model, say,
-                             t0: float) -> dict:
+                             t0: float, code: str) -> dict:
     from aerobat.experiments import trajectory_learning as TL
     from aerobat.experiments.maneuver import _finite
 
@@ -233,7 +238,7 @@ def _run_trajectory_learning(outd: Path, quick: bool, seed: int, model, say,
     metrics = {"format": FORMAT, "experiment": "trajectory-learning", "quick": bool(quick),
                "seed": int(seed), "settings": {"n_demos": m["n_demos"], "seeds": [int(seed)]},
                "maneuvers": {TL.MANEUVER: m}, "figures": list(TL.FIGURES),
-               "seconds": time.perf_counter() - t0, "code": _code_version()}
+               "seconds": time.perf_counter() - t0, "code": code}
     metrics = _finite(metrics)
     atomic_write_json(outd / "metrics.json", metrics)
     lines = ["# Experiment `trajectory-learning` (§6.2, Figure 4)", ""]

@@ -338,13 +338,26 @@ def render(M: dict, fig_link: Callable[[str, str], str | None], *, header: list[
     return "\n".join(lines) + "\n"
 
 
+def _copy_small(src: Path, dst: Path) -> None:
+    """Copy a PNG as a 256-colour palette image (about a third of the size; Pillow comes
+    with matplotlib); a plain copy if that fails."""
+    try:
+        from PIL import Image
+
+        with Image.open(src) as im:
+            im.convert("RGB").quantize(256).save(dst, format="PNG", optimize=True)
+    except (ImportError, OSError, ValueError):
+        shutil.copyfile(src, dst)
+
+
 def write_results(root: str | Path, path: str | Path, *, figures_dir: str | Path | None = None,
                   header: list[str] | None = None) -> Path:
     """Write the claims table of the experiments under ``root`` to ``path``.
 
-    ``figures_dir``: copy every linked figure there as ``<experiment>_<file>`` and link the
-    copies (for docs/results.md, whose figures live in docs/figures/results/); default: link
-    the figures where they are (relative to ``path``'s folder)."""
+    ``figures_dir``: copy every linked figure there as ``<experiment>_<file>`` (palette
+    PNG, :func:`_copy_small`) and link the copies (for docs/results.md, whose figures live
+    in docs/figures/results/); default: link the figures where they are (relative to
+    ``path``'s folder)."""
     import os
 
     root, path = Path(root), Path(path)
@@ -358,7 +371,7 @@ def write_results(root: str | Path, path: str | Path, *, figures_dir: str | Path
             d = Path(figures_dir)
             d.mkdir(parents=True, exist_ok=True)
             dst = d / f"{exp}_{f}"
-            shutil.copyfile(src, dst)
+            _copy_small(src, dst)
             src = dst
         return Path(os.path.relpath(src.resolve(), path.resolve().parent)).as_posix()
 
