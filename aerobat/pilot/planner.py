@@ -98,8 +98,11 @@ FEASIBLE_OVERRIDES = {
 
 WORLD_RATE_HZ = 100.0
 """The world's integration rate (one RK4 step = 0.01 s)."""
-PLANNER_VERSION = 1
-"""Bumped when the planner's results change (part of the cache key)."""
+PLANNER_VERSION = 2
+"""Bumped when the planner's results change (part of the cache key). 2: zero gains of a
+stalled solve replaced by TV-LQR gains (:func:`_repair_gains`)."""
+ZERO_GAIN = 1e-2
+"""A control step whose largest gain entry is below this has no usable feedback."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -118,7 +121,10 @@ class PlannerOptions:
     ``init_stick_weight`` of the optional TV-LQR (``lqr_init``) that stabilises the
     initial rollout of each new tail;
     maneuvers longer than ``long_s`` s (the airshow) are planned in receding windows of
-    ``window_s`` s, committing ``commit_s`` s each (``window_s <= 0``: never).
+    ``window_s`` s, committing ``commit_s`` s each (``window_s <= 0``: never);
+    ``repair_stick_weight`` the stick weight of the TV-LQR gains that replace the zero
+    gains of a stalled solve (:func:`_repair_gains`; measured on the tic-toc: 1 gives
+    gains the delayed pilot cannot use, 5 of 5 crash; 10: none; 100: softer, 3-12 m).
     """
 
     rate_hz: float = 50.0
@@ -138,6 +144,7 @@ class PlannerOptions:
     window_s: float = 6.0
     commit_s: float = 3.0
     tol_cost: float = 1e-7
+    repair_stick_weight: float = 10.0
 
     def __post_init__(self) -> None:
         sub = WORLD_RATE_HZ / self.rate_hz if self.rate_hz > 0 else 0.0
@@ -246,6 +253,28 @@ def _lqr_gains(dyn: Dynamics, x_ref: np.ndarray, u_ref: np.ndarray, q: np.ndarra
         Pm = np.diag(q[t]) + Acl.T @ Pm @ Acl + G.T @ R @ G
         Pm = 0.5 * (Pm + Pm.T)
     return K
+
+
+def _repair_gains(K: np.ndarray, dyn: Dynamics, xs: np.ndarray, us: np.ndarray,
+                  q: np.ndarray, options: PlannerOptions) -> tuple[np.ndarray, int]:
+    """Replace the gains of steps with no usable feedback (max |K| < :data:`ZERO_GAIN`).
+
+    A solve that ends with the line search failing at maximum regularisation returns the
+    gains of that last, fully regularised backward pass, ``-(Quu + μI)⁻¹ Qux`` with huge
+    μ: zero in effect (measured: the tic-toc and stall-turn plans, max |K| 0.017 and
+    0.002 against ~15 elsewhere). Those steps get the time-varying LQR gains along the
+    plan itself (states ``xs``, sticks ``us``; state weights ``q`` = the intent weights
+    with the position floor ``init_position_weight``, stick weight
+    ``repair_stick_weight``; Δu columns zero). Returns the gains and the number replaced.
+    """
+    bad = np.abs(K).reshape(K.shape[0], -1).max(axis=1) < ZERO_GAIN
+    if not bad.any():
+        return K, 0
+    n_aug = K.shape[2] - W.NDX
+    L = _lqr_gains(dyn, xs, us, q, options.repair_stick_weight, n_aug)
+    K = K.copy()
+    K[bad] = L[bad]
+    return np.ascontiguousarray(K), int(bad.sum())
 
 
 def _window_cost(cost: TrackingCost, k0: int, k1: int, u_prev: np.ndarray) -> TrackingCost:
@@ -397,6 +426,7 @@ def plan(maneuver, rate_hz: float | None = None, start=None,
     long = options.window_s > 0 and sk.duration > options.long_s
     run = _plan_receding if long else _plan_continuation
     xs, us, K, stages = run(cost, dyn, x0, K_guess, options)
+    K, n_repaired = _repair_gains(K, dyn, xs, us, q_init, options)
     total = _total_cost(cost, xs, us)
     n_bad = sum(not s["reason"].startswith("converged") for s in stages)
     if long:
@@ -443,6 +473,7 @@ def plan(maneuver, rate_hz: float | None = None, start=None,
             "max_position_m": float(np.max(np.linalg.norm(e[:, 0:3], axis=1))),
         },
         "stick_saturation_fraction": float(np.mean(np.abs(u_plan) > 0.999)),
+        "gains_repaired_steps": int(n_repaired),
         "plan_seconds": elapsed,
         "airframe_hash": _airframe_hash(airframe),
         "planner_version": PLANNER_VERSION,

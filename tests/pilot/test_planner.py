@@ -137,14 +137,12 @@ def test_every_intended_trajectory_is_flyable(plans, name):
     assert fine.max_position_deviation < TOL_M
 
 
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(
-    reason="single tic-toc: its gains (solver of b06ba66) do not beat the open loop from "
-    "this start (1.33 vs 1.33 m); docs/pilot.md", strict=False)) if n == "tictoc" else n
-    for n in SHORT])
+@pytest.mark.parametrize("name", list(SHORT))
 def test_gains_beat_open_loop_from_a_perturbed_start(plans, name):
     """From a slightly perturbed start (2 cm, 0.6°, rotor 0.6 rad/s slow) the plan's gains
-    keep the world closer to the plan than its open-loop sticks, within 0.6 m. (The
-    intent gains hold position only weakly during aerobatics.)"""
+    keep the world closer to the plan than its open-loop sticks, within 0.6 m. (Before
+    the gain repair the single tic-toc's stalled solve left zero gains: 1.33 m, equal to
+    the open loop.)"""
     traj = plans[name]
     x0 = traj.x_full[0].copy()
     x0[0:3] += (0.02, -0.01, 0.01)
@@ -159,6 +157,40 @@ def test_gains_beat_open_loop_from_a_perturbed_start(plans, name):
     dev_open = np.max(np.linalg.norm(open_loop[:, :3] - traj.x_full[:, :3], axis=1))
     assert pert.max_position_deviation < dev_open
     assert pert.max_position_deviation < 2 * TOL_M
+
+
+def test_repaired_gains_stabilise_where_zero_gains_do_not(plans):
+    """Zero the gains of the first half of the single flip; the repair fills exactly
+    those steps, and from a start with a velocity error the repaired plan stays closer
+    over that half than with zero gains (= its open-loop sticks)."""
+    traj = plans["flips"]
+    K = traj.K.copy()
+    half = K.shape[0] // 2
+    K[:half] = 0.0
+    opts = PL.PlannerOptions()
+    sk = M.get("flips").with_params(**SHORT["flips"]).sketch(rate_hz=opts.rate_hz)
+    x0, ut = PL.start_state(sk)
+    cost = PL.intent_cost(sk, x0, ut, opts)
+    dyn = PL._dynamics(opts, PL.P.XCELL60, cost.horizon)
+    q = cost.w_state.copy()
+    q[:, 0:3] = np.maximum(q[:, 0:3], opts.init_position_weight)
+    K2, n = PL._repair_gains(K, dyn, traj.x_full, traj.u, q, opts)
+    assert n == half
+    np.testing.assert_array_equal(K2[half:], traj.K[half:])
+    assert np.abs(K2[:half]).reshape(n, -1).max(axis=1).min() > PL.ZERO_GAIN
+    x0p = traj.x_full[0].copy()
+    x0p[7:10] += (0.3, -0.2, 0.1)  # 0.4 m/s velocity error at the start
+
+    def dev(gains):
+        t = intended.IntendedTrajectory(traj.t, traj.x_full, traj.u, gains, traj.meta)
+        x = PL.track(t, x0p).x_full[: half + 1, :3]
+        return np.sqrt(np.mean(np.sum((x - traj.x_full[: half + 1, :3]) ** 2, axis=1)))
+
+    sub = int(round(100.0 / traj.meta["rate_hz"]))
+    ol = rollout(x0p, np.repeat(traj.u, sub, axis=0), dt=0.01).x_full[::sub][: half + 1, :3]
+    dev_open = np.sqrt(np.mean(np.sum((ol - traj.x_full[: half + 1, :3]) ** 2, axis=1)))
+    assert dev(K) == pytest.approx(dev_open, rel=1e-9)
+    assert dev(K2) < 0.8 * dev_open  # measured 0.66
 
 
 def test_flip_realises_the_intent(plans):

@@ -62,6 +62,13 @@ def test_every_intended_trajectory_is_flyable(plans, name):
     assert fine.max_position_deviation < TOL_M
 
 
+@pytest.mark.parametrize("name", NAMES)
+def test_every_step_has_usable_feedback(plans, name):
+    """No step of a shipped plan is left with the zero gains of a stalled solve."""
+    K = plans[name].K
+    assert np.abs(K).reshape(K.shape[0], -1).max(axis=1).min() >= PL.ZERO_GAIN
+
+
 def test_intended_for_uses_the_shipped_plans(monkeypatch, tmp_path):
     def boom(*args, **kwargs):
         raise AssertionError("planned despite a current shipped plan")
