@@ -84,6 +84,9 @@ def run_all(out: str | Path, *, quick: bool = False, seed: int = 0, names=ORDER,
         run_experiment(n, d, quick=quick, seed=seed, progress=say, **kwargs)
         ran.append(n)
     path, figs = results_target(outd, quick, results)
+    from aerobat.experiments.results import load_metrics
+
+    own = sum(float(m.get("seconds") or 0.0) for m in load_metrics(outd, names).values())
     now = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
     cmd = (f"aerobat experiment all --out {out}" + (" --quick" if quick else "")
            + (f" --seed {seed}" if seed else ""))
@@ -98,7 +101,9 @@ def run_all(out: str | Path, *, quick: bool = False, seed: int = 0, names=ORDER,
         "the verdict criteria: `aerobat/experiments/results.py`. Wind 1.1 m/s with 0.3 m/s "
         "rms turbulence, the onboard EKF; autonomous errors are to the pilot's intended "
         "trajectory at equal time index, the demonstrations' after the pilot's own time "
-        "warp.", ""]
+        "warp. `+dirty` in the code column: files under aerobat/ differed from that commit "
+        "when the experiment started (work of others in the shared checkout, uncommitted "
+        f"then). The experiments' own time: {own:.0f} s.", ""]
     return write_results(outd, path, figures_dir=figs, header=header)
 
 

@@ -19,6 +19,9 @@ Verdicts (the criteria, so that a reader can check them):
   than half);
 * model improvement 3.29 → 1.75 m: **yes** at ≥ 40 % reduction, **partly** at 5–40 %,
   **no** below;
+* flown "reliably": **yes** if every autonomous flight completed and flew its maneuver,
+  **partly** if fewer than 10 % of the flights failed and fewer than a quarter of the
+  maneuver runs were not flown, **no** otherwise;
 * the hand-coded tic-toc fails: **yes** if a flight crashed or aborted, **partly** if it
   stayed up but did not fly the maneuver (``maneuver_not_flown_handcoded``), **no**
   otherwise.
@@ -69,7 +72,7 @@ def _rng(v, nd: int = 2, unit: str = "m") -> str:
     v = [x for x in (v or []) if x is not None]
     if not v:
         return "–"
-    return f"{min(v):.{nd}f}–{max(v):.{nd}f} {unit} ({len(v)})"
+    return f"{min(v):.{nd}f}–{max(v):.{nd}f}{(' ' + unit) if unit else ''} ({len(v)})"
 
 
 class _Claim:
@@ -230,15 +233,26 @@ def _vs_expert(M):
 
 
 def _reliable(M):
-    bad, n = [], 0
+    bad, nf, n, nm = [], [], 0, 0
     for exp in ("flips-rolls", "tic-toc", "airshow", "vs-expert"):
         for man, m in M.get(exp, {}).get("maneuvers", {}).items():
             st = m.get("status_autonomous") or []
             n += len(st)
+            nm += 1
             bad += [f"{exp}/{man}: {s}" for s in st if s != "completed"]
+            if m.get("maneuver_not_flown_autonomous"):
+                nf.append(f"{exp}/{man}")
     ours = (f"{n - len(bad)} of {n} autonomous flights completed"
-            + (f"; failed: {', '.join(bad)}" if bad else ""))
-    return ours, "yes" if n and not bad else ("partly" if n and len(bad) < n / 10 else "no"), []
+            + (f"; failed: {', '.join(bad)}" if bad else "")
+            + f"; {len(nf)} of {nm} maneuver runs not flown (RMS attitude error > 0.5 rad to "
+            "both target and intent)" + (f": {', '.join(nf)}" if nf else ""))
+    if n and not bad and not nf:
+        v = "yes"
+    elif n and len(bad) < n / 10 and len(nf) < nm / 4:
+        v = "partly"
+    else:
+        v = "no"
+    return ours, v, []
 
 
 CLAIMS = (
