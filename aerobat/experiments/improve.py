@@ -166,6 +166,17 @@ def _refine_biases(target: Target, flights, params, gain: float, smooth_s: float
     return Target(target.x, target.u, target.dt, b, target.name, target.kind)
 
 
+def _track_error(flights, target: Target) -> float:
+    """Mean over ``flights`` of the RMS distance (m) of the logged *estimate* (what the
+    learner sees, not the truth) from the target position at equal control step."""
+    out = []
+    for f in flights:
+        m = int(round(target.dt * f.log.rate_hz))
+        pos = np.asarray(f.log.x)[::m][: target.x.shape[0], 0:3]
+        out.append(np.sqrt(np.mean(np.sum((pos - target.x[: pos.shape[0], 0:3]) ** 2, 1))))
+    return float(np.mean(out))
+
+
 @dataclass(frozen=True, eq=False)
 class ImprovementResult:
     """Flights per round (round 0 = the first autonomous flights) and the measures."""
@@ -187,7 +198,7 @@ class ImprovementResult:
 
 def improve(first: ManeuverResult, model, corpus: list | None = None, *, rounds: int = 2,
             mode: str = "biases", gain: float = 1.0, smooth_s: float = 0.25,
-            attribution: str = "time", max_shift_s: float = 5.0,
+            attribution: str = "time", max_shift_s: float = 5.0, safeguard: bool = False,
             new_weight: float = 3.0, config: FlightConfig | None = None,
             target_provider: TargetProvider | None = None,
             progress: Callable[[str], None] | None = None) -> ImprovementResult:
@@ -212,6 +223,7 @@ def improve(first: ManeuverResult, model, corpus: list | None = None, *, rounds:
     new_logs: list = []
     cur = model
     tgt, p = arm.target, arm.model
+    g = gain
     for r in range(1, rounds + 1):
         if mode == "refit+biases":
             new_logs += [strip(f.log) for f in flights[-1] if f.log.n_samples > 40]
@@ -223,12 +235,33 @@ def improve(first: ManeuverResult, model, corpus: list | None = None, *, rounds:
             tgt, p = prov(used, cur, first.name)
             if old_b is not None and old_b.shape == (tgt.steps + 1, 6):
                 tgt = Target(tgt.x, tgt.u, tgt.dt, old_b, tgt.name, tgt.kind)
-        if mode in ("biases", "refit+biases"):
+        if mode in ("biases", "refit+biases") and not safeguard:
             # data flights on their own seeds (never the reported ones): the wind differs
             data = [fly(tgt, p, arm.weights, config=cfg, seed=DATA_SEED + 100 * r + int(s),
                         reference=ref.x) for s in seeds]
             say(f"{first.name}: improvement round {r}: biases from {len(data)} data flights")
             tgt = _refine_biases(tgt, data, p, gain, smooth_s, attribution, max_shift_s)
+            models.append(tgt.biases if mode == "biases" else (cur, tgt.biases))
+        elif mode in ("biases", "refit+biases"):
+            # safeguarded: the candidate β is flown by the data flights first; kept only if
+            # their own estimated tracking error to the target fell, else a half step
+            if r == 1 or mode == "refit+biases":
+                acc = tgt
+                acc_data = [fly(acc, p, arm.weights, config=cfg,
+                                seed=DATA_SEED + 100 * r + 50 + int(s), reference=ref.x)
+                            for s in seeds]
+                acc_err = _track_error(acc_data, acc)
+            cand = _refine_biases(acc, acc_data, p, g, smooth_s, attribution, max_shift_s)
+            data = [fly(cand, p, arm.weights, config=cfg, seed=DATA_SEED + 100 * r + int(s),
+                        reference=ref.x) for s in seeds]
+            err = _track_error(data, cand)
+            say(f"{first.name}: improvement round {r}: data flights' tracking "
+                f"{acc_err:.3f} → {err:.3f} m (gain {g:g})")
+            if err <= acc_err:
+                acc, acc_data, acc_err = cand, data, err
+            else:
+                g = 0.5 * g
+            tgt = acc
             models.append(tgt.biases if mode == "biases" else (cur, tgt.biases))
         else:
             new_logs += [strip(f.log) for f in flights[-1] if f.log.n_samples > 40]

@@ -77,3 +77,21 @@ def test_attribute_averages_and_interpolates():
     idx = np.array([1, 1, 4, 2])
     a = attribute(r, idx, 6)
     assert np.allclose(a[:, 0], [2.0, 2.0, 2 + 8 / 3, 2 + 16 / 3, 10.0, 10.0])
+
+
+def test_track_error_uses_the_estimate_at_control_steps():
+    """The safeguard's measure: RMS distance of the logged estimate (100 Hz, every 5th
+    sample at the 20 Hz ticks) from the target; a constant 0.3 m offset gives 0.3."""
+    from aerobat.experiments.improve import _track_error
+
+    N, dt = 10, 0.05
+    tx = np.zeros((N + 1, 13))
+    tx[:, 3] = 1.0
+    tx[:, 0] = np.linspace(0.0, 5.0, N + 1)
+    x = np.repeat(tx, 5, axis=0)[: 5 * N + 1].copy()
+    x[:, 1] += 0.3
+    x[1::5, 1] += 7.0  # off-tick samples are ignored
+    log = FlightLog(t=np.arange(x.shape[0]) / 100.0, x=x, u=np.zeros((x.shape[0], 4)),
+                    rate_hz=100.0, source="test")
+    tgt = Target(tx, np.zeros((N, 4)), dt)
+    assert np.isclose(_track_error([SimpleNamespace(log=log)], tgt), 0.3)
