@@ -253,6 +253,16 @@ def _summary_table(metrics: dict):
     from rich.table import Table
 
     t = Table(title=f"experiment {metrics['experiment']}")
+    if metrics["experiment"] == "trajectory-learning":
+        for c in ("maneuver", "RMS pos learned (m)", "RMS pos demos (m)",
+                  "plane dist. with / without prior (m)", "alignment error (samples)"):
+            t.add_column(c)
+        for man, m in metrics["maneuvers"].items():
+            t.add_row(man, _fmt(m.get("rms_pos_learned_m")), _fmt(m.get("rms_pos_demos_m")),
+                      f"{_fmt(m.get('plane_learned_with_prior_m'))} / "
+                      f"{_fmt(m.get('plane_learned_no_prior_m'))}",
+                      _fmt(m.get("alignment_error_samples")))
+        return t
     for c in ("maneuver", "RMS pos learned (m)", "RMS pos hand-coded (m)",
               "RMS pos demos (m)", "|coll| learned", "|coll| hand-coded", "failed L/H"):
         t.add_column(c)
