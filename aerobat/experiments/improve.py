@@ -1,19 +1,26 @@
 """Model improvement (§6.3): fly, add the flight's data to the model, fly again.
 
 Round 0 flies the learned target with the corpus model; the §5.2 weights are kept from
-round 0. Two ways to use a round's flights (``mode``):
+round 0. Ways to use a round's flights (``mode``):
 
 * ``"biases"`` (default): the time-varying model along the trajectory is corrected with
   the flights' own prediction errors. At every control step t of every flight, the
   one-step residual of f_t on the logged estimate, ``x_{t+1} − f_t(x_t, u_t)``, is turned
   back into the acceleration it implies (body linear m/s², angular rad/s²; exact for the
   semi-implicit step), averaged over the round's data flights (flown with seeds of their
-  own, not the reported ones), smoothed (centred moving average
-  of ``smooth_s``) and added, times ``gain``, to β_t. The flights stay near the target, so
-  this is data "from the same vicinity of the target trajectory" (§6.3).
+  own, not the reported ones), smoothed (centred moving average of ``smooth_s``) and
+  added, times ``gain``, to β_t. ``attribution``: ``"time"`` (default) puts step t's
+  residual at β_t (the controller tracks the target at equal time; measured lag on the
+  airshow: 0 steps); ``"place"`` at the target index the flight was at, by banded DTW of
+  the estimated positions (:func:`align_to_target`; ill-posed for in-place maneuvers).
+  ``safeguard`` (default on): the candidate β is first flown by the next data flights and
+  kept only if their tracking error to the target *as the estimate sees it* fell; else
+  the previous β is kept and the gain halved (no ground truth is used).
 * ``"refit"``: the flights' logs join the corpus with weight ``new_weight``
   (:func:`aerobat.model.fit.refit`, same options), the crude model is refitted and the
   target learned again from the same demonstrations with it.
+* ``"refit+biases"``: each round refits and relearns as ``"refit"``, keeps the biases so
+  far, then corrects them as ``"biases"``.
 
 Reported: RMS position error to the intent per round (mean over the seeds).
 """
@@ -198,7 +205,7 @@ class ImprovementResult:
 
 def improve(first: ManeuverResult, model, corpus: list | None = None, *, rounds: int = 2,
             mode: str = "biases", gain: float = 1.0, smooth_s: float = 0.25,
-            attribution: str = "time", max_shift_s: float = 5.0, safeguard: bool = False,
+            attribution: str = "time", max_shift_s: float = 5.0, safeguard: bool = True,
             new_weight: float = 3.0, config: FlightConfig | None = None,
             target_provider: TargetProvider | None = None,
             progress: Callable[[str], None] | None = None) -> ImprovementResult:
