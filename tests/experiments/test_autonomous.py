@@ -1,9 +1,11 @@
 """Autonomous flight on the world: a hover holds; crashes and divergence are reported."""
 
+import dataclasses
+
 import numpy as np
 
 from aerobat.experiments.autonomous import FlightConfig, Target, attitude_errors, fly
-from aerobat.geometry import hover_state, quat_from_euler
+from aerobat.geometry import hover_state
 
 
 def hover_target(model, seconds=3.0, z=-25.0, dt=0.05):
@@ -46,12 +48,17 @@ def test_crash_is_detected_with_time_and_cause(model, weights):
 
 
 def test_divergence_aborts(model, weights):
-    # the target rolls to 90 degrees instantly and stays there: the helicopter falls away
-    dt, N = 0.05, 80
+    # the controller's model has the collective's sign reversed (offset kept so the hover
+    # sticks are the same): every correction in height pushes the wrong way and the
+    # helicopter runs away from its hover target, 40 m up, long before the ground
+    wrong = dataclasses.replace(model, C_4=-model.C_4, D_4=model.D_4 + 2 * model.C_4 *
+                                model.hover_controls()[3])
+    assert np.allclose(wrong.hover_controls(), model.hover_controls())
+    dt, N = 0.05, 120
     x = np.tile(hover_state((0.0, 0.0, -40.0)), (N + 1, 1))
-    x[5:, 3:7] = quat_from_euler(np.pi / 2, 0.0, 0.0)
+    x[1:, 2] = -40.0 + 0.5  # a half-metre step in height to start the run-away
     cfg = FlightConfig(abort_position_m=3.0)
-    r = fly(Target(x, np.tile(model.hover_controls(), (N, 1)), dt), model, weights,
+    r = fly(Target(x, np.tile(model.hover_controls(), (N, 1)), dt), wrong, weights,
             config=cfg, seed=0)
     assert r.status == "aborted" and r.failed and not r.crashed
     ab = [e for e in r.events if e.kind == "abort"]
