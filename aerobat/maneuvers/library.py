@@ -195,7 +195,10 @@ def _loop(p: P.LoopParams, pirouette: bool) -> Plan:
     else:
         tl.until("loop", t2, PATH)
     D = tl.add("lead_out", p.lead_s, CRUISE)
-    ann = [annotate(VerticalPlane(), 0, D, label=name)]
+    # a loop ends at the altitude it started at: entry and exit level flight in a band
+    ann = [annotate(VerticalPlane(), 0, D, label=name),
+           annotate(AltitudeBand(-0.3, 0.3, std=0.3), 0, t1, label="entry altitude"),
+           annotate(AltitudeBand(-0.3, 0.3, std=0.3), t2, D, label="exit altitude")]
     if pirouette:
         ann += [annotate(FixedHeading(), 0, ts), annotate(FixedHeading(), te, D)]
     else:
