@@ -36,7 +36,7 @@ import math
 import numpy as np
 from numba import njit
 
-from aerobat.geometry import state_difference
+from aerobat.geometry import quat_to_rotmat, state_difference
 from aerobat.model.crude_dynamics import (
     _right_jacobian_into,
     crude_jacobians_into,
@@ -348,17 +348,7 @@ def bias_jacobian_into(x, u, p, dt, bias, Bb):
     for i in range(12):
         for j in range(6):
             Bb[i, j] = 0.0
-    q0, q1, q2, q3 = x[3], x[4], x[5], x[6]
-    R = np.empty((3, 3))
-    R[0, 0] = 1.0 - 2.0 * (q2 * q2 + q3 * q3)
-    R[0, 1] = 2.0 * (q1 * q2 - q0 * q3)
-    R[0, 2] = 2.0 * (q1 * q3 + q0 * q2)
-    R[1, 0] = 2.0 * (q1 * q2 + q0 * q3)
-    R[1, 1] = 1.0 - 2.0 * (q1 * q1 + q3 * q3)
-    R[1, 2] = 2.0 * (q2 * q3 - q0 * q1)
-    R[2, 0] = 2.0 * (q1 * q3 - q0 * q2)
-    R[2, 1] = 2.0 * (q2 * q3 + q0 * q1)
-    R[2, 2] = 1.0 - 2.0 * (q1 * q1 + q2 * q2)
+    R = quat_to_rotmat(x[3:7])
     w0 = x[10] + dt * (p[3] * x[10] + p[6] * u[0] + p[11] + bias[3])
     w1 = x[11] + dt * (p[4] * x[11] + p[7] * u[1] + p[12] + bias[4])
     w2 = x[12] + dt * (p[5] * x[12] + p[8] * u[2] + p[13] + bias[5])
