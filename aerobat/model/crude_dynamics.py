@@ -199,25 +199,11 @@ def crude_step_into(x, u, p, dt, bias, out):
 
 @njit(cache=True)
 def _right_jacobian_into(f0, f1, f2, J):
-    """Right Jacobian of SO(3) at rotation vector f: exp(f+δ) ≈ exp(f) exp(J δ)."""
-    th2 = f0 * f0 + f1 * f1 + f2 * f2
-    th = math.sqrt(th2)
-    if th < 1e-5:
-        a = 0.5 - th2 / 24.0
-        b = 1.0 / 6.0 - th2 / 120.0
-    else:
-        a = (1.0 - math.cos(th)) / th2
-        b = (th - math.sin(th)) / (th2 * th)
-    # J = I - a [f]x + b [f]x^2 ; [f]x^2 = f fᵀ - th2 I
-    J[0, 0] = 1.0 + b * (f0 * f0 - th2)
-    J[1, 1] = 1.0 + b * (f1 * f1 - th2)
-    J[2, 2] = 1.0 + b * (f2 * f2 - th2)
-    J[0, 1] = a * f2 + b * f0 * f1
-    J[1, 0] = -a * f2 + b * f0 * f1
-    J[0, 2] = -a * f1 + b * f0 * f2
-    J[2, 0] = a * f1 + b * f0 * f2
-    J[1, 2] = a * f0 + b * f1 * f2
-    J[2, 1] = -a * f0 + b * f1 * f2
+    """Right Jacobian of SO(3) at rotation vector f: exp(f+δ) ≈ exp(f) exp(J δ); J (3, 3)."""
+    t = _right_jacobian_t(f0, f1, f2)
+    for i in range(3):
+        for j in range(3):
+            J[i, j] = t[3 * i + j]
 
 
 @njit(cache=True, inline="always")
@@ -230,7 +216,8 @@ def _rotmat_t(q0, q1, q2, q3):
 
 @njit(cache=True, inline="always")
 def _right_jacobian_t(f0, f1, f2):
-    """:func:`_right_jacobian_into` as a row-major 9-tuple (no allocation)."""
+    """Right Jacobian of SO(3) at f as a row-major 9-tuple (no allocation):
+    ``J = I − a [f]× + b [f]×²``."""
     th2 = f0 * f0 + f1 * f1 + f2 * f2
     th = math.sqrt(th2)
     if th < 1e-5:

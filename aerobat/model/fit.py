@@ -42,7 +42,7 @@ from numba import njit, prange
 
 from aerobat.geometry import GRAVITY
 from aerobat.logs import FlightLog
-from aerobat.model.crude_dynamics import CrudeModelParams
+from aerobat.model.crude_dynamics import CrudeModelParams, _right_jacobian_into
 from aerobat.model.features import (
     EQUATION_UNITS,
     EQUATIONS,
@@ -169,28 +169,6 @@ def model_step_into(x, u, th, dt, bias, out, phi, R):
 
 
 @njit(cache=True)
-def _right_jacobian(f0, f1, f2, J):
-    th2 = f0 * f0 + f1 * f1 + f2 * f2
-    th = math.sqrt(th2)
-    if th < 1e-5:
-        a = 0.5 - th2 / 24.0
-        b = 1.0 / 6.0 - th2 / 120.0
-    else:
-        a = (1.0 - math.cos(th)) / th2
-        b = (th - math.sin(th)) / (th2 * th)
-    # J_r = I - a [f]x + b [f]x^2
-    J[0, 0] = 1.0 + b * (f0 * f0 - th2)
-    J[1, 1] = 1.0 + b * (f1 * f1 - th2)
-    J[2, 2] = 1.0 + b * (f2 * f2 - th2)
-    J[0, 1] = a * f2 + b * f0 * f1
-    J[1, 0] = -a * f2 + b * f0 * f1
-    J[0, 2] = -a * f1 + b * f0 * f2
-    J[2, 0] = a * f1 + b * f0 * f2
-    J[1, 2] = a * f0 + b * f1 * f2
-    J[2, 1] = -a * f0 + b * f1 * f2
-
-
-@njit(cache=True)
 def model_jacobians_into(x, u, th, dt, bias, A, B):
     """Error-state Jacobians of :func:`model_step_into`: ``A`` (12, 12), ``B`` (12, 4).
 
@@ -273,7 +251,7 @@ def model_jacobians_into(x, u, th, dt, bias, A, B):
     w2 = x[12] + dt * acc[5]
     f0, f1, f2 = dt * w0, dt * w1, dt * w2
     Jr = np.empty((3, 3))
-    _right_jacobian(f0, f1, f2, Jr)
+    _right_jacobian_into(f0, f1, f2, Jr)
     th_ = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
     if th_ < 1e-8:
         e0 = 1.0

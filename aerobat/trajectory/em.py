@@ -170,17 +170,11 @@ def demo_scale_update(res, obs: Observations, var, scales, rounds: int = 3):
 @njit(cache=True)
 def _obs_stats(m, P, t, a, b, r, scale, dim, nd):
     """Per component: Σ scale · E[(r − e_a − e_b)²] and the count of observations."""
+    e2 = _obs_e2(m, P, t, a, b, r)
     num = np.zeros(nd)
     cnt = np.zeros(nd)
     for i in range(t.shape[0]):
-        ti, ai, bi = t[i], a[i], b[i]
-        mu = m[ti, ai]
-        v = P[ti, ai, ai]
-        if bi >= 0:
-            mu += m[ti, bi]
-            v += 2.0 * P[ti, ai, bi] + P[ti, bi, bi]
-        e = r[i] - mu
-        num[dim[i]] += scale[i] * (e * e + v)
+        num[dim[i]] += scale[i] * e2[i]
         cnt[dim[i]] += 1.0
     return num, cnt
 
