@@ -127,14 +127,24 @@ def controller_reference(target: Target, lag=None) -> tuple[np.ndarray, np.ndarr
     (N+1, 6). With the crude model (``lag`` None) ``target.x`` and β_t (zeros if None);
     with the rotor-lag model ``lag`` the 19-state augmentation
     (:func:`~aerobat.model.rotor_lag.augment_target`) and its biases plus
-    ``target.lag_correction``."""
-    if lag is None:
-        b = target.biases if target.biases is not None else np.zeros((target.steps + 1,
-                                                                      BIAS_DIM))
-        return target.x, b
-    from aerobat.model.rotor_lag import augment_target
+    ``target.lag_correction``.
 
-    xa, b = augment_target(target.x, target.u, target.biases, lag)
+    A target without β_t (``biases`` None: the hand-coded baseline, one model and no
+    time-varying terms) gets none under the rotor-lag model either: only its rotor
+    states are filled in. ``augment_target`` would make any path feasible in ω by an
+    angular bias computed from the path itself, which for the infeasible hand-coded spin
+    tells the planner that the spin happens at hover sticks (measured: the hand-coded
+    flips 3.48 m with it, 0.28 m without)."""
+    zeros = np.zeros((target.steps + 1, BIAS_DIM))
+    if lag is None:
+        return target.x, (target.biases if target.biases is not None else zeros)
+    from aerobat.model.rotor_lag import augment_target, filter_states
+
+    if target.biases is None:
+        z, v = filter_states(target.x[:, 10:13], target.u[:, :3], lag.alpha)
+        xa, b = np.hstack([target.x, z, v]), zeros
+    else:
+        xa, b = augment_target(target.x, target.u, target.biases, lag)
     return xa, (b if target.lag_correction is None else b + target.lag_correction)
 
 

@@ -141,3 +141,30 @@ def test_target_continues_as_cruise_past_its_end(model, weights):
         assert r.status == "completed"
         err[mode] = float(np.sqrt(np.mean((r.x_true[last, 7] - speed) ** 2)))
     assert err["cruise"] < 0.5 * err["hold"], err
+
+
+def test_target_without_biases_gets_none_under_the_rotor_lag_model(model):
+    """The hand-coded baseline (``biases`` None: one model, no time-varying terms) plans
+    with zero biases under the rotor-lag model, as under the crude one, and its rotor
+    states are the filters along its path; a target with β_t (even zeros) is instead made
+    feasible in ω by ``augment_target``, which for an infeasible spin needs large ones."""
+    from aerobat.experiments.autonomous import controller_reference
+    from aerobat.experiments.targets import hand_coded_target
+    from aerobat.model.rotor_lag import N_LAG, RotorLagModel, augment_target, filter_states
+
+    th = np.zeros((3, N_LAG))
+    th[:, 1:4] = np.diag([-4.0, -3.0, -2.0])
+    th[:, 4:7] = np.diag([20.0, 25.0, 30.0])
+    lag = RotorLagModel(0.03, 0.05, th)
+    hc = hand_coded_target("flips", model)
+    assert hc.biases is None
+    xa, b = controller_reference(hc, lag)
+    assert np.array_equal(b, np.zeros((hc.steps + 1, 6)))
+    assert np.array_equal(b, controller_reference(hc)[1])  # as with the crude model
+    z, v = filter_states(hc.x[:, 10:13], hc.u[:, :3], lag.alpha)
+    assert np.array_equal(xa, np.hstack([hc.x, z, v]))
+    with_b = dataclasses.replace(hc, biases=np.zeros((hc.steps + 1, 6)))
+    xb, bb = controller_reference(with_b, lag)
+    assert np.array_equal(xb, xa)
+    assert np.array_equal(bb, augment_target(hc.x, hc.u, with_b.biases, lag)[1])
+    assert np.abs(bb[:, 4]).max() > 50.0  # the spin's rate step as a free pitch impulse
