@@ -126,21 +126,23 @@ def run_all(out: str | Path, *, quick: bool = False, seed: int = 0, names=ORDER,
         "metrics.json files; every number below is read from them (the \"Runs\" table "
         "says which commit produced each). Definitions of the metrics: docs/experiments.md; "
         "the verdict criteria: `aerobat/experiments/results.py`. Wind 1.1 m/s with 0.3 m/s "
-        f"rms turbulence, the onboard EKF; both arms plan with {cm}, with the target's "
-        f"β_t, {obs}; autonomous errors are to the pilot's intended "
+        f"rms turbulence, the onboard EKF; both arms plan with {cm}, with the learned "
+        f"target's β_t (the hand-coded target has none), {obs}; autonomous errors are to "
+        "the pilot's intended "
         "trajectory at equal time index, the demonstrations' after the pilot's own time "
         "warp. `+dirty` in the code column: files under aerobat/ differed from that commit "
         "when the experiment started (work of others in the shared checkout, uncommitted "
         f"then). The experiments' own time: {own:.0f} s.", ""]
     if controller_model == DEFAULT_CONTROLLER_MODEL:
         header += ["Sensitivity: the flips' and rolls' comparison with the hand-coded baseline "
-                   "depends on the §5.2 stick-change factor, which both arms share; at a lower "
-                   "factor the hand-coded flips are flown and the learned arm's margin shrinks "
-                   "(docs/experiments.md, \"The comparison with the hand-coded baseline depends "
-                   "on the stick-change factor\"; `python benchmarks/du_sensitivity.py`). It "
-                   "depends as much on the disturbance observer both arms share, which helps "
-                   "the learned arm and not the baseline (docs/experiments.md, \"Findings\"; "
-                   "`python benchmarks/disturbance_observer.py`).", ""]
+                   "hardly depends on the §5.2 stick-change factor both arms share (hand-coded "
+                   "flips 0.27-0.28 m at x1, x3, x10; `python benchmarks/du_sensitivity.py`). "
+                   "The disturbance observer both arms share helps both (without it: flips "
+                   "0.58 m learned / 0.43 m hand-coded, rolls 0.43 / 0.68 m; "
+                   "`python benchmarks/disturbance_observer.py`). Before 17b9ce9 the hand-coded "
+                   "arm planned with angular biases computed from its own infeasible target, "
+                   "which made it fail (docs/experiments.md, \"Findings of the latest runs "
+                   "(17b9ce9)\").", ""]
         header += ["The same claims with the paper's crude model as the controller's model "
                    "(`--controller-model crude`): [results-crude.md](results-crude.md).", ""]
     else:
