@@ -87,20 +87,20 @@ def run_demo(out_dir: Path | str, seed: int = 0, quick: bool = False, console=No
     report = out / "report.md"
     atomic_write_text(report, _report("demo", metrics, [f"{MANEUVER}.png"], st, []))
     t = Table(title=f"in-place {MANEUVER}: wind 1.1 m/s + turbulence, onboard EKF")
-    for c in ("", "RMS pos to intent (m)", "RMS from hover point (m)", "mean |collective|",
-              "outcome"):
+    for c in ("", "RMS pos to intent (m)", "RMS from hover point (m)",
+              "RMS att to intent (rad)", "mean |collective|", "outcome"):
         t.add_column(c)
     t.add_row("learned trajectory (this work)", _fmt(m.get("rms_pos_autonomous_m")),
-              _fmt(m.get("rms_hover_dev_autonomous_m")),
+              _fmt(m.get("rms_hover_dev_autonomous_m")), _fmt(m.get("rms_att_autonomous_rad")),
               _fmt(m.get("mean_abs_collective_autonomous"), nd=3),
               _outcome(m.get("crashed"), m.get("maneuver_not_flown_autonomous")))
     t.add_row("hand-coded target (2007)", _fmt(m.get("rms_pos_handcoded_m")),
-              _fmt(m.get("rms_hover_dev_handcoded_m")),
+              _fmt(m.get("rms_hover_dev_handcoded_m")), _fmt(m.get("rms_att_handcoded_rad")),
               _fmt(m.get("mean_abs_collective_handcoded"), nd=3),
               _outcome(m.get("handcoded_crashed"), m.get("maneuver_not_flown_handcoded")))
     t.add_row("expert demonstrations", _fmt(m["rms_pos_demos_m"]),
-              _fmt(m["rms_hover_dev_demos_m"]), _fmt(m["mean_abs_collective_demos"], nd=3),
-              "")
+              _fmt(m["rms_hover_dev_demos_m"]), _fmt(m.get("rms_att_demos_rad") or []),
+              _fmt(m["mean_abs_collective_demos"], nd=3), "")
     con.print(t)
     con.print(f"controller model: {controller_model}, disturbance observer "
               f"{'off' if walk_d == 0 else f'W = {walk_d:g}'}; \"not flown\": RMS attitude error "

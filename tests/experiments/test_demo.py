@@ -18,7 +18,7 @@ def test_demo_quick_runs_the_pipeline(tmp_path, monkeypatch, capsys):
     assert rc == (1 if f["crashed"] else 0)
     for k in ("rms_pos_autonomous_m", "rms_pos_handcoded_m", "rms_pos_demos_m",
               "mean_abs_collective_autonomous", "mean_abs_collective_handcoded",
-              "handcoded_crashed", "crashed"):
+              "handcoded_crashed", "crashed", "rms_att_autonomous_rad", "rms_att_handcoded_rad"):
         assert k in f
     assert len(f["rms_pos_demos_m"]) == 2
     assert 0 < f["mean_abs_collective_autonomous"] <= 1
