@@ -61,8 +61,8 @@ class Target:
     [t, t+dt)), ``biases`` (N+1, 6) β_t of the time-varying model (None: zeros, the plain
     crude model), ``name`` and ``kind`` ("learned", "hand-coded", "intended", ...).
     ``lag_correction`` (N+1, 6) or None: added to the rotor-lag model's biases after the
-    target is augmented for it (:func:`~aerobat.model.rotor_lag.augment_target`, which
-    recomputes β_ang from the target's own path); model improvement under the rotor-lag
+    target is augmented for it (:func:`controller_reference`: for a target with β_t,
+    β_ang recomputed from its own path); model improvement under the rotor-lag
     model writes its corrections here. Ignored when flying with the crude model.
     """
 
