@@ -1,0 +1,80 @@
+"""How far the learned target is from the pilot's intent, under trajectory-learning variants.
+
+Run: ``python benchmarks/target_accuracy.py [flips rolls loop tictoc] [--demo-seeds 0 1]``
+(about 1 min per maneuver and seed).
+
+For each maneuver and demonstration seed: the 5 demonstrations of ``run_maneuver``, then
+trajectory learning (§4) with the default options and with each variant below; printed:
+the learned target's RMS position (m) and attitude (rad) distance to the intent at equal
+time index (the target's own error, before any flight). Variants: ``no drift`` (no
+per-demonstration drift terms), ``walk 0.03`` (drift random walk 0.03 m/√s instead of
+0.1), ``mean0 0.1`` (the drifts of the demonstrations average to zero within 0.1 m),
+``drift_std 0.1`` (drift start std 0.1 m instead of 0.5), ``in-place std 0.5`` / ``0.3``
+(the maneuver phase's in-place prior, 1 m by default, tightened; the hover phases keep
+theirs). The intent is what the learning side never sees: this is an evaluation, and a
+setting picked from it would be picked on the test data. Last, a JSON object
+``{maneuver: {seed: {variant: {pos_m, att_rad}}}}``. Quoted in docs/experiments.md
+("Findings of the latest runs (17b9ce9)").
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import warnings
+
+from aerobat.experiments.maneuver import _rms_att_to, _rms_to, run_maneuver
+from aerobat.experiments.models import crude_model
+from aerobat.experiments.targets import _priors_for, learn, learned_target
+from aerobat.maneuvers.priors import InPlace
+from aerobat.trajectory.model import LearnOptions
+
+OPTIONS = {"default": LearnOptions(), "no drift": LearnOptions(drift=False),
+           "walk 0.03": LearnOptions(drift_walk_mps=0.03),
+           "mean0 0.1": LearnOptions(drift_mean_std_m=0.1),
+           "drift_std 0.1": LearnOptions(drift_std_m=0.1)}
+PRIOR_STDS = (0.5, 0.3)
+
+
+def _tightened(priors, std: float):
+    """The annotations with the maneuver phase's in-place prior (std 1 m) at ``std``."""
+    out = []
+    for a in priors:
+        if isinstance(a.prior, InPlace) and a.std == 1.0:
+            a = dataclasses.replace(a, std=std, prior=dataclasses.replace(a.prior, std=std))
+        out.append(a)
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("maneuvers", nargs="*", default=["flips", "rolls", "loop", "tictoc"])
+    ap.add_argument("--demo-seeds", type=int, nargs="+", default=[0, 1])
+    args = ap.parse_args(argv)
+    warnings.filterwarnings("ignore", message=".*excluded as an outlier.*")
+    model = crude_model()
+    out: dict = {}
+    for man in args.maneuvers:
+        for ds in args.demo_seeds:
+            r = run_maneuver(man, model, n_demos=5, seeds=(), demo_seed=ds, tuning_trials=0,
+                             handcoded=False, learned=False)
+            demos, ref = list(r.demos), r.reference.x
+            runs = {k: dict(options=o) for k, o in OPTIONS.items()}
+            base = _priors_for(man, demos)
+            for s in PRIOR_STDS:
+                runs[f"in-place std {s:g}"] = dict(priors=_tightened(base, s))
+            cell = {}
+            for k, kw in runs.items():
+                tgt, _ = learned_target(learn(demos, model, man, **kw), name=man)
+                cell[k] = {"pos_m": _rms_to(tgt.x, ref), "att_rad": _rms_att_to(tgt.x, ref)}
+            out.setdefault(man, {})[str(ds)] = cell
+            print(f"{man} (demo seed {ds}): " + " | ".join(
+                f"{k} {v['pos_m']:.2f} m / {v['att_rad']:.2f} rad" for k, v in cell.items()),
+                flush=True)
+    print(json.dumps(out))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
