@@ -142,13 +142,14 @@ def main(argv=None) -> int:
     own = _self_plant(tgt, arm, lag, cfg)
     print(f"on its own model as the plant: att to target {own:.3f} rad", flush=True)
     pred = _prediction_errors(arm.flights[0], tgt, arm, lag)
-    big = {"corpus": float(np.mean(np.abs(np.concatenate([lg.u[:, 3] for lg in corpus])) > 0.8)),
-           "demonstrations": float(np.mean(np.abs(np.concatenate([lg.u[:, 3] for lg in r.demos]))
-                                           > 0.8))}
-    print(f"one-step angular error (rad/s², roll/pitch/yaw): signal "
-          f"{np.round(pred['signal_radps2'], 1)}, without β {np.round(pred['without_beta_radps2'], 1)}, "
-          f"with β {np.round(pred['with_beta_radps2'], 1)}; |u4| > 0.8: corpus {big['corpus']:.3f}, "
-          f"demonstrations {big['demonstrations']:.3f}", flush=True)
+    def above(logs) -> float:
+        return float(np.mean(np.abs(np.concatenate([lg.u[:, 3] for lg in logs])) > 0.8))
+    big = {"corpus": above(corpus), "demonstrations": above(r.demos)}
+    p1 = {k: np.round(v, 1) for k, v in pred.items()}
+    print(f"one-step angular error (rad/s², roll/pitch/yaw): signal {p1['signal_radps2']}, "
+          f"without β {p1['without_beta_radps2']}, with β {p1['with_beta_radps2']}; "
+          f"|u4| > 0.8: corpus {big['corpus']:.3f}, demonstrations "
+          f"{big['demonstrations']:.3f}", flush=True)
     out = {"variants": variants, "own_model_att_to_target_rad": own, "prediction": pred,
            "collective_above_0.8": big}
     if args.library:
@@ -159,16 +160,18 @@ def main(argv=None) -> int:
             d = run_maneuver(man, model, n_demos=5, seeds=(), demo_seed=0, tuning_trials=0,
                              handcoded=False, learned=False).demos
             row = {}
-            for label, lg in (("corpus", lag), ("corpus+demos", fit_rotor_lag(list(corpus) + list(d)))):
+            refit = fit_rotor_lag(list(corpus) + list(d))
+            for label, lg in (("corpus", lag), ("corpus+demos", refit)):
                 m = run_maneuver(man, model, n_demos=5, seeds=range(5), demo_seed=0,
                                  tuning_trials=10, config=cfg, lag=lg, handcoded=False).metrics()
                 row[label] = {"pos_m": m["rms_pos_autonomous_m"],
                               "att_to_target_rad": m["rms_att_to_target_autonomous_rad"],
                               "not_flown": m["maneuver_not_flown_autonomous"]}
             lib[man] = row
-            print(f"{man:22s} " + " | ".join(f"{k}: {v['pos_m']:.2f} m, {v['att_to_target_rad']:.2f} rad"
-                                            f"{' (not flown)' if v['not_flown'] else ''}"
-                                            for k, v in row.items()), flush=True)
+            print(f"{man:22s} " + " | ".join(
+                f"{k}: {v['pos_m']:.2f} m, {v['att_to_target_rad']:.2f} rad"
+                f"{' (not flown)' if v['not_flown'] else ''}" for k, v in row.items()),
+                flush=True)
         out["library"] = lib
         out["library_mean_pos_m"] = {k: float(np.mean([v[k]["pos_m"] for v in lib.values()]))
                                      for k in ("corpus", "corpus+demos")}
