@@ -12,7 +12,8 @@ demonstrations, about 10 min more).
 2. The same controller flying the target on its own model as the plant (no noise).
 3. Along the flown tic-toc (seed 0), the rotor-lag model's one-step error in the angular
    acceleration (rad/s², per axis) without and with the target's β_t; the fraction of
-   samples with |u_4| > 0.8 in the corpus and in the demonstrations.
+   samples with |u_4| > 0.8 in the corpus and in the demonstrations; the error without β
+   of the model refitted on corpus + the tic-toc's demonstrations.
 4. (``--library``) every vs-expert maneuver flown with the corpus model and with the model
    refitted on corpus + that maneuver's demonstrations (§3: "collect data from the flight
    regimes specific to this maneuver").
@@ -104,8 +105,14 @@ def _prediction_errors(flight, tgt, arm, lag) -> dict:
 
     def rms(v):
         return [float(c) for c in np.sqrt(np.mean(np.square(v), axis=0))]
+    e0 = np.array(e0)
+    u4 = U[:n, 3]
+
+    def corr(x):
+        return [float(np.corrcoef(x, e0[:, i])[0, 1]) for i in range(3)]
     return {"signal_radps2": rms(acc), "without_beta_radps2": rms(e0),
-            "with_beta_radps2": rms(eb)}
+            "with_beta_radps2": rms(eb), "corr_with_u4": corr(u4),
+            "corr_with_u4_squared": corr(u4 * u4)}
 
 
 def main(argv=None) -> int:
@@ -142,14 +149,20 @@ def main(argv=None) -> int:
     own = _self_plant(tgt, arm, lag, cfg)
     print(f"on its own model as the plant: att to target {own:.3f} rad", flush=True)
     pred = _prediction_errors(arm.flights[0], tgt, arm, lag)
+    refit = fit_rotor_lag(list(corpus) + list(r.demos))  # §3: + this maneuver's data
+    pred["without_beta_refit_radps2"] = _prediction_errors(
+        arm.flights[0], tgt, arm, refit)["without_beta_radps2"]
     def above(logs) -> float:
         return float(np.mean(np.abs(np.concatenate([lg.u[:, 3] for lg in logs])) > 0.8))
     big = {"corpus": above(corpus), "demonstrations": above(r.demos)}
     p1 = {k: np.round(v, 1) for k, v in pred.items()}
     print(f"one-step angular error (rad/s², roll/pitch/yaw): signal {p1['signal_radps2']}, "
-          f"without β {p1['without_beta_radps2']}, with β {p1['with_beta_radps2']}; "
+          f"without β {p1['without_beta_radps2']}, with β {p1['with_beta_radps2']}, "
+          f"without β refitted with the demonstrations {p1['without_beta_refit_radps2']}; "
           f"|u4| > 0.8: corpus {big['corpus']:.3f}, demonstrations "
-          f"{big['demonstrations']:.3f}", flush=True)
+          f"{big['demonstrations']:.3f}; correlation of the error (without β) with u4 "
+          f"{np.round(pred['corr_with_u4'], 2)}, with u4² "
+          f"{np.round(pred['corr_with_u4_squared'], 2)}", flush=True)
     out = {"variants": variants, "own_model_att_to_target_rad": own, "prediction": pred,
            "collective_above_0.8": big}
     if args.library:
