@@ -36,6 +36,7 @@ from aerobat.maneuvers.priors import (
     FixedHeading,
     InPlace,
     Inverted,
+    Still,
     Upright,
     VerticalPlane,
     annotate,
@@ -109,6 +110,7 @@ def _hover(p: P.HoverParams) -> Plan:
     return Plan("hover", D, chain(("z", Constant(0.0))), hold_still(),
                 (Phase("hover", 0.0, D, HOVER),),
                 (annotate(InPlace(std=0.3), 0, D, label="hover"),
+                 annotate(Still(), 0, D, label="hover"),
                  annotate(FixedHeading(std=0.05), 0, D, label="hover"),
                  annotate(Upright(std=0.05), 0, D, label="hover")))
 
@@ -123,6 +125,8 @@ def _inverted_hover(p: P.InvertedHoverParams) -> Plan:
     D = tl.add("hover", p.hover_s, HOVER)
     roll = SumProfile((_ramp_turn(t1, PI, p.half_roll_s), _ramp_turn(t3, PI, p.half_roll_s)))
     ann = (annotate(InPlace(std=0.5), 0, D, label="in place"),
+           annotate(Still(), 0, t1, label="hover"), annotate(Still(), t2, t3, label="inverted"),
+           annotate(Still(), t4, D, label="hover"),
            annotate(FixedHeading(), 0, D),
            annotate(Upright(), 0, t1), annotate(Inverted(std=0.05), t2, t3, label="inverted"),
            annotate(Upright(), t4, D))
@@ -136,8 +140,10 @@ def _in_place_spins(name, axis, p) -> Plan:
     t2 = tl.add(name, prof.end_time - t1, AEROBATIC)
     D = tl.add("hover", p.hover_s, HOVER)
     ann = (annotate(InPlace(std=0.3), 0, t1, label="hover"),
+           annotate(Still(), 0, t1, label="hover"),
            annotate(InPlace(std=1.0), t1, t2, label=name),
            annotate(InPlace(std=0.3), t2, D, label="hover"),
+           annotate(Still(), t2, D, label="hover"),
            annotate(FixedHeading(), 0, D))
     return Plan(name, D, chain((axis, prof)), hold_still(), tuple(tl.phases), ann)
 
@@ -164,8 +170,10 @@ def _tictoc(p: P.TicTocParams) -> Plan:
                         _ramp_turn(t3, -PI / 2, p.pitch_up_s),
                         Oscillation(p.amplitude, p.frequency, t2, t3, p.envelope_s)))
     ann = (annotate(InPlace(std=0.3), 0, t1, label="hover"),
+           annotate(Still(), 0, t1, label="hover"),
            annotate(InPlace(std=1.0), t1, t4, label="tictoc"),
            annotate(InPlace(std=0.3), t4, D, label="hover"),
+           annotate(Still(), t4, D, label="hover"),
            annotate(VerticalPlane(), 0, D), annotate(FixedHeading(), 0, D))
     return Plan("tictoc", D, chain(("y", pitch)), hold_still(), tuple(tl.phases), ann)
 
@@ -347,7 +355,9 @@ def _funnel(name: str, p: P.FunnelParams, kind: str) -> Plan:
     ann = (annotate(Circle(center=center, radius=r), 0, D, label=name),
            annotate(AltitudeBand(-0.5, 0.5, std=0.5), 0, D, label=name),
            annotate(InPlace(std=0.3), 0, t1, label="hover"),
-           annotate(InPlace(std=0.3), t4, D, label="hover"))
+           annotate(Still(), 0, t1, label="hover"),
+           annotate(InPlace(std=0.3), t4, D, label="hover"),
+           annotate(Still(), t4, D, label="hover"))
     return Plan(name, D, att, vel, tuple(tl.phases), ann)
 
 

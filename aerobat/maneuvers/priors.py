@@ -3,14 +3,15 @@
 A :class:`Prior` is a function ``ρ(x)`` of the 13-state whose intended value
 is zero, observed with noise of standard deviation ``std`` (the confidence in
 the advice): "flip in place" (:class:`InPlace`), "loop in a vertical plane"
-(:class:`VerticalPlane`), ... The trajectory learner adds ``0 = ρ(z_t) + noise``
+(:class:`VerticalPlane`), "hover" (:class:`InPlace` and :class:`Still`), ... The
+trajectory learner adds ``0 = ρ(z_t) + noise``
 as extra observations of the hidden trajectory at the time steps inside the
 prior's window (:class:`Annotation`).
 
 Every prior gives, for time-first states ``x`` (T, 13) (NED m, quaternion
 body->world, m/s, rad/s):
 
-* ``residual(x) -> (T, dim)`` in the prior's unit (m or dimensionless);
+* ``residual(x) -> (T, dim)`` in the prior's unit (m, m/s or dimensionless);
 * ``jacobian(x) -> (T, dim, 12)``: the derivative with respect to the error
   state ``[δp, δθ, δv, δω]`` of :mod:`aerobat.geometry` (``q = q_x ⊗ exp(δθ)``);
 * ``transformed(yaw, offset)``: the same prior for a maneuver flown after a
@@ -120,6 +121,36 @@ class InPlace(Prior):
 
     def describe(self) -> str:
         return "in place" if self.dim == 3 else f"in place along {self.dim} axes"
+
+
+@dataclasses.dataclass(frozen=True)
+class Still(Prior):
+    """The velocity stays zero (a hover: the helicopter holds still, not only near a
+    point). Residual ``v`` (3,) m/s, world NED. Default std 0.2 m/s.
+
+    Why it exists: with :class:`InPlace` alone, a hover phase only bounds the position,
+    and the smoother may spend that freedom on a slow drift (measured: the learned flips
+    climbed at 0.1 m/s through the first hover, to meet the last one's position).
+    """
+
+    std: float = 0.2
+
+    dim = 3
+
+    def residual(self, x):
+        return _states(x)[:, 7:10].copy()
+
+    def jacobian(self, x):
+        x = _states(x)
+        J = np.zeros((x.shape[0], 3, 12))
+        J[:, :, 6:9] = np.eye(3)
+        return J
+
+    def transformed(self, yaw, offset):
+        return self
+
+    def describe(self) -> str:
+        return "still"
 
 
 @dataclasses.dataclass(frozen=True)

@@ -29,6 +29,7 @@ PRIORS = [
     M.Inverted(),
     M.Upright(),
     M.Circle(center=(2.0, 3.0, -25.0), radius=6.0),
+    M.Still(),
 ]
 
 
@@ -66,10 +67,21 @@ def test_transformed_prior_is_frame_invariant(prior):
     xt[:, 7:10] = x[:, 7:10] @ Rz.T
     pt = prior.transformed(yaw, off)
     r, rt = prior.residual(x), pt.residual(xt)
-    if isinstance(prior, M.BodyAxis):  # a world vector: rotates with the frame
+    if isinstance(prior, M.BodyAxis | M.Still):  # a world vector: rotates with the frame
         np.testing.assert_allclose(rt, r @ Rz.T, atol=1e-12)
     else:
         np.testing.assert_allclose(rt, r, atol=1e-12)
+
+
+def test_still_residual_is_the_world_velocity():
+    x = np.zeros((2, 13))
+    x[:, 3] = 1.0
+    x[:, 7:10] = [[0.1, -0.2, 0.3], [0.0, 0.0, 0.0]]
+    np.testing.assert_array_equal(M.Still().residual(x), x[:, 7:10])
+    assert M.Still().std == 0.2 and M.Still().describe() == "still"
+    flips = M.get("flips").sketch(rate_hz=20.0)
+    still = [a for a in flips.annotations if isinstance(a.prior, M.Still)]
+    assert [a.label for a in still] == ["hover", "hover"]  # the hovers before and after
 
 
 def test_in_place_residual_closed_form():
