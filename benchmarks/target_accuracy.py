@@ -1,6 +1,6 @@
 """How far the learned target is from the pilot's intent, under trajectory-learning variants.
 
-Run: ``python benchmarks/target_accuracy.py [flips rolls loop tictoc] [--demo-seeds 0 1]``
+Run: ``python benchmarks/target_accuracy.py [flips rolls tictoc hover loop] [--demo-seeds 0 1]``
 (about 1 min per maneuver and seed).
 
 For each maneuver and demonstration seed: the 5 demonstrations of ``run_maneuver``, then
@@ -9,7 +9,9 @@ the learned target's RMS position (m) and attitude (rad) distance to the intent 
 time index (the target's own error, before any flight). Variants: ``no drift`` (no
 per-demonstration drift terms), ``walk 0.03`` (drift random walk 0.03 m/√s instead of
 0.1), ``mean0 0.1`` (the drifts of the demonstrations average to zero within 0.1 m),
-``drift_std 0.1`` (drift start std 0.1 m instead of 0.5), ``in-place std 0.5`` / ``0.3``
+``drift_std 0.1`` (drift start std 0.1 m instead of 0.5), ``no still`` (the hover phases
+without their :class:`~aerobat.maneuvers.priors.Still` prior, as before 189d820),
+``in-place std 0.5`` / ``0.3``
 (the maneuver phase's in-place prior, 1 m by default, tightened; the hover phases keep
 theirs). The intent is what the learning side never sees: this is an evaluation, and a
 setting picked from it would be picked on the test data. Last, a JSON object
@@ -27,7 +29,7 @@ import warnings
 from aerobat.experiments.maneuver import _rms_att_to, _rms_to, run_maneuver
 from aerobat.experiments.models import crude_model
 from aerobat.experiments.targets import _priors_for, learn, learned_target
-from aerobat.maneuvers.priors import InPlace
+from aerobat.maneuvers.priors import InPlace, Still
 from aerobat.trajectory.model import LearnOptions
 
 OPTIONS = {"default": LearnOptions(), "no drift": LearnOptions(drift=False),
@@ -49,7 +51,7 @@ def _tightened(priors, std: float):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("maneuvers", nargs="*", default=["flips", "rolls", "loop", "tictoc"])
+    ap.add_argument("maneuvers", nargs="*", default=["flips", "rolls", "tictoc", "hover", "loop"])
     ap.add_argument("--demo-seeds", type=int, nargs="+", default=[0, 1])
     args = ap.parse_args(argv)
     warnings.filterwarnings("ignore", message=".*excluded as an outlier.*")
@@ -62,6 +64,7 @@ def main(argv=None) -> int:
             demos, ref = list(r.demos), r.reference.x
             runs = {k: dict(options=o) for k, o in OPTIONS.items()}
             base = _priors_for(man, demos)
+            runs["no still"] = dict(priors=[a for a in base if not isinstance(a.prior, Still)])
             for s in PRIOR_STDS:
                 runs[f"in-place std {s:g}"] = dict(priors=_tightened(base, s))
             cell = {}
