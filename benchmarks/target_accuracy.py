@@ -10,13 +10,15 @@ time index (the target's own error, before any flight). Variants: ``no drift`` (
 per-demonstration drift terms), ``walk 0.03`` (drift random walk 0.03 m/√s instead of
 0.1), ``mean0 0.1`` (the drifts of the demonstrations average to zero within 0.1 m),
 ``drift_std 0.1`` (drift start std 0.1 m instead of 0.5), ``no still`` (the hover phases
-without their :class:`~aerobat.maneuvers.priors.Still` prior, as before 189d820),
+without their :class:`~aerobat.maneuvers.priors.Still` prior, as before 189d820; ``no
+still, no last hover``: also without the in-place prior of the hover after the maneuver),
 ``in-place std 0.5`` / ``0.3``
 (the maneuver phase's in-place prior, 1 m by default, tightened; the hover phases keep
 theirs). The intent is what the learning side never sees: this is an evaluation, and a
 setting picked from it would be picked on the test data. Last, a JSON object
-``{maneuver: {seed: {variant: {pos_m, att_rad}}}}``. Quoted in docs/experiments.md
-("Findings of the latest runs (17b9ce9)").
+``{maneuver: {seed: {variant: {pos_m, att_rad, end_down_offset_m}}}}`` (the last: the
+target's mean vertical offset from the intent over its last 0.5 s, m, + = below).
+Quoted in docs/experiments.md ("Findings of the latest runs", 17b9ce9 and 189d820).
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ import argparse
 import dataclasses
 import json
 import warnings
+
+import numpy as np
 
 from aerobat.experiments.maneuver import _rms_att_to, _rms_to, run_maneuver
 from aerobat.experiments.models import crude_model
@@ -64,13 +68,21 @@ def main(argv=None) -> int:
             demos, ref = list(r.demos), r.reference.x
             runs = {k: dict(options=o) for k, o in OPTIONS.items()}
             base = _priors_for(man, demos)
-            runs["no still"] = dict(priors=[a for a in base if not isinstance(a.prior, Still)])
+            nostill = [a for a in base if not isinstance(a.prior, Still)]
+            runs["no still"] = dict(priors=nostill)
+            last = max((a.t_start for a in nostill if a.label == "hover"), default=None)
+            if last is not None and last > 0:  # the hover after the maneuver, if any
+                runs["no still, no last hover"] = dict(priors=[
+                    a for a in nostill if not (a.label == "hover" and a.t_start == last)])
             for s in PRIOR_STDS:
                 runs[f"in-place std {s:g}"] = dict(priors=_tightened(base, s))
             cell = {}
             for k, kw in runs.items():
                 tgt, _ = learned_target(learn(demos, model, man, **kw), name=man)
-                cell[k] = {"pos_m": _rms_to(tgt.x, ref), "att_rad": _rms_att_to(tgt.x, ref)}
+                n = min(tgt.x.shape[0], ref.shape[0])
+                cell[k] = {"pos_m": _rms_to(tgt.x, ref), "att_rad": _rms_att_to(tgt.x, ref),
+                           "end_down_offset_m": float(np.mean(tgt.x[n - 10:n, 2]
+                                                              - ref[n - 10:n, 2]))}
             out.setdefault(man, {})[str(ds)] = cell
             print(f"{man} (demo seed {ds}): " + " | ".join(
                 f"{k} {v['pos_m']:.2f} m / {v['att_rad']:.2f} rad" for k, v in cell.items()),
