@@ -11,7 +11,8 @@ per-demonstration drift terms), ``walk 0.03`` (drift random walk 0.03 m/√s ins
 0.1), ``mean0 0.1`` (the drifts of the demonstrations average to zero within 0.1 m),
 ``drift_std 0.1`` (drift start std 0.1 m instead of 0.5), ``no still`` (the hover phases
 without their :class:`~aerobat.maneuvers.priors.Still` prior, as before 189d820; ``no
-still, no last hover``: also without the in-place prior of the hover after the maneuver),
+still, no last hover``: also without the in-place prior of the hover after the maneuver;
+``still 0.1`` / ``0.3``: the hovers' ``Still`` at that std, m/s, instead of 0.2),
 ``in-place std 0.5`` / ``0.3``
 (the maneuver phase's in-place prior, 1 m by default, tightened; the hover phases keep
 theirs). The intent is what the learning side never sees: this is an evaluation, and a
@@ -41,6 +42,7 @@ OPTIONS = {"default": LearnOptions(), "no drift": LearnOptions(drift=False),
            "mean0 0.1": LearnOptions(drift_mean_std_m=0.1),
            "drift_std 0.1": LearnOptions(drift_std_m=0.1)}
 PRIOR_STDS = (0.5, 0.3)
+STILL_STDS = (0.1, 0.3)
 
 
 def _tightened(priors, std: float):
@@ -74,6 +76,10 @@ def main(argv=None) -> int:
             if last is not None and last > 0:  # the hover after the maneuver, if any
                 runs["no still, no last hover"] = dict(priors=[
                     a for a in nostill if not (a.label == "hover" and a.t_start == last)])
+            for sv in STILL_STDS:
+                runs[f"still {sv:g}"] = dict(priors=[
+                    dataclasses.replace(a, std=sv, prior=Still(std=sv))
+                    if isinstance(a.prior, Still) else a for a in base])
             for s in PRIOR_STDS:
                 runs[f"in-place std {s:g}"] = dict(priors=_tightened(base, s))
             cell = {}
