@@ -31,7 +31,7 @@ import warnings
 
 import numpy as np
 
-from aerobat.control import RecedingHorizonController, TrackingCost, lagged_helicopter
+from aerobat.control import RecedingHorizonController
 from aerobat.control.cost import HELI_FEATURES
 from aerobat.control.reward import RewardWeights
 from aerobat.experiments.autonomous import (
@@ -40,6 +40,7 @@ from aerobat.experiments.autonomous import (
     controller_reference,
     extend_past_end,
     fly,
+    planning_problem,
 )
 from aerobat.experiments.maneuver import _rms_att_to, _rms_to, run_maneuver
 from aerobat.experiments.models import corpus_logs, crude_model
@@ -65,10 +66,7 @@ def _self_plant(tgt, arm, lag, cfg) -> float:
     """RMS attitude error (rad) of the controller flying ``tgt`` on its own model."""
     plan = extend_past_end(tgt, int(round(cfg.horizon_s * cfg.rate_hz)))
     xr, b = controller_reference(plan, lag)
-    dyn = lagged_helicopter(arm.model, lag, dt=tgt.dt, biases=b)
-    ws = np.concatenate([arm.weights.state, np.zeros(6)])
-    cost = TrackingCost.constant(xr, plan.u, ws, arm.weights.input, arm.weights.rate,
-                                 u_prev=tgt.u[0], w_terminal=arm.weights.terminal_factor * ws)
+    dyn, cost = planning_problem(plan, arm.model, arm.weights, lag)
     ctrl = RecedingHorizonController(dyn, cost, cfg.receding(), u_lower=-np.ones(4),
                                      u_upper=np.ones(4))
     ctrl.reset()

@@ -46,7 +46,7 @@ from aerobat.sim.wind import WindConfig
 from aerobat.sim.world import World, WorldConfig
 
 __all__ = ["FLIGHT_WIND", "FlightConfig", "FlightResult", "Target", "attitude_errors",
-           "controller_reference", "extend_past_end", "fly"]
+           "controller_reference", "extend_past_end", "fly", "planning_problem"]
 
 FLIGHT_WIND = WindConfig(steady_mps=(1.0, 0.5, 0.0), turbulence=0.3, altitude_m=25.0)
 """Default weather of autonomous flights: the demonstrations' (1.1 m/s breeze, 0.3 m/s
@@ -138,14 +138,32 @@ def controller_reference(target: Target, lag=None) -> tuple[np.ndarray, np.ndarr
     zeros = np.zeros((target.steps + 1, BIAS_DIM))
     if lag is None:
         return target.x, (target.biases if target.biases is not None else zeros)
-    from aerobat.model.rotor_lag import augment_target, filter_states
+    from aerobat.model.rotor_lag import augment_states, augment_target
 
     if target.biases is None:
-        z, v = filter_states(target.x[:, 10:13], target.u[:, :3], lag.alpha)
-        xa, b = np.hstack([target.x, z, v]), zeros
+        xa, b = augment_states(target.x, target.u, lag), zeros
     else:
         xa, b = augment_target(target.x, target.u, target.biases, lag)
     return xa, (b if target.lag_correction is None else b + target.lag_correction)
+
+
+def planning_problem(plan: Target, model: CrudeModelParams, weights: RewardWeights,
+                     lag=None, u_prev: np.ndarray | None = None):
+    """(dynamics, tracking cost) the controller plans ``plan`` with: the crude model with
+    β_t, or with ``lag`` the rotor-lag model on :func:`controller_reference`'s 19-state
+    reference (its filters not penalised); ``u_prev`` (4,) the Δu reference of the first
+    step (default ``plan.u[0]``)."""
+    up = plan.u[0] if u_prev is None else u_prev
+    xr, biases = controller_reference(plan, lag)
+    if lag is None:
+        return (crude_helicopter(model, dt=plan.dt, biases=biases),
+                tracking_cost(xr, plan.u, weights, u_prev=up))
+    from aerobat.control import TrackingCost, lagged_helicopter
+
+    ws = np.concatenate([weights.state, np.zeros(6)])  # the filters are not penalised
+    return (lagged_helicopter(model, lag, dt=plan.dt, biases=biases),
+            TrackingCost.constant(xr, plan.u, ws, weights.input, weights.rate, u_prev=up,
+                                  w_terminal=weights.terminal_factor * ws))
 
 
 def extend_past_end(target: Target, steps: int) -> Target:
@@ -346,18 +364,8 @@ def fly(target: Target, model: CrudeModelParams, weights: RewardWeights, *,
     # what the planner tracks: the target, continued past its end (FlightConfig.past_end)
     plan = (extend_past_end(target, n_tail + int(round(cfg.horizon_s * cfg.rate_hz)))
             if cfg.past_end == "cruise" else target)
-    xr, biases = controller_reference(plan, lag)
-    if lag is None:
-        dyn = crude_helicopter(model, dt=target.dt, biases=biases)
-        cost = tracking_cost(xr, plan.u, weights, u_prev=target.u[0])
-    else:
-        from aerobat.control import TrackingCost, lagged_helicopter
-
-        dyn = lagged_helicopter(model, lag, dt=target.dt, biases=biases)
-        ws = np.concatenate([weights.state, np.zeros(6)])  # the filters are not penalised
-        cost = TrackingCost.constant(xr, plan.u, ws, weights.input, weights.rate,
-                                     u_prev=target.u[0],
-                                     w_terminal=weights.terminal_factor * ws)
+    dyn, cost = planning_problem(plan, model, weights, lag, u_prev=target.u[0])
+    if lag is not None:
         zf = vf = None
     rh = cfg.receding()
     if not cfg.replan:  # the earlier controller: one solve over the whole target (+ tail)

@@ -104,13 +104,18 @@ def _time_at(profile, value: float, t0: float, t1: float) -> float:
 # hover family
 
 
+def _holding(t0: float, t1: float) -> tuple:
+    """A hover phase's priors on [t0, t1] s: in place (0.3 m) and still (0.2 m/s)."""
+    return (annotate(InPlace(std=0.3), t0, t1, label="hover"),
+            annotate(Still(), t0, t1, label="hover"))
+
+
 @functools.lru_cache(maxsize=64)
 def _hover(p: P.HoverParams) -> Plan:
     D = p.duration
     return Plan("hover", D, chain(("z", Constant(0.0))), hold_still(),
                 (Phase("hover", 0.0, D, HOVER),),
-                (annotate(InPlace(std=0.3), 0, D, label="hover"),
-                 annotate(Still(), 0, D, label="hover"),
+                (*_holding(0, D),
                  annotate(FixedHeading(std=0.05), 0, D, label="hover"),
                  annotate(Upright(std=0.05), 0, D, label="hover")))
 
@@ -139,12 +144,8 @@ def _in_place_spins(name, axis, p) -> Plan:
     prof = _spin(t1, p.direction * TWO_PI * p.repetitions, p.rate, p.spin_up_s)
     t2 = tl.add(name, prof.end_time - t1, AEROBATIC)
     D = tl.add("hover", p.hover_s, HOVER)
-    ann = (annotate(InPlace(std=0.3), 0, t1, label="hover"),
-           annotate(Still(), 0, t1, label="hover"),
-           annotate(InPlace(std=1.0), t1, t2, label=name),
-           annotate(InPlace(std=0.3), t2, D, label="hover"),
-           annotate(Still(), t2, D, label="hover"),
-           annotate(FixedHeading(), 0, D))
+    ann = (*_holding(0, t1), annotate(InPlace(std=1.0), t1, t2, label=name),
+           *_holding(t2, D), annotate(FixedHeading(), 0, D))
     return Plan(name, D, chain((axis, prof)), hold_still(), tuple(tl.phases), ann)
 
 
@@ -169,11 +170,8 @@ def _tictoc(p: P.TicTocParams) -> Plan:
     pitch = SumProfile((_ramp_turn(t1, PI / 2, p.pitch_up_s),
                         _ramp_turn(t3, -PI / 2, p.pitch_up_s),
                         Oscillation(p.amplitude, p.frequency, t2, t3, p.envelope_s)))
-    ann = (annotate(InPlace(std=0.3), 0, t1, label="hover"),
-           annotate(Still(), 0, t1, label="hover"),
-           annotate(InPlace(std=1.0), t1, t4, label="tictoc"),
-           annotate(InPlace(std=0.3), t4, D, label="hover"),
-           annotate(Still(), t4, D, label="hover"),
+    ann = (*_holding(0, t1), annotate(InPlace(std=1.0), t1, t4, label="tictoc"),
+           *_holding(t4, D),
            annotate(VerticalPlane(), 0, D), annotate(FixedHeading(), 0, D))
     return Plan("tictoc", D, chain(("y", pitch)), hold_still(), tuple(tl.phases), ann)
 
@@ -354,10 +352,7 @@ def _funnel(name: str, p: P.FunnelParams, kind: str) -> Plan:
 
     ann = (annotate(Circle(center=center, radius=r), 0, D, label=name),
            annotate(AltitudeBand(-0.5, 0.5, std=0.5), 0, D, label=name),
-           annotate(InPlace(std=0.3), 0, t1, label="hover"),
-           annotate(Still(), 0, t1, label="hover"),
-           annotate(InPlace(std=0.3), t4, D, label="hover"),
-           annotate(Still(), t4, D, label="hover"))
+           *_holding(0, t1), *_holding(t4, D))
     return Plan(name, D, att, vel, tuple(tl.phases), ann)
 
 

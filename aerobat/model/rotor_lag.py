@@ -36,7 +36,7 @@ from numba import njit
 from aerobat.model.crude_dynamics import crude_jacobians_into, crude_step_into
 
 __all__ = ["N_LAG", "RotorLagModel", "filter_states", "fit_rotor_lag", "lag_step_into",
-           "lag_jacobians_into", "augment_target"]
+           "lag_jacobians_into", "augment_states", "augment_target"]
 
 N_LAG = 17
 """Coefficients per axis: c, A (3), E (4), B (3), D (3), F (3): F scales each cyclic/tail
@@ -124,18 +124,26 @@ def fit_rotor_lag(logs: Sequence, tau_s: float = 0.03, dt: float = 0.05,
     return RotorLagModel(float(tau_s), float(dt), th.T.copy(), r2)
 
 
+def augment_states(x: np.ndarray, u: np.ndarray, lag: RotorLagModel) -> np.ndarray:
+    """A 13-state path (N+1, 13) with sticks (N, 4) -> the 19-state path (N+1, 19): z and
+    v_u filtered along it (:func:`filter_states`, started as the controller starts them)."""
+    x = np.asarray(x, float)
+    z, v = filter_states(x[:, 10:13], np.asarray(u, float)[:, :3], lag.alpha)
+    return np.hstack([x, z, v])
+
+
 def augment_target(x: np.ndarray, u: np.ndarray, biases: np.ndarray | None,
                    lag: RotorLagModel):
     """A 13-state target (N+1, 13), sticks (N, 4), crude biases (N+1, 6) or None ->
     the 19-state target and biases (N+1, 6) under which it is exactly feasible in ω:
-    z, v_u filtered along it, β_ang the residual of the lag equation (β_lin kept)."""
+    z, v_u filtered along it (:func:`augment_states`), β_ang the residual of the lag
+    equation (β_lin kept)."""
     x = np.asarray(x, float)
     u = np.asarray(u, float)
     N = u.shape[0]
-    z, v = filter_states(x[:, 10:13], u[:, :3], lag.alpha)
-    X = np.hstack([x, z, v])
+    X = augment_states(x, u, lag)
     b = np.zeros((N + 1, 6)) if biases is None else np.array(biases, float)
-    pred = _regressors(x[:, 10:13], u, z, v) @ lag.theta.T
+    pred = _regressors(x[:, 10:13], u, X[:, 13:16], X[:, 16:19]) @ lag.theta.T
     b[:N, 3:6] = (x[1:, 10:13] - x[:-1, 10:13]) / lag.dt - pred
     b[N, 3:6] = b[N - 1, 3:6]
     return X, b
