@@ -332,7 +332,7 @@ def _rms(a: np.ndarray) -> float:
 def fly(target: Target, model: CrudeModelParams, weights: RewardWeights, *,
         config: FlightConfig | None = None, seed: int = 0,
         reference: np.ndarray | None = None, hover_point=None,
-        x0: np.ndarray | None = None, lag=None,
+        x0: np.ndarray | None = None, lag=None, world_config: WorldConfig | None = None,
         progress: Callable[[int, int], None] | None = None) -> FlightResult:
     """Fly ``target`` autonomously on a fresh :class:`World` seeded ``seed``.
 
@@ -345,7 +345,9 @@ def fly(target: Target, model: CrudeModelParams, weights: RewardWeights, *,
     ``lag`` (a :class:`~aerobat.model.rotor_lag.RotorLagModel`): plan with the crude model
     plus a rotor state per axis instead (the target augmented so that it stays exactly
     feasible in ω; the controller runs the filters of the estimated rates and of the
-    sticks it sent). ``progress(k, n)`` is called after every tick.
+    sticks it sent). ``world_config``: the world flown (airframe, sensors, estimate
+    latency, ...; default :class:`WorldConfig`'s); its wind, estimator, step and duration
+    are always ``config``'s. ``progress(k, n)`` is called after every tick.
     """
     cfg = config or FlightConfig()
     if abs(target.dt - 1.0 / cfg.rate_hz) > 1e-9:
@@ -376,8 +378,9 @@ def fly(target: Target, model: CrudeModelParams, weights: RewardWeights, *,
     ctrl = RecedingHorizonController(dyn, cost, rh, u_lower=-np.ones(4), u_upper=np.ones(4),
                                      observer=obs)
     duration = n_ticks * target.dt
-    wc = WorldConfig(wind=cfg.wind, estimator=cfg.estimator, dt=cfg.world_dt,
-                     max_duration_s=duration + 5.0)
+    wc = dataclasses.replace(world_config or WorldConfig(), wind=cfg.wind,
+                             estimator=cfg.estimator, dt=cfg.world_dt,
+                             max_duration_s=duration + 5.0)
     world = World(wc, seed=seed)
     start = target.x[0] if x0 is None else np.asarray(x0, float)
     world.reset(start, seed=seed)

@@ -37,6 +37,7 @@ raw sensor streams, the filter covariance and a post-flight smoother stream.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 from dataclasses import dataclass, field
 
@@ -102,7 +103,9 @@ class WorldConfig:
     truth, the former meaning of ``estimate=None``) or ``"perfect"``.
     ``estimate`` is used only by ``"noise"``. ``max_duration_s`` bounds a
     flight; the wind series is drawn up to it at reset so a flight's wind does
-    not depend on how the controller chunks its steps.
+    not depend on how the controller chunks its steps. ``estimate_latency_s``: the
+    controller reads the estimate this many seconds late (a transport delay on the
+    link, rounded to whole ``dt``; 0 = none); the log keeps the estimate at each knot.
     """
 
     airframe: Airframe = XCELL60
@@ -115,8 +118,12 @@ class WorldConfig:
     sensors: SensorConfig = WORLD_SENSORS
     ekf: EkfConfig = field(default_factory=EkfConfig)
     ekf_init: str = "truth"
+    estimate_latency_s: float = 0.0
 
     def __post_init__(self) -> None:
+        if not (np.isfinite(self.estimate_latency_s) and 0.0 <= self.estimate_latency_s <= 1.0):
+            raise ValueError(f"WorldConfig.estimate_latency_s: {self.estimate_latency_s} s, "
+                             "expected 0 <= latency <= 1")
         if self.estimator not in ESTIMATORS:
             raise ValueError(f"WorldConfig.estimator: {self.estimator!r}, expected one of "
                              f"{ESTIMATORS}")
@@ -233,14 +240,18 @@ class World:
         else:
             est0 = xf0[:13].copy()
         self._est = est0
+        d = int(round(cfg.estimate_latency_s / cfg.dt))
+        self._est_delayed = collections.deque([est0.copy()], maxlen=d + 1)
         self._rec_x_true = [xf0[:13].copy()[None]]
         self._rec_x_est = [est0[None]]
         self._rec_u: list[np.ndarray] = []
 
     def state_estimate(self) -> np.ndarray:
         """The 13-state the controller sees now (per ``WorldConfig.estimator``: the
-        onboard EKF's estimate at the current knot, the noisy delayed truth, or the truth)."""
-        return self._est.copy()
+        onboard EKF's estimate at the current knot, the noisy delayed truth, or the truth),
+        ``WorldConfig.estimate_latency_s`` late (before that much time has passed: the
+        start estimate)."""
+        return self._est_delayed[0].copy()
 
     def estimate_covariance(self) -> np.ndarray | None:
         """The EKF's error covariance (12, 12) of ``[δp, δθ, δv, δω]`` at the current knot
@@ -277,12 +288,14 @@ class World:
                 self._rec_x_est.append(X)
                 self._rec_P.append(np.diagonal(P, axis1=1, axis2=2).copy())
                 self._est = X[-1].copy()
+                self._est_delayed.extend(X[-self._est_delayed.maxlen:].copy())
                 self._P_last = P[-1].copy()
         else:
             for i in range(m):
                 est = self._stream.push(xs[i, :13]) if self._stream else xs[i, :13].copy()
                 self._rec_x_est.append(est[None])
                 self._est = est
+                self._est_delayed.append(est.copy())
         self._rec_x_true.append(xs[:, :13].copy())
         self._rec_u.append(U[:m])
         if m > 0:
@@ -339,6 +352,7 @@ class World:
             "dt": cfg.dt,
             "wind": cfg.wind.to_dict(),
             "estimator": cfg.estimator,
+            "estimate_latency_s": cfg.estimate_latency_s,
             "estimate": (cfg.estimate.to_dict() if cfg.estimator == "noise"
                          and cfg.estimate is not None else None),
         }

@@ -203,3 +203,26 @@ def test_bad_step_inputs_rejected():
         w.step(np.zeros(4), 0.013)
     with pytest.raises(ValueError, match="max_duration_s"):
         w.step(np.zeros(4), 2.0)
+
+
+@pytest.mark.parametrize("estimator", ["ekf", "noise"])
+def test_estimate_latency_reads_the_logged_estimate_late(estimator):
+    """With ``estimate_latency_s`` the controller reads the estimate the log holds at the
+    knot that many steps earlier (the start estimate before that); the flight is the same
+    sticks' flight."""
+    cfg = WorldConfig(wind=WindConfig(turbulence=0.5), max_duration_s=2.0, estimator=estimator)
+    u = np.array([0.05, -0.02, 0.0, 0.1])
+    seen, seen0 = [], []
+    for lat, out in ((0.07, seen), (0.0, seen0)):
+        w = World(WorldConfig(**{**cfg.__dict__, "estimate_latency_s": lat}), seed=2)
+        w.reset(seed=2)
+        for _ in range(30):
+            w.step(u, 0.01)
+            out.append(w.state_estimate())
+    seen, seen0 = np.array(seen), np.array(seen0)
+    log = w.to_log()
+    np.testing.assert_array_equal(log.x[1:], seen0)  # the log: the estimate at each knot
+    np.testing.assert_array_equal(seen[7:], seen0[:-7])  # 7 knots of 0.01 s late
+    np.testing.assert_array_equal(seen[:6], np.repeat(log.x[:1], 6, axis=0))
+    with pytest.raises(ValueError, match="estimate_latency_s"):
+        WorldConfig(estimate_latency_s=-0.1)
