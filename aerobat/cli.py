@@ -147,6 +147,9 @@ def build_parser() -> argparse.ArgumentParser:
     from aerobat.experiments.cli import add_commands as add_experiment_commands
 
     add_experiment_commands(sub)
+    from aerobat.campaign.cli import add_commands as add_campaign_commands
+
+    add_campaign_commands(sub)
 
     from aerobat.estimation.cli import add_commands as add_estimation_commands
     from aerobat.viz.cli import add_commands as add_viz_commands
