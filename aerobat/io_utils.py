@@ -17,14 +17,17 @@ Typical uses::
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import IO, Any
 
-__all__ = ["atomic_write", "atomic_write_json", "atomic_write_text"]
+__all__ = ["atomic_write", "atomic_write_json", "atomic_write_text", "guarded_from_dict"]
+
+_CONTENT_ERRORS = (TypeError, AttributeError, KeyError, IndexError, OverflowError)
 
 
 def _default_mode() -> int:
@@ -102,3 +105,42 @@ def atomic_write_json(path: str | os.PathLike, obj: Any, *, indent: int | None =
     """
     content = json.dumps(obj, indent=indent, allow_nan=False) + "\n"
     return atomic_write_text(path, content)
+
+
+def guarded_from_dict(what: str) -> Callable:
+    """Decorator for a config's ``from_dict(cls, d)``: any bad content is a ValueError.
+
+    A ``d`` that is not a mapping, or a value of the wrong JSON type (a string, list or
+    huge int where a number is expected, ...) that makes the constructor raise
+    TypeError/AttributeError/KeyError/IndexError/OverflowError, becomes one line
+    ``"<what>.<key>: invalid value (...)"``, the key found by trying each alone
+    (omitted if none fails alone). ValueErrors pass through unchanged.
+    """
+
+    def deco(f: Callable) -> Callable:
+        @functools.wraps(f)
+        def wrapper(cls, d):
+            if not isinstance(d, Mapping):
+                raise ValueError(f"{what}: expected a JSON object, got {type(d).__name__}")
+            try:
+                return f(cls, d)
+            except _CONTENT_ERRORS as exc:
+                key = next((k for k in d if _fails_alone(f, cls, k, d[k])), None)
+                first = str(exc).splitlines()[0] if str(exc) else ""
+                label = f"{what}.{key}" if key is not None else what
+                raise ValueError(f"{label}: invalid value ({type(exc).__name__}: "
+                                 f"{first[:120]})") from None
+
+        return wrapper
+
+    return deco
+
+
+def _fails_alone(f: Callable, cls, key, value) -> bool:
+    try:
+        f(cls, {key: value})
+    except _CONTENT_ERRORS:
+        return True
+    except ValueError:
+        return False
+    return False

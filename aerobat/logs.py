@@ -60,7 +60,6 @@ import math
 import numbers
 import os
 import re
-import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -76,11 +75,13 @@ __all__ = [
     "CSV_COLUMNS",
     "FORMAT",
     "QUAT_NORM_TOL",
+    "STATE_LIMITS",
     "STICK_TOL",
     "FlightLog",
     "LogError",
     "load",
     "save",
+    "state_range_problem",
     "to_csv",
 ]
 
@@ -92,6 +93,11 @@ QUAT_NORM_TOL = 1e-6
 
 STICK_TOL = 1e-9
 """Largest accepted excursion of a stick beyond [-1, 1]."""
+
+STATE_LIMITS = {"position_m": 5000.0, "velocity_mps": 150.0, "rate_radps": 60.0}
+"""Largest plausible |p| (m), |v| (m/s) and |ω| (rad/s) of a helicopter state read from a
+file (five times the world's 1000 m envelope, about twice its 80 m/s and 30 rad/s): beyond
+them the file almost surely holds other units (positions in mm, rates in deg/s)."""
 
 CSV_COLUMNS = (
     "t", "px", "py", "pz", "qw", "qx", "qy", "qz", "vx", "vy", "vz", "wx", "wy", "wz",
@@ -143,6 +149,22 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     c = np.array(a, dtype=np.float64, copy=True)
     c.flags.writeable = False
     return c
+
+
+def state_range_problem(x: np.ndarray) -> str | None:
+    """None if the 13-states ``x`` (T, 13) are within :data:`STATE_LIMITS`, else one line
+    saying which quantity, where, and the likely unit mistake."""
+    checks = (("position_m", slice(0, 3), "m", "positions in mm or cm?"),
+              ("velocity_mps", slice(7, 10), "m/s", "velocities in mm/s or km/h?"),
+              ("rate_radps", slice(10, 13), "rad/s", "body rates in deg/s?"))
+    for key, sl, unit, hint in checks:
+        n = np.linalg.norm(x[:, sl], axis=1)
+        if n.size and np.max(n) > STATE_LIMITS[key]:
+            k = int(np.argmax(n))
+            what = key.rsplit("_", 1)[0]
+            return (f"{what} norm {n[k]:.6g} {unit} at sample {k} beyond the physical limit "
+                    f"{STATE_LIMITS[key]:g} {unit} ({hint})")
+    return None
 
 
 @dataclass(frozen=True, eq=False)
@@ -379,9 +401,20 @@ def _read(path: str | os.PathLike) -> FlightLog:
             lack = sorted(set(_META_KEYS) - set(meta))
             raise _fail("metadata", f"unknown key(s) {extra}, missing key(s) {lack}")
         extras = {k[len(_EXTRA_PREFIX):]: files[k] for k in keys if k.startswith(_EXTRA_PREFIX)}
-        return FlightLog(
+        log = FlightLog(
             t=files["t"], x=files["x"], u=files["u"], extras=extras, format=fmt, **meta
         )
+    _plausible(log)
+    return log
+
+
+def _plausible(log: FlightLog) -> None:
+    """Unit mistakes a valid container cannot catch: states beyond :data:`STATE_LIMITS`."""
+    for name, x in (("x", log.x), ("extras['x_true']", log.extras.get("x_true"))):
+        if x is not None and x.ndim == 2 and x.shape[1] == 13:
+            problem = state_range_problem(x)
+            if problem:
+                raise _fail(name, problem)
 
 
 def load(path: str | os.PathLike) -> FlightLog:
@@ -391,7 +424,9 @@ def load(path: str | os.PathLike) -> FlightLog:
         FileNotFoundError: if ``path`` does not exist.
         LogError: ``"<path>: <problem>"`` for anything else: not an NPZ file,
             truncated or corrupted data, unknown/missing keys, unknown format
-            version, or any field failing :class:`FlightLog` validation.
+            version, any field failing :class:`FlightLog` validation, or states
+            implausible for a helicopter (:data:`STATE_LIMITS`): the usual sign of
+            wrong units.
     """
     name = os.fspath(path)
     if not os.path.exists(name):
@@ -400,7 +435,7 @@ def load(path: str | os.PathLike) -> FlightLog:
         return _read(path)
     except LogError as exc:
         raise LogError(f"{name}: {exc}") from None
-    except (OSError, ValueError, EOFError, KeyError, TypeError, zipfile.BadZipFile) as exc:
+    except Exception as exc:  # noqa: BLE001 -- corrupt bytes raise anything (zip, npy header)
         first = str(exc).splitlines()[0] if str(exc) else ""
         raise LogError(f"{name}: not a readable flight log "
                        f"({type(exc).__name__}: {first})") from None

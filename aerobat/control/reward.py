@@ -40,6 +40,7 @@ import numpy as np
 
 from aerobat.control.cost import HELI_FEATURES, TrackingCost
 from aerobat.geometry import state_difference_batch
+from aerobat.io_utils import guarded_from_dict
 
 __all__ = ["RewardWeights", "Trial", "TuningResult", "feature_values", "feature_averages",
            "initial_weights", "tracking_cost", "tune_weights", "next_weights"]
@@ -86,6 +87,7 @@ class RewardWeights:
                 "terminal_factor": float(self.terminal_factor)}
 
     @classmethod
+    @guarded_from_dict("RewardWeights")
     def from_dict(cls, d: Mapping) -> RewardWeights:
         """Inverse of :meth:`to_dict`; unknown or missing keys are an error."""
         keys = {"format", "weights", "terminal_factor"}

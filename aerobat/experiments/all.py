@@ -16,7 +16,8 @@ the table of §6's claims (:mod:`.results`):
 
 ``--resume`` keeps an experiment whose ``DIR/<name>/metrics.json`` already exists with
 the same ``quick``, ``seed`` and controller model (its own ``code`` and ``seconds`` are
-kept and listed in the table) instead of running it again.
+kept and listed in the table) instead of running it again; a metrics.json that is not
+valid JSON, not an object or names another experiment is an error (one line naming it).
 """
 
 from __future__ import annotations
@@ -57,9 +58,14 @@ def _reusable(d: Path, quick: bool, seed: int, controller_model: str,
     if not f.exists():
         return False
     try:
-        m = json.loads(f.read_text())
-    except json.JSONDecodeError:
-        return False
+        m = json.loads(f.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{f}: not a readable metrics file ({type(exc).__name__}; remove it "
+                         "to run that experiment again)") from None
+    if not isinstance(m, dict):
+        raise ValueError(f"{f}: expected a JSON object, got {type(m).__name__}")
+    if not isinstance(m.get("settings", {}), dict):
+        raise ValueError(f"{f}: field 'settings': expected a JSON object")
     if m.get("experiment") == "trajectory-learning":  # flies nothing
         cm, td = controller_model, disturbance_walk
     else:  # metrics written before a setting existed flew the crude model, no observer

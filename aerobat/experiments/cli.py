@@ -203,6 +203,13 @@ def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int
     walk_d = check_disturbance_walk(disturbance_walk)
     if name in ("model-improvement", "airshow") and baseline_only:
         raise ValueError(f"--baseline-only: {name} needs the learned arm")
+    if name == "model-improvement":  # a library name (it also names the output files)
+        from aerobat import maneuvers as M
+
+        try:
+            maneuver = M.get(maneuver).name
+        except ValueError as exc:
+            raise ValueError(f"--maneuver: {exc}") from None
     if not baseline_only and target_provider is None:
         trajectory_module()  # a clear error now, before any flight
     say = progress or (lambda s: None)

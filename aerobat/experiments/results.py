@@ -61,9 +61,13 @@ def load_metrics(root: str | Path, names=ORDER) -> dict:
         f = Path(root) / n / "metrics.json"
         if f.exists():
             try:
-                out[n] = json.loads(f.read_text())
+                out[n] = json.loads(f.read_text(encoding="utf-8"))
             except json.JSONDecodeError as exc:
                 raise ValueError(f"{f}: not JSON: {exc.msg}") from None
+            except (OSError, UnicodeDecodeError) as exc:
+                raise ValueError(f"{f}: not readable ({type(exc).__name__})") from None
+            if not isinstance(out[n], dict):
+                raise ValueError(f"{f}: expected a JSON object, got {type(out[n]).__name__}")
             if out[n].get("experiment") != n:
                 raise ValueError(f"{f}: field 'experiment': {out[n].get('experiment')!r}, "
                                  f"expected {n!r}")

@@ -41,6 +41,7 @@ import scipy.spatial
 from numba import njit, prange
 
 from aerobat.geometry import GRAVITY
+from aerobat.io_utils import guarded_from_dict
 from aerobat.logs import FlightLog
 from aerobat.model.crude_dynamics import CrudeModelParams, _right_jacobian_into
 from aerobat.model.features import (
@@ -679,6 +680,7 @@ class FitOptions:
         return dataclasses.asdict(self)
 
     @classmethod
+    @guarded_from_dict("FitOptions")
     def from_dict(cls, d: dict) -> FitOptions:
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(d) - names)

@@ -65,8 +65,12 @@ def model_to_dict(model: BodyAccelModel) -> dict:
 
 
 def _num(v, what: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-        raise ModelFileError(f"{what}: expected a finite number, got {v!r}")
+    try:
+        ok = not isinstance(v, bool) and isinstance(v, int | float) and math.isfinite(float(v))
+    except OverflowError:
+        ok = False
+    if not ok:
+        raise ModelFileError(f"{what}: expected a finite number, got {str(v)[:40]}")
     return float(v)
 
 
@@ -82,7 +86,18 @@ def _keys(d, expected, what: str) -> None:
 
 
 def model_from_dict(d: dict) -> BodyAccelModel:
-    """Validate a model JSON object and build the :class:`BodyAccelModel`."""
+    """Validate a model JSON object and build the :class:`BodyAccelModel`
+    (:class:`ModelFileError`, one line, for anything invalid)."""
+    try:
+        return _model_from_dict(d)
+    except ModelFileError:
+        raise
+    except (TypeError, KeyError, IndexError, ValueError, OverflowError) as exc:
+        first = str(exc).splitlines()[0] if str(exc) else ""
+        raise ModelFileError(f"invalid content ({type(exc).__name__}: {first})") from None
+
+
+def _model_from_dict(d: dict) -> BodyAccelModel:
     _keys(d, _TOP, "model")
     if d["format"] != FORMAT:
         raise ModelFileError(f"format: unknown version {d['format']!r}, expected {FORMAT!r}")
@@ -155,7 +170,7 @@ def load_model(path: str | os.PathLike) -> BodyAccelModel:
     try:
         with open(name, encoding="utf-8") as f:
             d = json.load(f)
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
         raise ModelFileError(f"{name}: not a readable JSON model file "
                              f"({type(exc).__name__}: {str(exc).splitlines()[0]})") from None
     try:

@@ -37,7 +37,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from aerobat.io_utils import atomic_write_json
+from aerobat.io_utils import atomic_write_json, guarded_from_dict
 from aerobat.logs import FlightLog, save
 from aerobat.pilot import intended as intended_io
 from aerobat.pilot.expert import DEFAULT, PilotConfig, fly, interp_states
@@ -107,6 +107,7 @@ class DemoConfig:
                 "x_stream": self.x_stream}
 
     @classmethod
+    @guarded_from_dict("DemoConfig")
     def from_dict(cls, d: dict) -> DemoConfig:
         """Inverse of :meth:`to_dict`; unknown keys raise ValueError."""
         unknown = sorted(set(d) - {"pilot", "wind", "estimate", "rate_hz", "estimator",

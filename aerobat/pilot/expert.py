@@ -67,6 +67,7 @@ from scipy.ndimage import binary_dilation, uniform_filter1d
 from scipy.signal import lfilter
 
 from aerobat.geometry import rotate, rotate_inv, state_difference
+from aerobat.io_utils import guarded_from_dict
 from aerobat.logs import FlightLog
 from aerobat.pilot.intended import IntendedTrajectory
 from aerobat.pilot.timewarp import TimeWarp, random_speed
@@ -174,6 +175,7 @@ class PilotConfig:
         return dataclasses.asdict(self)
 
     @classmethod
+    @guarded_from_dict("PilotConfig")
     def from_dict(cls, d: dict) -> PilotConfig:
         """Inverse of :meth:`to_dict`; unknown keys raise ValueError, missing take defaults."""
         if not isinstance(d, dict):

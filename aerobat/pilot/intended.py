@@ -81,6 +81,20 @@ def save(traj: IntendedTrajectory, path) -> Path:
     return atomic_write(path, writer)
 
 
+def _check_states(traj: IntendedTrajectory) -> None:
+    """Unit quaternions and plausible ranges (:func:`aerobat.logs.state_range_problem`)."""
+    from aerobat.logs import QUAT_NORM_TOL, state_range_problem
+
+    if traj.x_full.ndim != 2 or traj.x_full.shape[1] < 13:
+        raise ValueError(f"field 'x_full': shape {traj.x_full.shape}, expected (T+1, >= 13)")
+    dev = np.abs(np.linalg.norm(traj.x_full[:, 3:7], axis=1) - 1.0)
+    if np.max(dev) > QUAT_NORM_TOL:
+        raise ValueError(f"field 'x_full': quaternion at row {int(np.argmax(dev))} is not unit")
+    problem = state_range_problem(traj.x_full[:, :13])
+    if problem:
+        raise ValueError(f"field 'x_full': {problem}")
+
+
 def load(path) -> IntendedTrajectory:
     """Read an intended trajectory; errors name the file and the field."""
     path = Path(path)
@@ -89,11 +103,18 @@ def load(path) -> IntendedTrajectory:
             keys = set(z.files)
             if keys != _KEYS:
                 raise ValueError(f"keys {sorted(keys ^ _KEYS)} unexpected or missing")
-            if str(z["format"]) != FORMAT:
+            if z["format"].shape != () or str(z["format"]) != FORMAT:
                 raise ValueError(f"field 'format': {str(z['format'])!r}, expected {FORMAT!r}")
-            return IntendedTrajectory(t=z["t"], x_full=z["x_full"], u=z["u"], K=z["K"],
-                                      meta=json.loads(str(z["meta"])))
+            meta = json.loads(str(z["meta"]))
+            if not isinstance(meta, dict):
+                raise ValueError(f"field 'meta': expected a JSON object, got "
+                                 f"{type(meta).__name__}")
+            traj = IntendedTrajectory(t=z["t"], x_full=z["x_full"], u=z["u"], K=z["K"],
+                                      meta=meta)
+        _check_states(traj)
+        return traj
     except FileNotFoundError:
         raise
     except Exception as exc:  # zip/npz corruption, bad JSON, validation
-        raise ValueError(f"{path}: {str(exc).splitlines()[0] if str(exc) else exc!r}") from None
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ValueError(f"{path}: {msg}") from None

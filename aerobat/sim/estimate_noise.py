@@ -39,6 +39,8 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 from numba import njit
 
+from aerobat.io_utils import guarded_from_dict
+
 __all__ = [
     "PERFECT_ESTIMATE",
     "EstimateNoiseConfig",
@@ -141,6 +143,7 @@ class EstimateNoiseConfig:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
     @classmethod
+    @guarded_from_dict("EstimateNoiseConfig")
     def from_dict(cls, d: dict) -> EstimateNoiseConfig:
         """Inverse of :meth:`to_dict`; unknown keys raise ValueError, missing take defaults."""
         if not isinstance(d, dict):

@@ -72,6 +72,8 @@ import numpy as np
 import scipy.linalg
 from numba import njit
 
+from aerobat.io_utils import guarded_from_dict
+
 __all__ = [
     "CALM",
     "FT_TO_M",
@@ -172,10 +174,13 @@ class Gust:
         }
 
     @classmethod
+    @guarded_from_dict("Gust")
     def from_dict(cls, d: dict) -> Gust:
         """Inverse of :meth:`to_dict`; unknown or missing keys raise ValueError."""
         keys = {"start_s", "duration_s", "amplitude_mps"}
         _check_keys(d, keys, keys, "Gust")
+        if not isinstance(d["amplitude_mps"], list | tuple):
+            raise ValueError("Gust.amplitude_mps: expected a list of 3 numbers (m/s NED)")
         return cls(d["start_s"], d["duration_s"], tuple(d["amplitude_mps"]))
 
 
@@ -331,6 +336,7 @@ class WindConfig:
         }
 
     @classmethod
+    @guarded_from_dict("WindConfig")
     def from_dict(cls, d: dict) -> WindConfig:
         """Build from a dict (e.g. parsed JSON); unknown keys raise ValueError.
 
@@ -340,6 +346,9 @@ class WindConfig:
                 "length_scales_m", "gusts"}
         _check_keys(d, keys, set(), "WindConfig")
         kw = dict(d)
+        for k in ("steady_mps", "length_scales_m"):
+            if kw.get(k) is not None and not isinstance(kw[k], list | tuple):
+                raise ValueError(f"WindConfig.{k}: expected a list of 3 numbers")
         if "steady_mps" in kw:
             kw["steady_mps"] = tuple(kw["steady_mps"])
         if isinstance(kw.get("turbulence"), list):

@@ -78,6 +78,14 @@ def cmd_learn_trajectory(args: argparse.Namespace) -> int:
         demos.append(prepare_demo(lg.t, lg.x, lg.u, opts.rate_hz, params.to_array(), f))
     names = sorted({lg.maneuver for lg in logs if lg.maneuver})
     kinds = list(dict.fromkeys(args.prior or []))
+    if "maneuver" in kinds:
+        from aerobat import maneuvers as M
+
+        for f, lg in zip(args.demos, logs, strict=True):
+            if lg.maneuver and lg.maneuver.strip().lower().replace("-", "_") not in M.MANEUVERS:
+                raise ValueError(f"{f}: field 'maneuver': unknown maneuver {lg.maneuver!r} "
+                                 f"(--prior maneuver needs a library maneuver; valid: "
+                                 f"{', '.join(M.MANEUVERS)})")
     if "maneuver" in kinds and len(names) != 1:
         raise ValueError(f"--prior maneuver: the demonstrations name {len(names)} maneuvers "
                          f"({', '.join(names) or 'none'}), need exactly one")

@@ -38,7 +38,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -271,10 +270,25 @@ def load(path: str | os.PathLike) -> LearnedTrajectory:
     if not os.path.exists(name):
         raise FileNotFoundError(f"{name}: no such learned-trajectory file")
     try:
-        with np.load(name, allow_pickle=False) as z:
+        z = np.load(name, allow_pickle=False)
+        if not isinstance(z, np.lib.npyio.NpzFile):
+            raise ValueError("a single .npy array, not an .npz archive")
+        with z:
             data = {k: z[k] for k in z.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-        raise LearnedFileError(f"{name}: not a readable NPZ file ({type(exc).__name__})") from None
+    except Exception as exc:  # noqa: BLE001 -- corrupt bytes raise anything (zip, npy header)
+        first = str(exc).splitlines()[0] if str(exc) else ""
+        raise LearnedFileError(f"{name}: not a readable NPZ file "
+                               f"({type(exc).__name__}: {first})") from None
+    try:
+        return _from_arrays(name, data)
+    except LearnedFileError:
+        raise
+    except (IndexError, KeyError, TypeError, ValueError, OverflowError) as exc:
+        first = str(exc).splitlines()[0] if str(exc) else ""
+        raise LearnedFileError(f"{name}: invalid content ({type(exc).__name__}: {first})") from None
+
+
+def _from_arrays(name: str, data: dict) -> LearnedTrajectory:
     unknown = sorted(set(data) - set(_KEYS))
     if unknown:
         raise _fail(name, unknown[0], "unknown key")
@@ -283,13 +297,30 @@ def load(path: str | os.PathLike) -> LearnedTrajectory:
         raise _fail(name, missing[0], "missing")
     fmt = data["format"]
     if fmt.shape != () or fmt.dtype.kind != "U" or str(fmt) != FORMAT:
-        raise _fail(name, "format", f"expected {FORMAT!r}, got {fmt!r}")
+        got = repr(str(fmt)) if fmt.shape == () else f"dtype {fmt.dtype} shape {fmt.shape}"
+        raise _fail(name, "format", f"expected {FORMAT!r}, got {got}")
+    if data["meta"].shape != () or data["meta"].dtype.kind != "U":
+        raise _fail(name, "meta", "expected a 0-d unicode array")
     try:
         meta = json.loads(str(data["meta"]))
     except json.JSONDecodeError:
         raise _fail(name, "meta", "not valid JSON") from None
     if not isinstance(meta, dict) or sorted(meta) != sorted(_META):
         raise _fail(name, "meta", f"expected a JSON object with keys {list(_META)}")
+    for key, types in (("names", list), ("options", dict), ("priors", list),
+                       ("messages", list), ("iterations", int), ("converged", bool),
+                       ("dt", int | float)):
+        v = meta[key]
+        if not isinstance(v, types) or (key in ("iterations", "dt") and isinstance(v, bool)):
+            raise _fail(name, f"meta.{key}", f"unexpected JSON type {type(v).__name__}")
+    x = data["x"]
+    if isinstance(x, np.ndarray) and x.dtype == np.float64 and x.ndim == 2 \
+            and x.shape[1] == 13 and np.all(np.isfinite(x)):
+        from aerobat.logs import state_range_problem
+
+        problem = state_range_problem(x)
+        if problem:
+            raise _fail(name, "x", problem)
     off = data["offsets"]
     _arr(name, "offsets", off, (None,), dtype=np.int64)
     tau = data["tau"]
@@ -297,7 +328,7 @@ def load(path: str | os.PathLike) -> LearnedTrajectory:
     if off.size < 3 or off[0] != 0 or off[-1] != tau.size or np.any(np.diff(off) < 1):
         raise _fail(name, "offsets", "must split 'tau' into >= 2 non-empty demonstrations")
     for key in ("demo_t", "demo_x", "demo_u", "demo_b"):
-        if data[key].shape[0] != tau.size:
+        if data[key].ndim < 1 or data[key].shape[0] != tau.size:
             raise _fail(name, key, f"{data[key].shape[0]} rows, expected {tau.size}")
 
     def split(a):

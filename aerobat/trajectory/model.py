@@ -30,6 +30,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from aerobat.geometry import GRAVITY
+from aerobat.io_utils import guarded_from_dict
 from aerobat.maneuvers.priors import AltitudeBand, Annotation, FixedHeading, InPlace, VerticalPlane
 
 __all__ = ["LearnOptions", "Demo", "prepare_demo", "observed_bias", "prior_blocks",
@@ -143,6 +144,7 @@ class LearnOptions:
                 for f in dataclasses.fields(self)}
 
     @classmethod
+    @guarded_from_dict("LearnOptions")
     def from_dict(cls, d: dict) -> LearnOptions:
         """Inverse of :meth:`to_dict`; unknown keys are an error."""
         names = {f.name for f in dataclasses.fields(cls)}

@@ -66,7 +66,7 @@ def read_format(path: Path) -> str:
             if "format" not in z.files:
                 raise ValueError(f"{path}: field 'format': missing (not an aerobat file)")
             a = z["format"]
-    except (zipfile.BadZipFile, OSError, EOFError, ValueError) as exc:
+    except Exception as exc:  # noqa: BLE001 -- corrupt bytes raise anything (zip, npy header)
         if isinstance(exc, FileNotFoundError) or str(exc).startswith(f"{path}:"):
             raise
         raise ValueError(f"{path}: not a readable .npz file ({type(exc).__name__})") from None

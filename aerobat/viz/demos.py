@@ -25,6 +25,48 @@ __all__ = ["plot_demonstrations", "plot_demonstrations_dir", "load_demonstration
            "draw_views", "plot_family"]
 
 
+MANIFEST_FORMAT = "aerobat.demonstrations/1"
+_MANIFEST_KEYS = ("format", "maneuver", "demonstrations", "intended", "note", "x_stream",
+                  "durations_s", "completed")
+
+
+def _inside(name, mf: Path, key: str) -> str:
+    """``name`` if it is a relative path inside the folder (no '..', not absolute)."""
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"{mf}: field {key!r}: expected a file name, got {name!r}")
+    parts = Path(name).parts
+    if Path(name).is_absolute() or "\\" in name or ".." in parts:
+        raise ValueError(f"{mf}: field {key!r}: {name!r} points outside the folder")
+    return name
+
+
+def _manifest(mf: Path) -> dict:
+    """The validated manifest.json of a demonstrations folder (ValueError naming it)."""
+    try:
+        m = json.loads(mf.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{mf}: not a readable JSON manifest ({type(exc).__name__}: "
+                         f"{str(exc).splitlines()[0] if str(exc) else ''})") from None
+    if not isinstance(m, dict):
+        raise ValueError(f"{mf}: expected a JSON object, got {type(m).__name__}")
+    unknown = sorted(set(m) - set(_MANIFEST_KEYS))
+    if unknown:
+        raise ValueError(f"{mf}: unknown key(s) {unknown}")
+    if m.get("format") != MANIFEST_FORMAT:
+        raise ValueError(f"{mf}: field 'format': {m.get('format')!r}, expected "
+                         f"{MANIFEST_FORMAT!r}")
+    demos = m.get("demonstrations", [])
+    if not isinstance(demos, list):
+        raise ValueError(f"{mf}: field 'demonstrations': expected a list of file names")
+    for n in demos:
+        _inside(n, mf, "demonstrations")
+    if m.get("intended") is not None:
+        _inside(m["intended"], mf, "intended")
+    if not isinstance(m.get("maneuver", ""), str):
+        raise ValueError(f"{mf}: field 'maneuver': expected a string")
+    return m
+
+
 def load_demonstrations_dir(path):
     """``(logs, intended, manifest)`` of a demonstrations folder; ``intended`` None if the
     folder has none. ValueError (one line, naming the folder) if it holds no demonstrations."""
@@ -35,7 +77,7 @@ def load_demonstrations_dir(path):
     if not d.is_dir():
         raise FileNotFoundError(f"{d}: not a folder")
     mf = d / "manifest.json"
-    manifest = json.loads(mf.read_text()) if mf.exists() else {}
+    manifest = _manifest(mf) if mf.exists() else {}
     names = manifest.get("demonstrations") or sorted(p.name for p in d.glob("demo_*.npz"))
     if not names:
         raise ValueError(f"{d}: no demonstrations (demo_*.npz)")
