@@ -15,10 +15,15 @@ With an ``observer`` (:mod:`aerobat.control.observer`), step 1 also updates the
 disturbance estimate from the model's prediction of this estimate made at the last tick,
 and the solve plans with the estimate added to β_t over the horizon.
 
-Fallback: when a solve raises, is non-finite, or stops with a failure reason,
-the controller keeps flying the previous plan (its feedback policy, advanced
-in time; the stick box applied) and records an :class:`aerobat.plant.Event`
-(kind ``"fallback"``); with no previous plan it holds the reference sticks.
+Fallback: when a solve raises, is non-finite, stops with a failure reason, diverges
+(a warm solve's cost more than ``RecedingHorizonConfig.divergence_ratio`` times the
+previous tick's, that floored at ``divergence_floor``), or is forced to fail
+(``tick(..., fail=...)``: an injected fault), the controller keeps flying the previous
+plan (its feedback policy, advanced in time; the stick box applied) and records an
+:class:`aerobat.plant.Event` (kind ``"fallback"``); with no previous plan it holds the
+reference sticks. :meth:`RecedingHorizonController.retarget` replaces the reference from
+a given index on (e.g. a recovery hover); :meth:`~RecedingHorizonController.replan`
+forgets the plan (the next tick is a cold solve).
 """
 
 from __future__ import annotations
@@ -44,13 +49,18 @@ _FAIL = (kern.R_LINE_SEARCH_FAILED, kern.R_REGULARISATION_LIMIT, kern.R_NONFINIT
 @dataclasses.dataclass(frozen=True)
 class RecedingHorizonConfig:
     """``rate_hz`` re-solve rate (Hz; also the model's step 1/rate), ``horizon_s`` (s),
-    ``iterations_per_tick`` full iterations per tick, ``cold_iterations`` for the first solve."""
+    ``iterations_per_tick`` full iterations per tick, ``cold_iterations`` for the first solve;
+    ``divergence_ratio``/``divergence_floor``: a warm solve whose cost exceeds
+    ``divergence_ratio`` × max(previous tick's cost, ``divergence_floor``) is treated as
+    failed (module docstring; ``inf`` disables)."""
 
     rate_hz: float = 20.0
     horizon_s: float = 2.0
     iterations_per_tick: int = 1
     cold_iterations: int = 50
     options: ILQROptions = ILQROptions()
+    divergence_ratio: float = 1e3
+    divergence_floor: float = 1.0
 
     def __post_init__(self) -> None:
         if not (self.rate_hz > 0 and math.isfinite(self.rate_hz)):
@@ -59,6 +69,8 @@ class RecedingHorizonConfig:
             raise ValueError(f"horizon_s: must cover at least one period, got {self.horizon_s}")
         if self.iterations_per_tick < 1:
             raise ValueError("iterations_per_tick: must be >= 1")
+        if not (self.divergence_ratio > 1 and self.divergence_floor >= 0):
+            raise ValueError("divergence_ratio: must be > 1 (divergence_floor >= 0)")
 
     @property
     def dt(self) -> float:
@@ -159,14 +171,18 @@ class RecedingHorizonController:
         self.u_prev = self.target.u_prev.copy()
         self.events = []
         self._x_tick = self._pred = None
+        self._last_cost = math.nan
         self._tv[:] = self._tv_base
         if self.observer is not None:
             self.observer.reset()
 
-    def tick(self, x_est: np.ndarray, index: int | None = None, t: float = 0.0) -> TickInfo:
+    def tick(self, x_est: np.ndarray, index: int | None = None, t: float = 0.0,
+             fail: str | None = None) -> TickInfo:
         """Re-solve from estimate ``x_est`` (nx,) at target index ``index`` (default: next).
 
-        ``t`` (s) is only used to time-stamp events.
+        ``t`` (s) is only used to time-stamp events. ``fail``: a reason to treat this
+        tick's solve as failed (an injected fault; the fallback path runs as for a real
+        failure).
         """
         i = self.index if index is None else int(index)
         if not 0 <= i <= self.target.horizon:
@@ -197,6 +213,14 @@ class RecedingHorizonController:
             reason_code = int(b["info"][kern.I_REASON])
             if not ok or reason_code in _FAIL:
                 raise FloatingPointError(REASONS[reason_code])
+            cost, last = float(b["info"][kern.I_COST]), self._last_cost
+            self._last_cost = cost
+            if not cold and cost > self.cfg.divergence_ratio * max(last,
+                                                                    self.cfg.divergence_floor):
+                raise FloatingPointError(f"diverged: cost {cost:.3g} > "
+                                         f"{self.cfg.divergence_ratio:g} x {last:.3g}")
+            if fail is not None:
+                raise FloatingPointError(fail)
         except (FloatingPointError, ValueError) as exc:
             fallback = True
             self.events.append(Event(t, "fallback", f"tick {i}: solve failed ({exc}); "
@@ -213,6 +237,33 @@ class RecedingHorizonController:
             return TickInfo(i, 0, math.nan, REASONS.get(reason_code, "?"), True)
         return TickInfo(i, int(b["info"][kern.I_ITERATIONS]), float(b["info"][kern.I_COST]),
                         REASONS[reason_code], False)
+
+    def replan(self) -> None:
+        """Forget the plan and the cost history: the next tick is a cold solve."""
+        self._plan = None
+        self._last_cost = math.nan
+
+    def skip_observation(self) -> None:
+        """Drop the pending one-step prediction: the next tick does not update the
+        observer (after ticks flown on a dead-reckoned state)."""
+        self._x_tick = self._pred = None
+
+    def retarget(self, index: int, x_ref: np.ndarray, u_ref: np.ndarray,
+                 tv: np.ndarray | None = None) -> None:
+        """From row ``index`` on, track the constant state ``x_ref`` (nx,) with sticks
+        ``u_ref`` (nu,) (and time-varying data ``tv`` (ntv,), default zeros) for the rest
+        of the target and its padding, then :meth:`replan` (e.g. a recovery hover)."""
+        i = min(max(int(index), 0), self._xr.shape[0] - 1)
+        x_ref = np.asarray(x_ref, float)
+        u_ref = np.asarray(u_ref, float)
+        if x_ref.shape != (self.dyn.nx,) or u_ref.shape != (self.dyn.nu,):
+            raise ValueError(f"x_ref/u_ref: expected shapes ({self.dyn.nx},), "
+                             f"({self.dyn.nu},)")
+        self._xr[i:] = x_ref
+        self._ur[i:] = u_ref
+        self._tv_base[i:] = 0.0 if tv is None else np.asarray(tv, float)
+        self._tv[i:] = self._tv_base[i:]
+        self.replan()
 
     def policy(self, x_est: np.ndarray, index: int | None = None) -> np.ndarray:
         """Sticks (nu,) for estimate ``x_est`` at target index ``index`` (default: current)."""

@@ -12,9 +12,19 @@ evaluate the flight afterwards.
 A flight ends when the target ends (plus ``FlightConfig.tail_s`` of holding its last
 point), when the world reports a crash / envelope exit / non-finite state, or when the
 flight is *aborted*: the estimated position strays more than ``abort_position_m`` from
-the target (the safety pilot's take-over; a diverged flight), or the estimate is
-non-finite. The cause and time are in :attr:`FlightResult.events` and
-:attr:`FlightResult.cause`.
+the target (the safety pilot's take-over; a diverged flight), or the estimate stays
+invalid (non-finite, or outside the innovation gate and not self-consistent) for longer
+than the supervisor's hold time. The cause and time are in :attr:`FlightResult.events`
+and :attr:`FlightResult.cause`.
+
+Faults (``fly(..., faults=...)``, :mod:`aerobat.sim.faults`) and what the flight does
+about them: a :class:`~aerobat.control.supervisor.FlightSupervisor` checks every
+estimate against the controller's one-tick prediction and holds the last policy on a
+dead-reckoned state while it is invalid, and recovers to a hover at the estimated
+position when the model's one-step errors say an actuator has failed; the controller
+falls back to its previous plan when a solve fails or diverges. docs/control.md,
+"Faults and fallbacks", has the table; every step is an event in
+:attr:`FlightResult.events` and the log's ``info["events"]``.
 
 Metrics (true state at the control ticks, over the flown part):
 
@@ -38,10 +48,13 @@ import numpy as np
 from aerobat.control import RecedingHorizonConfig, RecedingHorizonController, crude_helicopter
 from aerobat.control.observer import DisturbanceObserver
 from aerobat.control.reward import RewardWeights, tracking_cost
+from aerobat.control.supervisor import FlightSupervisor, SupervisorConfig
 from aerobat.experiments import DEFAULT_DISTURBANCE_WALK
+from aerobat.geometry import quat_from_euler, quat_to_euler
 from aerobat.logs import FlightLog
 from aerobat.model.crude_dynamics import BIAS_DIM, CrudeModelParams
 from aerobat.plant import Event
+from aerobat.sim.faults import WORLD_FAULTS, SolverFault
 from aerobat.sim.wind import WindConfig
 from aerobat.sim.world import World, WorldConfig
 
@@ -319,6 +332,25 @@ class FlightResult:
                            for e in self.events]}
 
 
+def _recover_to_hover(ctrl: RecedingHorizonController, model: CrudeModelParams, lag,
+                      x_est: np.ndarray, index: int) -> tuple[np.ndarray, str]:
+    """Switch the controller's target from row ``index`` on to a hover at the estimated
+    position: zero velocity and rates, level attitude at the estimated heading, the
+    model's hover sticks, no β_t (the disturbance observer keeps its estimate). Returns
+    (the hover position (3,), the event's message)."""
+    p = np.array(x_est[0:3], float)
+    yaw = float(quat_to_euler(x_est[3:7])[2])
+    xh = np.zeros(13)
+    xh[0:3] = p
+    xh[3:7] = quat_from_euler(0.0, 0.0, yaw)
+    uh = np.asarray(model.hover_controls(), float)
+    if lag is not None:  # the rotor-lag model's filters at rest: zero rates, hover sticks
+        xh = np.concatenate([xh, np.zeros(3), uh[:3]])
+    ctrl.retarget(index, xh, uh)
+    return p, (f"target switched to a hover at ({p[0]:.1f}, {p[1]:.1f}, {p[2]:.1f}) m, "
+               f"heading {np.degrees(yaw):.0f} deg, for the rest of the flight")
+
+
 def attitude_errors(qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
     """Geodesic angles (T,) rad between unit quaternions ``qa``, ``qb`` (T, 4); sign-safe."""
     c = np.abs(np.sum(np.asarray(qa) * np.asarray(qb), axis=1))
@@ -333,7 +365,8 @@ def fly(target: Target, model: CrudeModelParams, weights: RewardWeights, *,
         config: FlightConfig | None = None, seed: int = 0,
         reference: np.ndarray | None = None, hover_point=None,
         x0: np.ndarray | None = None, lag=None, world_config: WorldConfig | None = None,
-        progress: Callable[[int, int], None] | None = None) -> FlightResult:
+        progress: Callable[[int, int], None] | None = None, faults=(),
+        supervisor: SupervisorConfig | None = None) -> FlightResult:
     """Fly ``target`` autonomously on a fresh :class:`World` seeded ``seed``.
 
     ``model``: the crude model the controller plans with (with ``target.biases`` it is
@@ -348,6 +381,11 @@ def fly(target: Target, model: CrudeModelParams, weights: RewardWeights, *,
     sticks it sent). ``world_config``: the world flown (airframe, sensors, estimate
     latency, ...; default :class:`WorldConfig`'s); its wind, estimator, step and duration
     are always ``config``'s. ``progress(k, n)`` is called after every tick.
+    ``faults``: injected faults (:mod:`aerobat.sim.faults`); the world-side ones are added
+    to the world's ``WorldConfig.faults``, a :class:`~aerobat.sim.faults.SolverFault`
+    forces the controller's solves in its window to fail. ``supervisor``: the thresholds
+    of the estimate and actuator checks (module docstring; default
+    :class:`~aerobat.control.supervisor.SupervisorConfig`).
     """
     cfg = config or FlightConfig()
     if abs(target.dt - 1.0 / cfg.rate_hz) > 1e-9:
@@ -355,6 +393,12 @@ def fly(target: Target, model: CrudeModelParams, weights: RewardWeights, *,
                          f"{cfg.rate_hz} Hz")
     if not isinstance(model, CrudeModelParams):
         raise ValueError(f"model: expected CrudeModelParams, got {type(model).__name__}")
+    faults = tuple(faults or ())
+    for f in faults:
+        if not isinstance(f, WORLD_FAULTS + (SolverFault,)):
+            raise ValueError(f"faults: {type(f).__name__} is not a fault of aerobat.sim.faults")
+    world_faults = tuple(f for f in faults if isinstance(f, WORLD_FAULTS))
+    solver_faults = [f for f in faults if isinstance(f, SolverFault)]
     N = target.steps
     n_tail = int(round(cfg.tail_s * cfg.rate_hz))
     n_ticks = N + n_tail
@@ -378,9 +422,11 @@ def fly(target: Target, model: CrudeModelParams, weights: RewardWeights, *,
     ctrl = RecedingHorizonController(dyn, cost, rh, u_lower=-np.ones(4), u_upper=np.ones(4),
                                      observer=obs)
     duration = n_ticks * target.dt
-    wc = dataclasses.replace(world_config or WorldConfig(), wind=cfg.wind,
+    wc0 = world_config or WorldConfig()
+    wc = dataclasses.replace(wc0, wind=cfg.wind,
                              estimator=cfg.estimator, dt=cfg.world_dt,
-                             max_duration_s=duration + 5.0)
+                             max_duration_s=duration + 5.0,
+                             faults=tuple(wc0.faults) + world_faults)
     world = World(wc, seed=seed)
     start = target.x[0] if x0 is None else np.asarray(x0, float)
     world.reset(start, seed=seed)
@@ -392,28 +438,45 @@ def fly(target: Target, model: CrudeModelParams, weights: RewardWeights, *,
     tick_s: list[float] = []
     extra_events: list[Event] = []
     status, cause = "completed", ""
+    sup = FlightSupervisor(ctrl.predict, target.dt, (model.C_1, model.C_2, model.C_3, model.C_4),
+                           supervisor)
+    hover_ref = None  # after an actuator fault: the recovery hover's position
+    held = False
     for k in range(n_ticks):
-        x_est = world.state_estimate()
+        x_raw = world.state_estimate()
         i = min(k, plan.steps)
-        if not np.all(np.isfinite(x_est)):
-            status, cause = "aborted", f"non-finite state estimate at t={world.time:.2f} s"
-            extra_events.append(Event(world.time, "abort", cause))
+        t_k = world.time
+        a = sup.assess(x_raw, t_k)
+        if a.action == "abort":
+            status, cause = "aborted", a.cause
+            extra_events.append(Event(t_k, "abort", cause))
             break
-        dev = float(np.linalg.norm(x_est[0:3] - plan.x[i, 0:3]))
+        x_est = a.x
+        ref_p = plan.x[i, 0:3] if hover_ref is None else hover_ref
+        dev = float(np.linalg.norm(x_est[0:3] - ref_p))
         if dev > cfg.abort_position_m:
             status = "aborted"
             cause = (f"diverged: estimated position {dev:.1f} m from the target "
-                     f"(> {cfg.abort_position_m:g} m) at t={world.time:.2f} s")
-            extra_events.append(Event(world.time, "abort", cause))
+                     f"(> {cfg.abort_position_m:g} m) at t={t_k:.2f} s")
+            extra_events.append(Event(t_k, "abort", cause))
             break
         t0 = time.perf_counter()
-        x_ctrl = x_est
+        x_ctrl, x_raw_ctrl = x_est, x_raw
         if lag is not None:
             if zf is None:
                 zf, vf = x_est[10:13].copy(), target.u[0, :3].copy()
             x_ctrl = np.concatenate([x_est, zf, vf])
-        if cfg.replan or k == 0:
-            ctrl.tick(x_ctrl, index=i, t=world.time)
+            x_raw_ctrl = np.concatenate([x_raw, zf, vf])
+        if a.action == "reanchor":
+            ctrl.replan()
+        if a.action != "hold":
+            if held:  # the observer's pending prediction was made on dead-reckoned states
+                ctrl.skip_observation()
+            if cfg.replan or k == 0:
+                fail = next((f"injected: {f.describe()}" for f in solver_faults
+                             if f.active(t_k)), None)
+                ctrl.tick(x_ctrl, index=i, t=t_k, fail=fail)
+        held = a.action == "hold"
         if obs is not None:
             dist.append(np.concatenate([obs.d_lin, obs.d_ang]))
         u = ctrl.policy(x_ctrl)
@@ -423,6 +486,9 @@ def fly(target: Target, model: CrudeModelParams, weights: RewardWeights, *,
             vf += lag.alpha * (np.asarray(u)[:3] - vf)
         res = world.step(u, target.dt)
         ctrl.apply(u)
+        if sup.after_tick(x_ctrl, x_raw_ctrl, u, i, t_k, valid=a.action == "solve"):
+            hover_ref, msg = _recover_to_hover(ctrl, model, lag, x_est, i + 1)
+            extra_events.append(Event(t_k, "recover_to_hover", msg))
         us.append(np.asarray(u, float))
         xs_true.append(world.true_state())
         if progress is not None:
@@ -430,10 +496,12 @@ def fly(target: Target, model: CrudeModelParams, weights: RewardWeights, *,
         if not res.ok:
             status, cause = "crashed", res.message or res.status.name.lower()
             break
-    events = tuple(sorted(list(world.events) + list(ctrl.events) + extra_events,
-                          key=lambda e: e.t))
+    events = tuple(sorted(list(world.events) + list(ctrl.events) + sup.events
+                          + extra_events, key=lambda e: e.t))
     log = world.to_log(maneuver=target.name, source="autonomous", smooth=False)
     info = dict(log.info)
+    if len(events) > len(world.events):  # the controller's side of the story too
+        info["events"] = [{"t": e.t, "kind": e.kind, "message": e.message} for e in events]
     info["autonomous"] = {"status": status, "cause": cause, "target_kind": target.kind,
                           "config": cfg.to_dict()}
     log = dataclasses.replace(log, info=info)

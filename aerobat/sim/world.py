@@ -56,6 +56,14 @@ from aerobat.logs import FlightLog
 from aerobat.plant import Event, ExitStatus, StepResult
 from aerobat.sim import state as S
 from aerobat.sim.estimate_noise import EstimateNoiseConfig, EstimateStream
+from aerobat.sim.faults import (
+    WORLD_FAULTS,
+    EstimateJump,
+    EstimateNaN,
+    SensorDropout,
+    SlowServo,
+    StuckServo,
+)
 from aerobat.sim.params import XCELL60, Airframe, pack
 from aerobat.sim.rollout import Envelope, rollout
 from aerobat.sim.sensors import SensorConfig, SensorData, SensorStream
@@ -106,6 +114,10 @@ class WorldConfig:
     not depend on how the controller chunks its steps. ``estimate_latency_s``: the
     controller reads the estimate this many seconds late (a transport delay on the
     link, rounded to whole ``dt``; 0 = none); the log keeps the estimate at each knot.
+    ``faults``: injected world-side faults (:mod:`aerobat.sim.faults`: stuck or slow
+    servos, sensor dropouts, estimate jumps and non-finite estimates on the link; how
+    each is applied: :class:`World`); each is announced by an event of kind ``"fault"``
+    when it begins.
     """
 
     airframe: Airframe = XCELL60
@@ -119,8 +131,17 @@ class WorldConfig:
     ekf: EkfConfig = field(default_factory=EkfConfig)
     ekf_init: str = "truth"
     estimate_latency_s: float = 0.0
+    faults: tuple = ()
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "faults", tuple(self.faults))
+        for f in self.faults:
+            if not isinstance(f, WORLD_FAULTS):
+                raise ValueError(f"WorldConfig.faults: {type(f).__name__} is not a world-side "
+                                 "fault (aerobat.sim.faults.WORLD_FAULTS)")
+            if isinstance(f, SensorDropout) and self.estimator != "ekf":
+                raise ValueError(f"WorldConfig.faults: a SensorDropout needs estimator='ekf' "
+                                 f"(the only estimator with sensors), got {self.estimator!r}")
         if not (np.isfinite(self.estimate_latency_s) and 0.0 <= self.estimate_latency_s <= 1.0):
             raise ValueError(f"WorldConfig.estimate_latency_s: {self.estimate_latency_s} s, "
                              "expected 0 <= latency <= 1")
@@ -157,6 +178,30 @@ class World:
 
     ``seed`` seeds the wind and the estimate noise; the same seed and the same
     sticks give bit-identical flights.
+
+    Injected faults (``WorldConfig.faults``), applied without touching the compiled
+    dynamics (a world without faults flies exactly as before):
+
+    * :class:`~aerobat.sim.faults.StuckServo` on a swash-plate channel (0, 1, 3): from
+      the first knot at or after ``t_s`` the servo's command is its own position then, so
+      its rate (cmd − s)/τ is exactly zero and it holds; on the tail channel (2, whose
+      servo the heading-hold gyro drives) the servo state is reset to the held value
+      after every world step (the world then steps one ``dt`` at a time; within a step
+      the servo moves for ``dt``, an O(dt) approximation).
+    * :class:`~aerobat.sim.faults.SlowServo`: the channel's command passes, at the world
+      step ``dt``, through an extra discrete first-order lag of time constant
+      (lag_scale − 1)·τ and a rate limit rate_scale·rate before the unchanged servo model
+      (τ, rate: ``servo_tau``/``servo_rate``, or the tail's). The cascade's lag is
+      ≈ lag_scale·τ (time constants add) and its rate ≤ rate_scale·rate; an approximation
+      of a servo with those parameters (not exact: two lags, not one). On the tail channel
+      the filter acts on the yaw-rate command to the gyro, the tail servo being inside the
+      gyro's loop.
+    * :class:`~aerobat.sim.faults.SensorDropout`: camera windows are added to the sensor
+      model's ``camera_dropouts`` (the fix repeats, variance 1000 m²); IMU samples in the
+      window are dropped before the EKF and the recorded streams (lost on the link).
+    * :class:`~aerobat.sim.faults.EstimateJump` / :class:`~aerobat.sim.faults.EstimateNaN`
+      corrupt what :meth:`state_estimate` returns (the link) in their windows; the log's
+      ``x`` keeps the estimator's own output.
     """
 
     def __init__(self, config: WorldConfig | None = None, seed: int = 0):
@@ -220,8 +265,20 @@ class World:
         self._sensor_parts: list[SensorData] = []
         self._sensors = self._filter = None
         self._ekf_x0 = self._ekf_P0 = None
+        self._announced: set[int] = set()
+        self._stuck: dict[int, float] = {}  # channel -> held servo position
+        self._slow: dict[int, float] = {}  # channel -> extra filter's state
+        self._u_last = None  # the last sticks sent
+        self._last_imu_t = -np.inf
+        self._imu_gaps = [(f.t0_s, f.t1_s) for f in cfg.faults
+                          if isinstance(f, SensorDropout) and f.imu]
         if cfg.estimator == "ekf":
-            self._sensors = SensorStream(cfg.sensors, cfg.dt, rng_sens, self._p)
+            sens = cfg.sensors
+            cam = tuple((f.t0_s, f.t1_s) for f in cfg.faults
+                        if isinstance(f, SensorDropout) and f.camera)
+            if cam:
+                sens = dataclasses.replace(sens, camera_dropouts=sens.camera_dropouts + cam)
+            self._sensors = SensorStream(sens, cfg.dt, rng_sens, self._p)
             P0 = initial_covariance(cfg.ekf)
             x13 = xf0[:13].copy()
             if cfg.ekf_init == "perturbed":
@@ -251,7 +308,14 @@ class World:
         onboard EKF's estimate at the current knot, the noisy delayed truth, or the truth),
         ``WorldConfig.estimate_latency_s`` late (before that much time has passed: the
         start estimate)."""
-        return self._est_delayed[0].copy()
+        est = self._est_delayed[0].copy()
+        t = self.time
+        for f in self.config.faults:
+            if isinstance(f, EstimateJump) and f.active(t):
+                est[0:3] += f.offset_m
+            elif isinstance(f, EstimateNaN) and f.active(t):
+                est[:] = np.nan
+        return est
 
     def estimate_covariance(self) -> np.ndarray | None:
         """The EKF's error covariance (12, 12) of ``[δp, δθ, δv, δω]`` at the current knot
@@ -275,16 +339,28 @@ class World:
             raise ValueError(f"duration: flight would exceed max_duration_s="
                              f"{self.config.max_duration_s} s")
         U = np.repeat(np.clip(u, -1.0, 1.0)[None], n, axis=0)
-        r = rollout(self._xf, U, wind=self._wind[self._k:self._k + n],
-                    airframe=self._p, dt=dt, envelope=self.config.envelope)
-        m = r.end_step  # steps actually flown
-        xs = r.x_full[1:m + 1]
+        if self.config.faults:
+            if self._u_last is None:
+                self._u_last = U[0].copy()
+            xs, U_eff, status = self._faulty_rollout(U)
+            self._u_last = U[-1].copy()
+        else:
+            r = rollout(self._xf, U, wind=self._wind[self._k:self._k + n],
+                        airframe=self._p, dt=dt, envelope=self.config.envelope)
+            xs, U_eff, status = r.x_full[1:r.end_step + 1], U, r.status
+        m = xs.shape[0]  # steps actually flown
         if self._filter is not None:
             if m > 0:
-                sd = self._sensors.push(r.x_full[:m + 1], U[:m], self._wind[self._k:self._k + m])
-                self._sensor_parts.append(sd)
+                XF = np.vstack([self._xf[None], xs])
+                sd = self._sensors.push(XF, U_eff[:m], self._wind[self._k:self._k + m])
                 knots = (self._k + 1 + np.arange(m)) * dt
-                _, X, P = self._filter.update_at(Measurements.from_fields(sd), knots)
+                if self._imu_gaps:
+                    sd = _drop_imu(sd, self._imu_gaps)
+                    self._sensor_parts.append(sd)
+                    X, P = self._coasting_update(sd, knots)
+                else:
+                    self._sensor_parts.append(sd)
+                    _, X, P = self._filter.update_at(Measurements.from_fields(sd), knots)
                 self._rec_x_est.append(X)
                 self._rec_P.append(np.diagonal(P, axis1=1, axis2=2).copy())
                 self._est = X[-1].copy()
@@ -301,12 +377,110 @@ class World:
         if m > 0:
             self._xf = xs[-1].copy()
         self._k += m
-        if r.status != ExitStatus.OK:
-            self._status = ExitStatus(int(r.status))
+        for j, f in enumerate(self.config.faults):
+            t_on = f.t_s if hasattr(f, "t_s") else f.t0_s
+            if j not in self._announced and t_on < self.time + 0.5 * dt:
+                self._announced.add(j)
+                self._events.append(Event(t_on, "fault", "injected: " + f.describe()))
+        if status != ExitStatus.OK:
+            self._status = ExitStatus(int(status))
             msg = f"{self._status.name.lower()} at t={self.time:.2f} s"
             self._events.append(Event(self.time, _STATUS_KIND[self._status], msg))
             return StepResult(self.time, self._status, msg)
         return StepResult(self.time, ExitStatus.OK)
+
+    def _coasting_update(self, sd: SensorData, knots: np.ndarray):
+        """EKF update with IMU samples possibly lost: estimates (K, 13) and covariances
+        (K, 12, 12) at ``knots``. A knot further than the filter's extrapolation limit
+        (:data:`aerobat.estimation.ekf.MAX_EXTRAPOLATION_S`) after the last IMU sample
+        gets the previous knot's estimate coasted one step at constant world velocity and
+        body rates (the covariance held): the onboard system dead-reckons without its
+        IMU."""
+        from aerobat.estimation.ekf import MAX_EXTRAPOLATION_S
+
+        last = self._last_imu_t
+        ok = np.empty(knots.shape[0], bool)
+        for j, t in enumerate(knots):
+            before = sd.imu_t[sd.imu_t < t]
+            s = before[-1] if before.size else last
+            ok[j] = t - s <= MAX_EXTRAPOLATION_S - 1e-9
+        if sd.imu_t.size:
+            self._last_imu_t = float(sd.imu_t[-1])
+        _, Xv, Pv = self._filter.update_at(Measurements.from_fields(sd), knots[ok])
+        X = np.empty((knots.shape[0], 13))
+        P = np.empty((knots.shape[0], 12, 12))
+        X[ok], P[ok] = Xv, Pv
+        prev, Pprev = self._est, self._P_last
+        dt = self.config.dt
+        for j in range(knots.shape[0]):
+            if not ok[j]:
+                e = np.zeros(12)
+                e[0:3] = prev[7:10] * dt
+                e[3:6] = prev[10:13] * dt
+                X[j], P[j] = state_retract(prev, e), Pprev
+            prev, Pprev = X[j], P[j]
+        return X, P
+
+    def _faulty_rollout(self, U: np.ndarray):
+        """:func:`rollout` of sticks ``U`` (n, 4) from the current knot under the servo
+        faults (class docstring): chunks split at fault onsets (and single steps while a
+        tail servo is stuck). Returns (states (m, NX) after each step flown, the sticks
+        the dynamics saw (n, 4), status)."""
+        cfg = self.config
+        dt = cfg.dt
+        n = U.shape[0]
+        U_eff = U.copy()
+        a = cfg.airframe
+        onsets = sorted({int(np.ceil(f.t_s / dt - 1e-9)) for f in cfg.faults
+                         if isinstance(f, StuckServo | SlowServo)})
+        xf = self._xf
+        rows = []
+        status = ExitStatus.OK
+        j = 0
+        while j < n:
+            k = self._k + j
+            for f in cfg.faults:  # faults beginning at this knot
+                if isinstance(f, StuckServo | SlowServo) and k >= f.t_s / dt - 1e-9:
+                    if isinstance(f, StuckServo) and f.channel not in self._stuck:
+                        self._stuck[f.channel] = float(xf[S.I_SERVO_LAT + f.channel])
+                    elif isinstance(f, SlowServo) and f.channel not in self._slow:
+                        # the extra filter starts where the servo is (the tail: at the
+                        # last yaw-rate command sent)
+                        self._slow[f.channel] = float(
+                            self._u_last[2] if f.channel == 2
+                            else xf[S.I_SERVO_LAT + f.channel])
+            nxt = [o - self._k for o in onsets if o > k]
+            end = min(n, nxt[0]) if nxt else n
+            if 2 in self._stuck:
+                end = j + 1
+            for f in cfg.faults:
+                if isinstance(f, SlowServo) and f.channel in self._slow:
+                    tau = a.tail_servo_tau if f.channel == 2 else a.servo_tau
+                    rate = a.tail_servo_rate if f.channel == 2 else a.servo_rate
+                    extra = (f.lag_scale - 1.0) * tau
+                    gain = 1.0 - np.exp(-dt / extra) if extra > 0 else 1.0
+                    step = f.rate_scale * rate * dt
+                    c = self._slow[f.channel]
+                    for i in range(j, end):
+                        c += float(np.clip(gain * (U[i, f.channel] - c), -step, step))
+                        U_eff[i, f.channel] = c
+                    self._slow[f.channel] = c
+            for ch, s in self._stuck.items():
+                if ch != 2:
+                    U_eff[j:end, ch] = s
+            r = rollout(xf, U_eff[j:end], wind=self._wind[k:k + end - j], airframe=self._p,
+                        dt=dt, envelope=cfg.envelope)
+            part = r.x_full[1:r.end_step + 1].copy()
+            if 2 in self._stuck and part.shape[0]:
+                part[-1, S.I_SERVO_TAIL] = self._stuck[2]
+            rows.append(part)
+            if r.status != ExitStatus.OK:
+                status = r.status
+                break
+            xf = part[-1]
+            j = end
+        xs = np.concatenate(rows) if rows else np.zeros((0, S.NX))
+        return xs, U_eff, status
 
     # ----- world-side extras ------------------------------------------------------
     def true_state(self) -> np.ndarray:
@@ -377,6 +551,17 @@ class World:
             info["smoother"] = "x_smoother" in extras
         return FlightLog(t=t, x=x_est, u=u, rate_hz=1.0 / cfg.dt, source=source,
                          maneuver=maneuver, seed=self._seed, extras=extras, info=info)
+
+
+def _drop_imu(sd: SensorData, gaps) -> SensorData:
+    """``sd`` without the IMU samples whose times fall in any of ``gaps`` [(t0, t1), ...)."""
+    keep = np.ones(sd.imu_t.shape[0], bool)
+    for t0, t1 in gaps:
+        keep &= ~((sd.imu_t >= t0) & (sd.imu_t < t1))
+    if keep.all():
+        return sd
+    imu = ("imu_t", "gyro", "accel", "mag", "gyro_bias", "accel_bias", "x_true")
+    return sd._replace(**{f: getattr(sd, f)[keep] for f in imu})
 
 
 def _ekf_dict(cfg: EkfConfig) -> dict:

@@ -1,0 +1,152 @@
+"""Faults in flight: each injected fault is detected, handled by its fallback, logged as
+events at the right times, and the flight ends (completed, aborted or crashed) without an
+exception. A 4 s hover at 25 m with the tests' hand-calibrated crude model."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from aerobat.control import RecedingHorizonConfig, RecedingHorizonController
+from aerobat.experiments.autonomous import Target, fly, planning_problem
+from aerobat.geometry import hover_state
+from aerobat.sim.faults import (
+    EstimateJump,
+    EstimateNaN,
+    SensorDropout,
+    SolverFault,
+    StuckServo,
+)
+
+SUPERVISOR_KINDS = {"estimate_invalid", "estimate_rejected", "estimate_recovered",
+                    "estimate_reanchored", "estimate_lost", "actuator_fault_suspected",
+                    "recover_to_hover"}
+
+
+def hover_target(model, seconds=4.0, z=-25.0, dt=0.05):
+    N = int(round(seconds / dt))
+    x = np.tile(hover_state((0.0, 0.0, z)), (N + 1, 1))
+    return Target(x, np.tile(model.hover_controls(), (N, 1)), dt, name="hover", kind="test")
+
+
+def kinds(r, kind):
+    return [e for e in r.events if e.kind == kind]
+
+
+@pytest.fixture(scope="module")
+def calm(model, weights):
+    return fly(hover_target(model), model, weights, seed=3)
+
+
+def test_no_fault_flight_has_no_fault_events_and_late_faults_change_nothing(model, weights,
+                                                                              calm):
+    assert calm.status == "completed"
+    assert not SUPERVISOR_KINDS & {e.kind for e in calm.events}
+    late = fly(hover_target(model), model, weights, seed=3,
+               faults=(SolverFault(50.0, 60.0), StuckServo(0, 50.0), EstimateNaN(50.0, 51.0)))
+    np.testing.assert_array_equal(late.x_true, calm.x_true)
+    np.testing.assert_array_equal(late.u, calm.u)
+
+
+def test_solver_fault_flies_the_previous_plan(model, weights):
+    r = fly(hover_target(model), model, weights, seed=3, faults=(SolverFault(1.0, 1.5),))
+    fb = kinds(r, "fallback")
+    assert [round(e.t, 6) for e in fb] == [round(1.0 + 0.05 * j, 6) for j in range(10)]
+    assert all("injected" in e.message for e in fb) and r.n_fallbacks == 10
+    assert r.status == "completed" and r.max_pos_m < 3.0
+
+
+def test_short_nan_estimate_is_bridged_by_dead_reckoning(model, weights):
+    r = fly(hover_target(model), model, weights, seed=3, faults=(EstimateNaN(1.0, 1.3),))
+    inv, rec = kinds(r, "estimate_invalid"), kinds(r, "estimate_recovered")
+    assert len(inv) == 1 and inv[0].t == pytest.approx(1.0)
+    assert len(rec) == 1 and 1.3 - 1e-9 <= rec[0].t <= 1.5 + 1e-9
+    assert r.status == "completed"
+    assert r.log.info["events"] == sorted(r.log.info["events"], key=lambda e: e["t"])
+    assert {"estimate_invalid", "estimate_recovered"} <= {e["kind"] for e in r.log.info["events"]}
+
+
+def test_long_nan_estimate_aborts_with_cause_after_the_hold(model, weights):
+    r = fly(hover_target(model), model, weights, seed=3, faults=(EstimateNaN(1.0, 3.0),))
+    lost = kinds(r, "estimate_lost")
+    assert r.status == "aborted" and "estimate lost" in r.cause
+    assert len(lost) == 1 and 1.5 < lost[0].t <= 1.55 + 1e-9  # first tick past the 0.5 s hold
+    assert kinds(r, "abort") and r.end_time_s == pytest.approx(lost[0].t)
+
+
+def test_short_jump_is_rejected_and_not_chased(model, weights, calm):
+    r = fly(hover_target(model), model, weights, seed=3,
+            faults=(EstimateJump(1.0, (3.0, 0.0, 0.0), 0.3),))
+    rej, rec = kinds(r, "estimate_rejected"), kinds(r, "estimate_recovered")
+    assert len(rej) == 1 and rej[0].t == pytest.approx(1.0) and "2.9" in rej[0].message
+    assert len(rec) == 1 and rec[0].t <= 1.5 + 1e-9
+    assert r.status == "completed"
+    # chasing the glitch would fly the aircraft ~3 m towards -x
+    assert r.x_true[:, 0].min() > calm.x_true[:, 0].min() - 1.0
+
+
+def test_persistent_jump_is_reanchored_after_the_hold(model, weights):
+    r = fly(hover_target(model, seconds=6.0), model, weights, seed=3,
+            faults=(EstimateJump(1.0, (3.0, 0.0, 0.0), math.inf),))
+    re = kinds(r, "estimate_reanchored")
+    assert kinds(r, "estimate_rejected")[0].t == pytest.approx(1.0)
+    assert len(re) == 1 and 1.5 < re[0].t <= 1.55 + 1e-9
+    assert not kinds(r, "estimate_lost") and r.status == "completed"
+    # the controller then trusts the offset estimate: the aircraft ends ~3 m towards -x
+    assert r.x_true[-1, 0] == pytest.approx(-3.0, abs=1.0)
+
+
+def test_camera_dropout_is_survived_on_the_imu(model, weights):
+    r = fly(hover_target(model), model, weights, seed=3,
+            faults=(SensorDropout(1.0, 3.0, "camera"),))
+    assert r.status == "completed"
+    err = np.linalg.norm(r.log.x[:, 0:3] - r.log.extras["x_true"][:, 0:3], axis=1)
+    assert err.max() < 1.0
+    assert [e.kind for e in r.events if e.kind in SUPERVISOR_KINDS] == []
+
+
+def test_imu_dropout_ends_the_flight_without_exception(model, weights):
+    r = fly(hover_target(model), model, weights, seed=3, faults=(SensorDropout(1.0, 1.5, "imu"),))
+    assert r.status in ("completed", "aborted", "crashed")
+    assert kinds(r, "fault")[0].t == pytest.approx(1.0)
+
+
+def test_stuck_collective_is_suspected_and_the_target_becomes_a_hover(model, weights, calm):
+    r = fly(hover_target(model), model, weights, seed=3, faults=(StuckServo(3, 1.0),))
+    sus, rec = kinds(r, "actuator_fault_suspected"), kinds(r, "recover_to_hover")
+    assert len(sus) == 1 and 1.5 <= sus[0].t <= 3.0 and "channel 3" in sus[0].message
+    assert len(rec) == 1 and rec[0].t == sus[0].t
+    k = int(round(sus[0].t / 0.05))
+    p = r.log.x[int(round(sus[0].t / 0.01)), 0:3]  # the estimate at detection
+    assert f"({p[0]:.1f}, {p[1]:.1f}, {p[2]:.1f})" in rec[0].message
+    assert r.status in ("completed", "aborted", "crashed") and k <= r.u.shape[0]
+
+
+def test_diverged_solve_is_a_fallback(model, weights):
+    """A warm solve from an estimate 6 m off: its cost ratio to the previous tick's,
+    measured with the check disabled, decides whether the check falls back."""
+    tgt = hover_target(model, seconds=3.0)
+    dyn, cost = planning_problem(tgt, model, weights)
+
+    def two_ticks(ratio):
+        c = RecedingHorizonController(dyn, cost, RecedingHorizonConfig(divergence_ratio=ratio),
+                                      u_lower=-np.ones(4), u_upper=np.ones(4))
+        a = c.tick(tgt.x[0], index=0)
+        c.apply(c.policy(tgt.x[0]))
+        x = tgt.x[1].copy()
+        x[0] += 6.0
+        return a, c.tick(x, index=1), c
+
+    a, b, _ = two_ticks(math.inf)
+    ratio = b.cost / max(a.cost, 1.0)
+    assert ratio > 20
+    _, b2, c2 = two_ticks(ratio / 2)
+    assert b2.fallback and "diverged" in c2.events[-1].message
+    _, b3, _ = two_ticks(ratio * 2)
+    assert not b3.fallback
+
+
+def test_faults_reject_what_is_not_a_fault(model, weights):
+    with pytest.raises(ValueError, match="faults"):
+        fly(hover_target(model), model, weights, faults=(dataclasses,))

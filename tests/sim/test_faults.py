@@ -1,0 +1,146 @@
+"""Injected world-side faults: records round-trip, the world applies each as specified."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from aerobat.sim import state as S
+from aerobat.sim.faults import (
+    EstimateJump,
+    EstimateNaN,
+    SensorDropout,
+    SlowServo,
+    SolverFault,
+    StuckServo,
+    fault_from_dict,
+)
+from aerobat.sim.world import World, WorldConfig
+
+ALL = [StuckServo(1, 2.0), SlowServo(3, 1.5, 0.25, 4.0), SensorDropout(1.0, 2.5, "imu"),
+       EstimateJump(2.0, (1.0, -2.0, 0.5), 0.4), EstimateNaN(0.5, 0.7),
+       SolverFault(1.0, 1.2), EstimateJump(0.0, (0.0, 0.0, 3.0), math.inf)]
+
+
+@pytest.mark.parametrize("f", ALL, ids=lambda f: f.kind)
+def test_round_trip_through_json(f):
+    d = json.loads(json.dumps(f.to_dict()))
+    assert fault_from_dict(d) == f
+    assert type(f).from_dict(d) == f
+    assert "\n" not in f.describe() and f.describe()
+
+
+@pytest.mark.parametrize("d, field", [
+    ({"fault": "stuck_servo", "channel": 1, "t_s": 1.0, "color": 3}, "StuckServo.color"),
+    ({"fault": "stuck_servo", "channel": 4, "t_s": 1.0}, "StuckServo.channel"),
+    ({"fault": "stuck_servo", "t_s": 1.0}, "StuckServo.channel"),
+    ({"fault": "slow_servo", "channel": 0, "t_s": 1.0, "rate_scale": 2.0}, "SlowServo.rate_scale"),
+    ({"fault": "sensor_dropout", "t0_s": 2.0, "t1_s": 1.0}, "SensorDropout.t1_s"),
+    ({"fault": "sensor_dropout", "t0_s": 0.0, "t1_s": 1.0, "sensors": "gps"},
+     "SensorDropout.sensors"),
+    ({"fault": "estimate_jump", "t_s": 1.0, "offset_m": [1, 2]}, "EstimateJump.offset_m"),
+    ({"fault": "estimate_nan", "t0_s": float("nan"), "t1_s": 1.0}, "EstimateNaN.t0_s"),
+    ({"fault": "meteor", "t_s": 1.0}, "fault.fault"),
+])
+def test_bad_input_is_one_line_naming_the_field(d, field):
+    with pytest.raises(ValueError) as ei:
+        fault_from_dict(d)
+    msg = str(ei.value)
+    assert msg.startswith(field) and "\n" not in msg
+
+
+def test_world_config_takes_world_faults_only():
+    with pytest.raises(ValueError, match="WorldConfig.faults"):
+        WorldConfig(faults=(SolverFault(0.0, 1.0),))
+    with pytest.raises(ValueError, match="SensorDropout needs estimator='ekf'"):
+        WorldConfig(estimator="perfect", faults=(SensorDropout(0.0, 1.0),))
+
+
+def _fly(faults, sticks, estimator="perfect", seed=4, dt_tick=0.05):
+    w = World(WorldConfig(estimator=estimator, max_duration_s=10.0, faults=faults), seed=seed)
+    w.reset(None, seed=seed)
+    full, est = [w.full_state()], [w.state_estimate()]
+    for u in sticks:
+        w.step(u, dt_tick)
+        full.append(w.full_state())
+        est.append(w.state_estimate())
+    return w, np.array(full), np.array(est)
+
+
+def _sticks(trim_u, n=40, amp=0.15):
+    k = np.arange(n)[:, None]
+    return np.asarray(trim_u)[None] + amp * np.sin(0.4 * k + np.arange(4)[None])
+
+
+@pytest.fixture(scope="module")
+def trim_u():
+    return np.asarray(World(WorldConfig(estimator="perfect", max_duration_s=1.0)).hover_trim.u)
+
+
+def test_a_fault_not_yet_begun_changes_nothing(trim_u):
+    U = _sticks(trim_u)
+    _, a, _ = _fly((), U, estimator="ekf")
+    _, b, _ = _fly((StuckServo(0, 50.0), SlowServo(3, 60.0)), U, estimator="ekf")
+    np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("channel", [0, 1, 2, 3])
+def test_stuck_servo_holds_the_hidden_servo_state(trim_u, channel):
+    U = _sticks(trim_u)
+    w, full, _ = _fly((StuckServo(channel, 0.5),), U)
+    _, free, _ = _fly((), U)
+    idx = S.I_SERVO_LAT + channel
+    k0 = 10  # tick at t = 0.5 s
+    np.testing.assert_array_equal(full[:k0 + 1], free[:k0 + 1])  # before: untouched
+    assert np.all(full[k0:, idx] == full[k0, idx])  # after: the servo stays where it was
+    assert np.ptp(free[k0:, idx]) > 0.05  # ... where the healthy servo moves
+    assert [e.kind for e in w.events] == ["fault"] and w.events[0].t == 0.5
+
+
+def test_slow_servo_respects_its_reduced_rate_limit(trim_u):
+    """A stick step: the healthy collective servo slews at its rate limit; the slowed one
+    no faster than rate_scale times it (the airframe's servo_rate, the spec's bound)."""
+    wc = WorldConfig(estimator="perfect", max_duration_s=5.0)
+    rate = wc.airframe.servo_rate
+    U = np.tile(trim_u, (60, 1))
+    U[:, 3] = np.clip(trim_u[3] + 0.8, -1, 1)
+    f = SlowServo(3, 0.0, rate_scale=0.25, lag_scale=3.0)
+    _, slow, _ = _fly((f,), U, dt_tick=0.01)
+    _, fast, _ = _fly((), U, dt_tick=0.01)
+    idx = S.I_SERVO_COLL
+    v_slow = np.diff(slow[:, idx]) / 0.01
+    v_fast = np.diff(fast[:, idx]) / 0.01
+    assert v_fast.max() > 0.9 * rate
+    assert v_slow.max() <= f.rate_scale * rate * (1 + 1e-6)
+    assert abs(slow[-1, idx] - U[0, 3]) < 0.05  # it still gets there
+
+
+def test_sensor_dropouts_remove_fixes_and_samples(trim_u):
+    U = np.tile(trim_u, (40, 1))
+    w, _, _ = _fly((SensorDropout(0.5, 1.2, "all"),), U, estimator="ekf")
+    lg = w.to_log(smooth=False)
+    ti = lg.extras["imu.t"]
+    assert ti.size and not np.any((ti >= 0.5) & (ti < 1.2)) and np.any(ti >= 1.2)
+    tc = lg.extras["vision.t_capture_s"]
+    var = lg.extras["vision.var_m2"]
+    inside = (tc >= 0.5) & (tc < 1.2)
+    assert inside.any() and np.all(var[inside] == 1000.0) and np.all(var[~inside] < 1.0)
+    assert np.all(np.isfinite(lg.x))  # the onboard estimate coasts through the IMU gap
+
+
+def test_estimate_faults_corrupt_only_the_link_in_their_windows(trim_u):
+    U = _sticks(trim_u, n=30)
+    off = (1.0, -2.0, 0.5)
+    faults = (EstimateJump(0.5, off, 0.3), EstimateNaN(1.0, 1.1))
+    _, full_f, est_f = _fly(faults, U, estimator="ekf")
+    _, full, est = _fly((), U, estimator="ekf")
+    np.testing.assert_array_equal(full_f, full)  # the aircraft is not touched
+    t = np.arange(est.shape[0]) * 0.05
+    jump = (t >= 0.5 - 1e-9) & (t < 0.8 - 1e-9)
+    nan = (t >= 1.0 - 1e-9) & (t < 1.1 - 1e-9)
+    np.testing.assert_allclose(est_f[jump, 0:3] - est[jump, 0:3], np.tile(off, (jump.sum(), 1)),
+                               atol=1e-12)
+    assert np.all(np.isnan(est_f[nan]))
+    ok = ~(jump | nan)
+    np.testing.assert_array_equal(est_f[ok], est[ok])
