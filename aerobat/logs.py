@@ -141,7 +141,8 @@ def _increasing(a: np.ndarray, name: str) -> None:
         if np.any(d <= 0.0):
             k = int(np.argmax(d <= 0.0))
             raise _fail(
-                name, f"not strictly increasing at index {k + 1} ({a[k]!r} then {a[k + 1]!r})"
+                name, f"not strictly increasing at index {k + 1} ({float(a[k])!r} then "
+                f"{float(a[k + 1])!r})"
             )
 
 
@@ -215,12 +216,13 @@ class FlightLog:
         dev = np.abs(qn - 1.0)
         if np.any(dev > QUAT_NORM_TOL):
             k = int(np.argmax(dev))
-            raise _fail("x", f"quaternion norm {qn[k]!r} at sample {k} is not 1 "
+            raise _fail("x", f"quaternion norm {float(qn[k])!r} at sample {k} is not 1 "
                              f"(tolerance {QUAT_NORM_TOL})")
         over = np.abs(self.u) > 1.0 + STICK_TOL
         if np.any(over):
             k, j = (int(i) for i in np.argwhere(over)[0])
-            raise _fail("u", f"stick u{j + 1} = {self.u[k, j]!r} at sample {k} outside [-1, 1]")
+            raise _fail("u", f"stick u{j + 1} = {float(self.u[k, j])!r} at sample {k} "
+                             "outside [-1, 1]")
 
         rate = self.rate_hz
         if isinstance(rate, bool) or not isinstance(rate, numbers.Real):

@@ -340,7 +340,10 @@ CASES: tuple[Case, ...] = (
                             lambda m: m["info"]["ekf"].update(bogus=1.0)), _estimate),
     Case("log_ekf_type.npz", "flight log", "info['ekf'] value of the wrong type",
          lambda v, d: _meta(v[L], d / "log_ekf_type.npz", "metadata",
-                            lambda m: m["info"]["ekf"].update(mag_ned="north")), _estimate),
+                            lambda m: m["info"]["ekf"].update(gyro_bias_walk="low")), _estimate),
+    Case("log_ekf_mag.npz", "flight log", "info['ekf'] mag_ned a number, not 3",
+         lambda v, d: _meta(v[L], d / "log_ekf_mag.npz", "metadata",
+                            lambda m: m["info"]["ekf"].update(mag_ned=5)), _estimate),
     Case("demo_maneuver.npz", "flight log", "unknown maneuver name in the logs",
          lambda v, d: _maneuver_logs(v, d / "demo_maneuver.npz"), _learn_traj_prior),
     # models
@@ -558,7 +561,9 @@ def run_case(case: Case, valid: dict[str, Path], workdir: Path) -> dict:
                 code, lines = type(exc).__name__, str(exc).splitlines()
         else:
             argv = case.argv(bad, out, valid)
-            command = "aerobat " + " ".join(_short(a, d) for a in argv)
+            vroot = Path(valid["log"]).parent
+            command = "aerobat " + " ".join(
+                _short(a, d).replace(str(vroot) + "/", "valid/") for a in argv)
             with contextlib.redirect_stderr(err), contextlib.redirect_stdout(std):
                 try:
                     code = main(argv)

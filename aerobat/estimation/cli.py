@@ -58,12 +58,24 @@ def _ekf_config(info: dict, name: str):
     if unknown:
         raise ValueError(f"{name}: info['ekf'] has unknown key(s) {unknown}")
     d = dict(d)
+    if "mag_ned" in d and not isinstance(d["mag_ned"], list | tuple):
+        raise ValueError(f"{name}: info['ekf']['mag_ned']: expected a list of 3 numbers")
     if "mag_ned" in d:
         d["mag_ned"] = tuple(d["mag_ned"])
     try:
         return EkfConfig(**d)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name}: info['ekf']: {str(exc).splitlines()[0]}") from None
+    except (TypeError, ValueError, OverflowError) as exc:
+        key = next((k for k in d if _ekf_key_fails(EkfConfig, k, d[k])), None)
+        where = f"info['ekf'][{key!r}]" if key is not None else "info['ekf']"
+        raise ValueError(f"{name}: {where}: {str(exc).splitlines()[0]}") from None
+
+
+def _ekf_key_fails(cls, key, value) -> bool:
+    try:
+        cls(**{key: value})
+    except (TypeError, ValueError, OverflowError):
+        return True
+    return False
 
 
 def onboard_stream(log) -> np.ndarray:
