@@ -466,6 +466,15 @@ CASES: tuple[Case, ...] = (
     Case("maneuver no_such", "maneuver", "an unknown maneuver name",
          lambda v, d: d / "nothing", lambda p, out, v: [
              "demonstrate", "no_such", "--n", "1", "--out", str(out)], names="no_such"),
+    # arguments
+    Case("--out nodir/model.json", "argument", "learn-model output folder does not exist",
+         lambda v, d: d / "nothing", lambda p, out, v: [
+             "learn-model", str(v["log"]), "--out", str(out / "nodir" / "model.json")],
+         names="nodir"),
+    Case("--plot-horizon -1", "argument", "a negative plot horizon",
+         lambda v, d: d / "nothing", lambda p, out, v: [
+             "evaluate-model", str(v["model"]), str(v["log"]), "--plot-horizon", "-1",
+             "--plot", str(out / "pred.png")], names="--plot-horizon"),
     # configs given by JSON (parsed by from_dict; no command-line reader)
     Case("wind.json", "config", "WindConfig steady_mps a string", lambda v, d: _text(
         d / "wind.json", json.dumps({"steady_mps": "north"})), config="WindConfig",

@@ -106,3 +106,23 @@ def test_the_scanner_catches_what_it_forbids():
     benign = ["np.load(f, allow_pickle=False)", "_eval(xf, u)", "spec.loader.exec_module(m)",
               "model.eval_at(t)", "# evaluation only"]
     assert not any(list(_hits(s, "x.py")) for s in benign)
+
+
+def test_console_entry_point_exits_2_without_traceback(valid, tmp_path):
+    """The installed command (not only ``main``): exit status 2, one line, no traceback."""
+    import shutil
+    import subprocess
+
+    bad = tmp_path / "cut.npz"
+    data = valid["log"].read_bytes()
+    bad.write_bytes(data[: len(data) // 3])
+    exe = shutil.which("aerobat")
+    cmd = [exe] if exe else [sys.executable, "-m", "aerobat.cli"]
+    out = tmp_path / "out"
+    out.mkdir()
+    r = subprocess.run(cmd + ["log", "csv", str(bad), str(out / "x.csv")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "cut.npz" in lines[0] and "Traceback" not in r.stderr, r.stderr
+    assert list(out.iterdir()) == []

@@ -45,6 +45,13 @@ def coefficient_table(model) -> str:
     return "\n".join(lines)
 
 
+def _check_out_dir(path: str, option: str) -> None:
+    """Fail before any work if the output file's folder does not exist."""
+    d = os.path.dirname(os.fspath(path)) or "."
+    if not os.path.isdir(d):
+        raise FileNotFoundError(f"{option}: folder {d!r} of {path!r} does not exist")
+
+
 def _load_logs(paths):
     from aerobat.logs import load
 
@@ -72,8 +79,9 @@ def cmd_learn_model(args: argparse.Namespace) -> int:
 
     if not (0.0 <= args.holdout_fraction < 1.0):
         raise ValueError(f"--holdout-fraction: {args.holdout_fraction} must be in [0, 1)")
-    if args.new_weight <= 0:
+    if not args.new_weight > 0:
         raise ValueError(f"--new-weight: {args.new_weight} must be > 0")
+    _check_out_dir(args.out, "--out")
     opts = FitOptions(features=args.features, dt=args.dt, criterion=args.criterion,
                       states=args.states, window_s=args.window)
     paths = list(args.logs) + list(args.add or [])
@@ -119,6 +127,10 @@ def cmd_evaluate_model(args: argparse.Namespace) -> int:
     from aerobat.model.evaluate import acceleration_errors, evaluate, format_table
     from aerobat.model.io import load_model
 
+    if not (np.isfinite(args.plot_horizon) and args.plot_horizon > 0):
+        raise ValueError(f"--plot-horizon: {args.plot_horizon} s must be positive")
+    if args.plot:
+        _check_out_dir(args.plot, "--plot")
     model = load_model(args.model)
     logs = _load_logs(args.logs)
     horizons = tuple(args.horizons)
