@@ -215,10 +215,19 @@ def _runs(v, dst: Path, text: str) -> Path:
     return dst
 
 
-def _pickled(dst: Path) -> Path:
+class _Payload:
+    """Unpickling this runs ``touch EVALUATED`` (in the case's folder): proof of a load."""
+
+    def __reduce__(self):
+        return (os.system, ("touch EVALUATED",))
+
+
+def _pickled(src: Path, dst: Path, key: str) -> Path:
+    """``src``'s arrays with ``key`` replaced by an object array holding :class:`_Payload`."""
+    a = _arrays(src)
+    a[key] = np.array([_Payload()], dtype=object)
     with open(dst, "wb") as f:
-        np.savez(f, format=np.array("aerobat.flightlog/1"),
-                 metadata=np.array([{"rate_hz": 100}], dtype=object))
+        np.savez(f, allow_pickle=True, **a)
     return dst
 
 
@@ -300,8 +309,8 @@ CASES: tuple[Case, ...] = (
          lambda v, d: d / "log_missing.npz", _csv),
     Case("log_npy.npz", "flight log", "a single .npy array, not an archive",
          lambda v, d: _npy(d / "log_npy.npz"), _csv),
-    Case("log_pickle.npz", "flight log", "an object (pickled) array inside",
-         lambda v, d: _pickled(d / "log_pickle.npz"), _csv),
+    Case("log_pickle.npz", "flight log", "metadata a pickled object (runs code if loaded)",
+         lambda v, d: _pickled(v[L], d / "log_pickle.npz", "metadata"), _csv),
     Case("log_x_shape.npz", "flight log", "x has 12 columns instead of 13",
          lambda v, d: _npz(v[L], d / "log_x_shape.npz", x=lambda a: a[:, :12]), _csv),
     Case("log_x_nan.npz", "flight log", "NaN in x", lambda v, d: _npz(
@@ -403,6 +412,8 @@ CASES: tuple[Case, ...] = (
         v["traj"], d / "traj_u_shape.npz", u=lambda a: a[:, :3]), _plot),
     Case("traj_meta_dt.npz", "learned trajectory", "meta dt is a string", lambda v, d: _meta(
         v["traj"], d / "traj_meta_dt.npz", "meta", lambda m: m.update(dt="0.01")), _plot),
+    Case("traj_pickle.npz", "learned trajectory", "x a pickled object (runs code if loaded)",
+         lambda v, d: _pickled(v["traj"], d / "traj_pickle.npz", "x"), _plot),
     Case("traj_offsets.npz", "learned trajectory", "offsets beyond the alignments",
          lambda v, d: _npz(v["traj"], d / "traj_offsets.npz",
                            offsets=lambda a: _set(a, -1, a[-1] + 5)), _plot),
@@ -442,6 +453,10 @@ CASES: tuple[Case, ...] = (
          lambda v, d: _demos(v, d / "intended_truncated", lambda p: _truncate(
              p / "evaluation_only/intended.npz", p / "evaluation_only/intended.npz")), _plot,
          names="intended.npz"),
+    Case("intended_pickle", "intended trajectory", "intended.npz K a pickled object",
+         lambda v, d: _demos(v, d / "intended_pickle", lambda p: _pickled(
+             p / "evaluation_only/intended.npz", p / "evaluation_only/intended.npz", "K")),
+         _plot, names="intended.npz"),
     Case("intended_rates", "intended trajectory", "intended.npz rates in deg/s",
          lambda v, d: _demos(v, d / "intended_rates", lambda p: _npz(
              p / "evaluation_only/intended.npz", p / "evaluation_only/intended.npz",

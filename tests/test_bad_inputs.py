@@ -126,3 +126,19 @@ def test_console_entry_point_exits_2_without_traceback(valid, tmp_path):
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and "cut.npz" in lines[0] and "Traceback" not in r.stderr, r.stderr
     assert list(out.iterdir()) == []
+
+
+def test_pickle_payload_would_run_if_loaded(valid, tmp_path, monkeypatch):
+    """The pickled cases are not vacuous: loading them with pickles allowed runs the payload
+    (``touch EVALUATED``); the readers (allow_pickle=False) never do."""
+    import numpy as np
+
+    monkeypatch.chdir(tmp_path)
+    p = B._pickled(valid["log"], tmp_path / "p.npz", "metadata")
+    with np.load(p, allow_pickle=False) as z:
+        with pytest.raises(ValueError):
+            z["metadata"]
+    assert not (tmp_path / "EVALUATED").exists()
+    with np.load(p, allow_pickle=True) as z:
+        z["metadata"]
+    assert (tmp_path / "EVALUATED").exists()
