@@ -390,3 +390,32 @@ def test_fuzz_helpers_change_the_input():
     d = {"a": [1, {"b": 2}]}
     assert _replace(json.loads(json.dumps(d)), ("a", 1, "b"), "x", False) == {"a": [1, {"b": "x"}]}
     assert math.isinf(float("inf"))
+
+
+@settings(max_examples=15, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(which=st.sampled_from(["log", "traj"]), data=st.data(), value=array_values,
+       command=st.sampled_from(["log info", "plot"]))
+def test_fuzzed_files_through_the_cli_exit_0_or_2(valid, tmp_path, which, data, value, command):
+    """End to end: a mutated file read by a command exits 0 (still valid) or 2 (one line),
+    never with a traceback."""
+    import contextlib
+    import io
+
+    from aerobat.cli import main
+
+    a = _arrays_of(valid[which])
+    a[data.draw(st.sampled_from(sorted(a)))] = value
+    p = tmp_path / "f.npz"
+    with open(p, "wb") as f:
+        np.savez(f, **a)
+    out = tmp_path / "out"
+    out.mkdir(exist_ok=True)
+    argv = ["log", "info", str(p)] if command == "log info" else ["plot", str(p), "--out",
+                                                                  str(out) + "/"]
+    err = io.StringIO()
+    with _no_hang(60), contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        code = main(argv)
+    assert code in (0, 2)
+    if code == 2:
+        assert len([ln for ln in err.getvalue().splitlines() if ln.strip()]) == 1
