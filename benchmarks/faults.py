@@ -1,16 +1,19 @@
 """Faults in flight: the learned flips flown with each injected fault in turn.
 
 The learned in-place flips (the 6-minute corpus's crude model, demonstrations of the
-synthetic expert, trajectory learning §4; the crude controller model with the default
-reward weights, not the §5.2-tuned ones) flown on the world (wind, turbulence, onboard
-EKF) once without a fault and once with each fault of :mod:`aerobat.sim.faults` at
-``--at`` s (default 4.0 s, mid-maneuver: the target is 8.4 s). For each: the events the
-controller side logged (what it detected, when), the fallback it took and the outcome
-(status, RMS position error to the pilot's intended trajectory, the largest distance
-between the onboard EKF's estimate and the truth -- the estimator's own error: estimate
-jumps and NaNs are injected after it, on the link, and do not show there).
+synthetic expert, trajectory learning §4; planned with the experiments' default
+controller model, the crude model plus a rotor state per axis, or with
+``--controller-model crude``; the default reward weights, not the §5.2-tuned ones) flown
+on the world (wind, turbulence, onboard EKF) once without a fault and once with each
+fault of :mod:`aerobat.sim.faults` at ``--at`` s (default 4.0 s, mid-maneuver: the
+target is 8.4 s). For each: the events the controller side logged (what it detected,
+when), the fallback it took and the outcome (status, RMS position error to the pilot's
+intended trajectory, the largest distance between the onboard EKF's estimate and the
+truth -- the estimator's own error: estimate jumps and NaNs are injected after it, on the
+link, and do not show there).
 
-    python benchmarks/faults.py [--quick] [--seeds 0 1] [--markdown PATH]
+    python benchmarks/faults.py [--quick] [--seeds 0 1 2] [--controller-model crude]
+                                [--markdown PATH]
 
 Prints the table (Markdown; also to ``--markdown``) and a JSON object as the last line.
 ``--quick``: two demonstrations and a subset of the faults.
@@ -29,7 +32,9 @@ import numpy as np
 
 from aerobat.control.examples import DEFAULT_HELI_WEIGHTS
 from aerobat.control.reward import RewardWeights
+from aerobat.experiments import CONTROLLER_MODELS, DEFAULT_CONTROLLER_MODEL
 from aerobat.experiments.autonomous import fly
+from aerobat.experiments.models import controller_lag
 from aerobat.io_utils import atomic_write_text
 from aerobat.sim.faults import (
     EstimateJump,
@@ -102,20 +107,23 @@ def _story(r, t_fault: float) -> tuple[str, str]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--seeds", type=int, nargs="+", default=[0])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--at", type=float, default=4.0, help="fault onset, s")
     ap.add_argument("--markdown", default=None)
+    ap.add_argument("--controller-model", default=DEFAULT_CONTROLLER_MODEL,
+                    choices=CONTROLLER_MODELS)
     args = ap.parse_args(argv)
     warnings.filterwarnings("ignore")
     t_start = time.perf_counter()
     tgt, model, ref = learned_flips(2 if args.quick else 5)
+    lag = controller_lag(args.controller_model)
     w = DEFAULT_HELI_WEIGHTS
     weights = RewardWeights(np.concatenate([w["state"], w["input"], w["rate"]]), 10.0)
     t_setup = time.perf_counter() - t_start
     rows, records = [], []
     for fault in [None] + faults_at(args.at, args.quick):
         for seed in args.seeds:
-            r = fly(tgt, model, weights, seed=seed, reference=ref,
+            r = fly(tgt, model, weights, seed=seed, reference=ref, lag=lag,
                     faults=() if fault is None else (fault,))
             est = np.linalg.norm(r.log.x[:, 0:3] - r.log.extras["x_true"][:, 0:3], axis=1)
             det, fb = _story(r, args.at) if fault is not None else ("-", "-")
@@ -133,11 +141,13 @@ def main(argv=None) -> int:
             "time) | fallback | outcome | RMS pos (m) | max EKF error (m) |\n"
             "|---|---|---|---|---|---|---|")
     table = head + "\n" + "\n".join(rows) + "\n"
+    table = f"Controller model: {args.controller_model}.\n\n" + table
     print(table)
     if args.markdown:
         atomic_write_text(args.markdown, table)
     done = [x for x in records if x["fault"] is not None]
     print(json.dumps({"benchmark": "faults", "quick": args.quick, "seeds": args.seeds,
+                      "controller_model": args.controller_model,
                       "fault_at_s": args.at, "setup_s": round(t_setup, 1),
                       "total_s": round(time.perf_counter() - t_start, 1),
                       "n_flights": len(records),
