@@ -19,9 +19,9 @@ Controller-side fault (injected by :func:`aerobat.experiments.autonomous.fly`):
 * :class:`SolverFault` -- in ``[t0_s, t1_s)`` every solve of the controller is forced to
   fail (a test of its fallback path).
 
-Each has ``to_dict()`` (``{"fault": <kind>, ...}``), ``from_dict(d)`` (unknown or
+Each has ``to_dict()`` (``{"kind": <kind>, ...}``), ``from_dict(d)`` (unknown or
 missing keys and bad values → ``ValueError``, one line naming the field) and a one-line
-``describe()``; :func:`fault_from_dict` dispatches on ``"fault"``. Times are s from the
+``describe()``; :func:`fault_from_dict` dispatches on ``"kind"``. Times are s from the
 start of the flight.
 """
 
@@ -63,12 +63,12 @@ def _channel(cls: str, c) -> int:
 
 
 class _Fault:
-    """Shared JSON plumbing (``kind`` is the ``"fault"`` tag)."""
+    """Shared JSON plumbing (``kind`` is the JSON tag)."""
 
     kind = ""
 
     def to_dict(self) -> dict:
-        d = {"fault": self.kind}
+        d = {"kind": self.kind}
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
             d[f.name] = list(v) if isinstance(v, tuple) else v
@@ -80,17 +80,17 @@ class _Fault:
             raise ValueError(f"{cls.__name__}: expected a JSON object, got "
                              f"{type(d).__name__}")
         names = {f.name for f in dataclasses.fields(cls)}
-        tag = d.get("fault", cls.kind)
+        tag = d.get("kind", cls.kind)
         if tag != cls.kind:
-            raise ValueError(f"{cls.__name__}.fault: {tag!r}, expected {cls.kind!r}")
+            raise ValueError(f"{cls.__name__}.kind: {tag!r}, expected {cls.kind!r}")
         for k in d:
-            if k != "fault" and k not in names:
+            if k != "kind" and k not in names:
                 raise ValueError(f"{cls.__name__}.{k}: unknown key")
         required = {f.name for f in dataclasses.fields(cls)
                     if f.default is dataclasses.MISSING}
         for k in sorted(required - set(d)):
             raise ValueError(f"{cls.__name__}.{k}: missing")
-        return cls(**{k: v for k, v in d.items() if k != "fault"})
+        return cls(**{k: v for k, v in d.items() if k != "kind"})
 
 
 @dataclass(frozen=True)
@@ -244,18 +244,18 @@ class SolverFault(_Fault):
 
 FAULT_KINDS = {c.kind: c for c in (StuckServo, SlowServo, SensorDropout, EstimateJump,
                                    EstimateNaN, SolverFault)}
-"""``"fault"`` tag → class."""
+"""``"kind"`` tag → class."""
 
 WORLD_FAULTS = (StuckServo, SlowServo, SensorDropout, EstimateJump, EstimateNaN)
 """The faults :class:`~aerobat.sim.world.World` applies (``WorldConfig.faults``)."""
 
 
 def fault_from_dict(d: dict):
-    """The fault a ``{"fault": <kind>, ...}`` object describes (ValueError naming the
+    """The fault a ``{"kind": <kind>, ...}`` object describes (ValueError naming the
     field on anything else)."""
     if not isinstance(d, dict):
         raise ValueError(f"fault: expected a JSON object, got {type(d).__name__}")
-    kind = d.get("fault")
+    kind = d.get("kind")
     if kind not in FAULT_KINDS:
-        raise ValueError(f"fault.fault: {kind!r}, expected one of {sorted(FAULT_KINDS)}")
+        raise ValueError(f"fault.kind: {kind!r}, expected one of {sorted(FAULT_KINDS)}")
     return FAULT_KINDS[kind].from_dict(d)

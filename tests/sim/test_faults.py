@@ -32,16 +32,16 @@ def test_round_trip_through_json(f):
 
 
 @pytest.mark.parametrize("d, field", [
-    ({"fault": "stuck_servo", "channel": 1, "t_s": 1.0, "color": 3}, "StuckServo.color"),
-    ({"fault": "stuck_servo", "channel": 4, "t_s": 1.0}, "StuckServo.channel"),
-    ({"fault": "stuck_servo", "t_s": 1.0}, "StuckServo.channel"),
-    ({"fault": "slow_servo", "channel": 0, "t_s": 1.0, "rate_scale": 2.0}, "SlowServo.rate_scale"),
-    ({"fault": "sensor_dropout", "t0_s": 2.0, "t1_s": 1.0}, "SensorDropout.t1_s"),
-    ({"fault": "sensor_dropout", "t0_s": 0.0, "t1_s": 1.0, "sensors": "gps"},
+    ({"kind": "stuck_servo", "channel": 1, "t_s": 1.0, "color": 3}, "StuckServo.color"),
+    ({"kind": "stuck_servo", "channel": 4, "t_s": 1.0}, "StuckServo.channel"),
+    ({"kind": "stuck_servo", "t_s": 1.0}, "StuckServo.channel"),
+    ({"kind": "slow_servo", "channel": 0, "t_s": 1.0, "rate_scale": 2.0}, "SlowServo.rate_scale"),
+    ({"kind": "sensor_dropout", "t0_s": 2.0, "t1_s": 1.0}, "SensorDropout.t1_s"),
+    ({"kind": "sensor_dropout", "t0_s": 0.0, "t1_s": 1.0, "sensors": "gps"},
      "SensorDropout.sensors"),
-    ({"fault": "estimate_jump", "t_s": 1.0, "offset_m": [1, 2]}, "EstimateJump.offset_m"),
-    ({"fault": "estimate_nan", "t0_s": float("nan"), "t1_s": 1.0}, "EstimateNaN.t0_s"),
-    ({"fault": "meteor", "t_s": 1.0}, "fault.fault"),
+    ({"kind": "estimate_jump", "t_s": 1.0, "offset_m": [1, 2]}, "EstimateJump.offset_m"),
+    ({"kind": "estimate_nan", "t0_s": float("nan"), "t1_s": 1.0}, "EstimateNaN.t0_s"),
+    ({"kind": "meteor", "t_s": 1.0}, "fault.kind"),
 ])
 def test_bad_input_is_one_line_naming_the_field(d, field):
     with pytest.raises(ValueError) as ei:
