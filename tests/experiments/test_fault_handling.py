@@ -150,3 +150,25 @@ def test_diverged_solve_is_a_fallback(model, weights):
 def test_faults_reject_what_is_not_a_fault(model, weights):
     with pytest.raises(ValueError, match="faults"):
         fly(hover_target(model), model, weights, faults=(dataclasses,))
+
+
+@pytest.mark.parametrize("fault", [EstimateNaN(1.0, 1.3), EstimateJump(1.0, (3.0, 0, 0), 5.0),
+                                   StuckServo(3, 1.0)], ids=lambda f: f.kind)
+def test_rotor_lag_controller_handles_faults_as_the_crude_one(model, weights, fault):
+    """Under a rotor-lag model that is the crude model (test_autonomous's construction) the
+    19-state paths (dead reckoning, re-anchoring, the recovery hover's augmented state)
+    give the crude flight's fault story."""
+    from aerobat.model.rotor_lag import N_LAG, RotorLagModel
+
+    th = np.zeros((3, N_LAG))
+    th[:, 0] = [model.D_1, model.D_2, model.D_3]
+    th[:, 1:4] = np.diag([model.B_x, model.B_y, model.B_z])
+    th[:, 4:7] = np.diag([model.C_1, model.C_2, model.C_3])
+    lag = RotorLagModel(0.03, 0.05, th)
+    tgt = hover_target(model)
+    a = fly(tgt, model, weights, seed=3, faults=(fault,))
+    b = fly(tgt, model, weights, seed=3, faults=(fault,), lag=lag)
+    story = [(e.kind, round(e.t, 6)) for e in a.events if e.kind in SUPERVISOR_KINDS]
+    assert story and [(e.kind, round(e.t, 6)) for e in b.events
+                      if e.kind in SUPERVISOR_KINDS] == story
+    assert a.status == b.status
