@@ -10,6 +10,7 @@ attitude error (rad), the median mean |collective|, and the causes of the failur
 from __future__ import annotations
 
 import math
+import re
 from collections import Counter
 
 import numpy as np
@@ -25,8 +26,11 @@ def _q(v: list, q: float) -> float | None:
 
 
 def _cause(r: dict) -> str:
+    """The failure's cause without its numbers (times, distances), so that like causes
+    group: "diverged: estimated position # m from the target (> # m)"."""
     c = r.get("cause") or r.get("status", "")
-    return c.split(" at t=")[0].split(" t=")[0][:80]
+    c = c.split(" at t=")[0]
+    return re.sub(r"-?\d+(\.\d+)?", "#", c)[:80]
 
 
 def summarize(results: list[dict], maneuvers, conditions) -> list[dict]:

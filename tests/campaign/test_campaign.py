@@ -123,11 +123,14 @@ def test_summary_counts_against_a_hand_count():
           for s, ok, nf, p, cause in [("completed", True, False, 1.0, ""),
                                       ("completed", False, True, 3.0, ""),
                                       ("crashed", False, True, 9.0, "crash at t=1.00 s"),
+                                      ("aborted", False, True, 9.0, "diverged: 15.1 m at t=2 s"),
+                                      ("aborted", False, True, 9.0, "diverged: 15.3 m at t=5 s"),
                                       ("completed", True, False, 2.0, "")]]
     (row,) = summarize(rs, ["m"], ["c"])
-    assert (row["n"], row["success"], row["crashed"], row["not_flown"]) == (4, 2, 1, 1)
-    assert row["rms_pos_median_m"] == 2.0 and row["rms_pos_max_m"] == 3.0
-    assert row["failure_causes"] == {"crash": 1}
+    assert (row["n"], row["success"], row["crashed"], row["aborted"], row["not_flown"]) == (
+        6, 2, 1, 2, 1)
+    assert row["rms_pos_median_m"] == 2.0 and row["rms_pos_max_m"] == 3.0  # completed only
+    assert row["failure_causes"] == {"crash": 1, "diverged: # m": 2}
 
 
 def test_cli_bad_conditions_exit_2_one_line(tmp_path, capsys):
