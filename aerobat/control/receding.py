@@ -23,7 +23,7 @@ plan (its feedback policy, advanced in time; the stick box applied) and records 
 :class:`aerobat.plant.Event` (kind ``"fallback"``); with no previous plan it holds the
 reference sticks. :meth:`RecedingHorizonController.retarget` replaces the reference from
 a given index on (e.g. a recovery hover); :meth:`~RecedingHorizonController.replan`
-forgets the plan (the next tick is a cold solve).
+makes the next tick a cold solve (the previous plan still flown if it fails).
 """
 
 from __future__ import annotations
@@ -167,6 +167,7 @@ class RecedingHorizonController:
     def reset(self) -> None:
         """Forget the plan (next tick is a cold solve)."""
         self._plan = None  # (xs, us, K, index of knot 0)
+        self._cold_next = False
         self.index = 0
         self.u_prev = self.target.u_prev.copy()
         self.events = []
@@ -194,7 +195,7 @@ class RecedingHorizonController:
         x0 = np.ascontiguousarray(x_est, dtype=float)
         if self.observer is not None:
             self._observe(x0, i, t)
-        cold = self._plan is None
+        cold = self._plan is None or self._cold_next
         if cold:
             pxs, pus, pK, s = out["xs"], out["us"], out["K"], 0
         else:
@@ -229,6 +230,7 @@ class RecedingHorizonController:
             # the plan takes the solver's output buffers; the other set is next tick's output
             self._plan = (out["xs"], out["us"], out["K"], i)
             self._cur = 1 - self._cur
+            self._cold_next = False
         elif self._plan is None:
             # no plan at all: reference sticks, no feedback
             self._plan = (self._xr[i:i + T + 1].copy(), self._ur[i:i + T].copy(),
@@ -239,8 +241,9 @@ class RecedingHorizonController:
                         REASONS[reason_code], False)
 
     def replan(self) -> None:
-        """Forget the plan and the cost history: the next tick is a cold solve."""
-        self._plan = None
+        """Make the next tick a cold solve and forget the cost history; until a solve
+        succeeds, :meth:`policy` flies the previous plan (the fallback)."""
+        self._cold_next = True
         self._last_cost = math.nan
 
     def skip_observation(self) -> None:

@@ -441,7 +441,7 @@ def fly(target: Target, model: CrudeModelParams, weights: RewardWeights, *,
     sup = FlightSupervisor(ctrl.predict, target.dt, (model.C_1, model.C_2, model.C_3, model.C_4),
                            supervisor)
     hover_ref = None  # after an actuator fault: the recovery hover's position
-    held = False
+    held = replan_now = False
     for k in range(n_ticks):
         x_raw = world.state_estimate()
         i = min(k, plan.steps)
@@ -469,14 +469,17 @@ def fly(target: Target, model: CrudeModelParams, weights: RewardWeights, *,
             x_raw_ctrl = np.concatenate([x_raw, zf, vf])
         if a.action == "reanchor":
             ctrl.replan()
+            replan_now = True
         if a.action != "hold":
             if held:  # the observer's pending prediction was made on dead-reckoned states
                 ctrl.skip_observation()
-            if cfg.replan or k == 0:
+            if cfg.replan or k == 0 or replan_now:
                 fail = next((f"injected: {f.describe()}" for f in solver_faults
                              if f.active(t_k)), None)
                 ctrl.tick(x_ctrl, index=i, t=t_k, fail=fail)
         held = a.action == "hold"
+        if a.action != "hold":
+            replan_now = False
         if obs is not None:
             dist.append(np.concatenate([obs.d_lin, obs.d_ang]))
         u = ctrl.policy(x_ctrl)
@@ -488,6 +491,7 @@ def fly(target: Target, model: CrudeModelParams, weights: RewardWeights, *,
         ctrl.apply(u)
         if sup.after_tick(x_ctrl, x_raw_ctrl, u, i, t_k, valid=a.action == "solve"):
             hover_ref, msg = _recover_to_hover(ctrl, model, lag, x_est, i + 1)
+            replan_now = True  # (the offline controller too: one solve for the hover)
             extra_events.append(Event(t_k, "recover_to_hover", msg))
         us.append(np.asarray(u, float))
         xs_true.append(world.true_state())

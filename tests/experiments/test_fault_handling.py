@@ -172,3 +172,21 @@ def test_rotor_lag_controller_handles_faults_as_the_crude_one(model, weights, fa
     assert story and [(e.kind, round(e.t, 6)) for e in b.events
                       if e.kind in SUPERVISOR_KINDS] == story
     assert a.status == b.status
+
+
+@pytest.mark.parametrize("replan, t_nan", [(True, 1.7), (False, 2.9)])
+def test_recovery_hover_then_lost_estimate_and_the_offline_controller(model, weights, replan,
+                                                                       t_nan):
+    """A recovery to hover followed at the next tick by a dead-reckoning hold (the cold
+    solve for the hover not yet flown), with the receding-horizon and the offline
+    controller: the flight ends without exception and the story is in order. (``t_nan``:
+    one tick after this seeded flight's detection.)"""
+    from aerobat.experiments.autonomous import FlightConfig
+
+    r = fly(hover_target(model), model, weights, seed=3, config=FlightConfig(replan=replan),
+            faults=(StuckServo(3, 1.0), EstimateNaN(t_nan, t_nan + 0.2)))
+    ev = [e for e in r.events if e.kind in SUPERVISOR_KINDS]
+    assert [e.kind for e in ev[:3]] == ["actuator_fault_suspected", "recover_to_hover",
+                                        "estimate_invalid"]
+    assert ev[2].t == pytest.approx(ev[1].t + 0.05)
+    assert r.status in ("completed", "aborted", "crashed")
