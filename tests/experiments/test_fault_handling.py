@@ -190,3 +190,31 @@ def test_recovery_hover_then_lost_estimate_and_the_offline_controller(model, wei
                                         "estimate_invalid"]
     assert ev[2].t == pytest.approx(ev[1].t + 0.05)
     assert r.status in ("completed", "aborted", "crashed")
+
+
+def _random_faults(rng):
+    from aerobat.sim.faults import SlowServo
+
+    makers = [
+        lambda t: SolverFault(t, t + rng.uniform(0.05, 2.0)),
+        lambda t: EstimateNaN(t, t + rng.uniform(0.05, 1.0)),
+        lambda t: EstimateJump(t, tuple(rng.normal(0, 3, 3)), rng.uniform(0.05, 3.0)),
+        lambda t: SensorDropout(t, t + rng.uniform(0.1, 1.5),
+                                ("camera", "imu", "all")[rng.integers(3)]),
+        lambda t: StuckServo(int(rng.integers(4)), t),
+        lambda t: SlowServo(int(rng.integers(4)), t, rng.uniform(0.1, 1.0),
+                            rng.uniform(1.0, 5.0)),
+    ]
+    n = int(rng.integers(1, 4))
+    return tuple(makers[int(j)](float(rng.uniform(0.0, 2.5)))
+                 for j in rng.choice(len(makers), n, replace=False))
+
+
+def test_random_fault_combinations_never_raise(model, weights):
+    rng = np.random.default_rng(2026)
+    tgt = hover_target(model, seconds=3.0)
+    for _ in range(12):
+        faults = _random_faults(rng)
+        r = fly(tgt, model, weights, seed=int(rng.integers(100)), faults=faults)
+        assert r.status in ("completed", "aborted", "crashed"), faults
+        assert r.status == "completed" or r.cause, faults
