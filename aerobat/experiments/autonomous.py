@@ -272,9 +272,11 @@ class FlightResult:
     """One autonomous flight and its measures (module docstring; SI units).
 
     ``status``: "completed", "crashed" (the world ended the flight: ground contact,
-    envelope exit or non-finite state) or "aborted" (divergence from the target);
-    ``cause`` one line, ``end_time_s`` when it ended; ``events`` the world's and the
-    controller's events (fallbacks) and the abort; ``log`` the world's flight log at the
+    envelope exit or non-finite state) or "aborted" (divergence from the target, or the
+    estimate lost: non-finite or rejected beyond the supervisor's hold);
+    ``cause`` one line, ``end_time_s`` when it ended; ``events`` the world's (injected
+    faults too), the controller's (fallbacks) and the supervisor's events and the abort,
+    sorted by time (also in ``log.info["events"]``); ``log`` the world's flight log at the
     simulation rate (``x`` the estimate, ``extras["x_true"]`` the truth);
     ``x_true`` (n+1, 13) the truth at the control ticks, ``u`` (n, 4) the sticks sent;
     ``disturbance`` (n, 6) the disturbance observer's estimate after each tick (world-frame
