@@ -233,27 +233,25 @@ class FlightSupervisor:
         if len(self._u_hist) < _LAGS:
             return False
         lam = 1.0 - min(1.0, self.dt / c.actuator_window_s)
-        U = np.array(self._u_hist)  # (lags, 4): u_{k-1}, u_{k-2}, ...
-        theta = np.full(4, np.nan)
-        lo = np.full(4, np.nan)
-        for ch in range(4):
-            z = np.concatenate([U[:, ch], [1.0]])
-            self._A[ch] = lam * self._A[ch] + np.outer(z, z)
-            self._b[ch] = lam * self._b[ch] + z * r[ch]
-            self._rr[ch] = lam * self._rr[ch] + r[ch] * r[ch]
-            self._w[ch] = lam * self._w[ch] + 1.0
-            A = self._A[ch] + 1e-6 * np.eye(_LAGS + 1)
-            try:
-                coef = np.linalg.solve(A, self._b[ch])
-                Ainv = np.linalg.inv(A)
-            except np.linalg.LinAlgError:
-                continue
-            dof = max(self._w[ch] - (_LAGS + 1), 1.0)
-            s2 = max(self._rr[ch] - coef @ self._b[ch], 0.0) / dof
-            g = np.zeros(_LAGS + 1)
-            g[:_LAGS] = -1.0 / self.gains[ch]
-            theta[ch] = float(g @ coef)
-            lo[ch] = theta[ch] - 2.0 * math.sqrt(max(float(g @ Ainv @ g) * s2, 0.0))
+        n = _LAGS + 1
+        Z = np.ones((4, n))  # per channel: [u_{k-1}, u_{k-2}, u_{k-3}, 1]
+        Z[:, :_LAGS] = np.array(self._u_hist).T
+        self._A = lam * self._A + Z[:, :, None] * Z[:, None, :]
+        self._b = lam * self._b + Z * r[:, None]
+        self._rr = lam * self._rr + r * r
+        self._w = lam * self._w + 1.0
+        try:  # one batched inverse of the four channels' normal matrices
+            Ainv = np.linalg.inv(self._A + 1e-6 * np.eye(n)[None])
+        except np.linalg.LinAlgError:
+            return False
+        coef = np.einsum("cij,cj->ci", Ainv, self._b)
+        s2 = (np.maximum(self._rr - np.einsum("ci,ci->c", coef, self._b), 0.0)
+              / np.maximum(self._w - n, 1.0))
+        G = np.zeros((4, n))
+        G[:, :_LAGS] = -1.0 / self.gains[:, None]
+        theta = np.einsum("ci,ci->c", G, coef)
+        var = np.einsum("ci,cij,cj->c", G, Ainv, G) * s2
+        lo = theta - 2.0 * np.sqrt(np.maximum(var, 0.0))
         self.history.append((t, dp, da, float(np.linalg.norm(r[0:3])), *theta, *lo))
         self._n_ms += 1
         warm = self._n_ms * self.dt >= c.actuator_window_s - 1e-9
