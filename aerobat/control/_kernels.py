@@ -37,8 +37,14 @@ from aerobat.control.systems import builtin_hess as _hess
 from aerobat.control.systems import builtin_jac as _jac
 from aerobat.control.systems import builtin_step as _step
 
-_FM = {"reassoc", "contract", "arcp", "nsz"}
-"""Fast-math flags without nnan/ninf (the non-finite checks must survive)."""
+_FM = {"arcp", "nsz"}
+"""Fast-math flags: without nnan/ninf (the non-finite checks must survive) and without
+reassoc/contract. With those two, a kernel compiled in this process and the same kernel
+loaded from Numba's cache gave results differing in the last bits (a hover flight's RMS
+error 0.3712326514482084 vs ...089), so a flight's metrics depended on whether its
+process had compiled the code or found it cached: a resumed campaign or a worker process
+would not reproduce an uninterrupted run bit for bit. Without them both agree; the flips'
+median tick time moved within noise (0.32-0.36 vs 0.34-0.37 ms, alternating runs)."""
 
 # option vector layout (float64)
 O_MAX_ITER = 0
