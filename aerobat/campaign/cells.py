@@ -80,7 +80,8 @@ def run_cell(spec: FlightSpec, condition: Condition, seed: int) -> dict:
     wind = condition.wind(seed)
     out["wind_mps"] = [float(v) for v in wind.steady_mps]
     try:
-        cfg = FlightConfig(wind=wind, disturbance_walk=spec.disturbance_walk)
+        cfg = FlightConfig(wind=wind, disturbance_walk=spec.disturbance_walk,
+                           latency_compensation_s=condition.latency_compensation_s)
         faults = condition.fault_objects()
         kw = {"faults": faults} if faults else {}
         r = fly(spec.target, spec.model, spec.weights, config=cfg, seed=int(seed),

@@ -23,7 +23,10 @@ seed, uniform); ``turbulence`` Dryden rms m/s or a named level (``"light"``,
 ``"moderate"``, ``"severe"``); ``gusts`` 1-cosine gusts (:class:`~aerobat.sim.wind.Gust`
 dicts, times from the start of the flight); ``noise_scale`` factor (0–10) on every
 sensor noise density and std (IMU, magnetometer, camera); ``latency_s`` the estimate
-reaches the controller this late (0–1 s; ``WorldConfig.estimate_latency_s``);
+reaches the controller this late (0–1 s; ``WorldConfig.estimate_latency_s``) and
+``latency_known`` (default true) whether the controller knows it and compensates
+(``FlightConfig.latency_compensation_s``: the estimate carried forward through the
+sticks sent since);
 ``camera_latency_s`` the camera fixes' own delay (s; default the sensor suite's 0.05);
 ``airframe`` factors (0.5–2) on :class:`~aerobat.sim.params.Airframe` fields (mass,
 inertias, rotor and servo parameters); ``faults`` injected faults
@@ -62,7 +65,7 @@ _NOISE_FIELDS = ("gyro_noise_density", "accel_noise_density", "mag_noise_std",
                  "camera_noise_m")
 _AIRFRAME_FIELDS = {f.name for f in dataclasses.fields(Airframe)} - {"gravity", "rho"}
 _KEYS = {"name", "wind_mps", "wind_from_deg", "turbulence", "gusts", "noise_scale",
-         "latency_s", "camera_latency_s", "airframe", "faults"}
+         "latency_s", "latency_known", "camera_latency_s", "airframe", "faults"}
 
 
 @dataclass(frozen=True)
@@ -80,6 +83,7 @@ class Condition:
     gusts: tuple[Gust, ...] = ()
     noise_scale: float = 1.0
     latency_s: float = 0.0
+    latency_known: bool = True
     camera_latency_s: float | None = None
     airframe: tuple[tuple[str, float], ...] = ()
     faults: tuple = field(default_factory=tuple)
@@ -110,6 +114,11 @@ class Condition:
             sens = dataclasses.replace(sens, camera_latency_s=self.camera_latency_s)
         return WorldConfig(airframe=air, sensors=sens, estimate_latency_s=self.latency_s)
 
+    @property
+    def latency_compensation_s(self) -> float:
+        """What the controller compensates (s): the latency if known, else 0."""
+        return self.latency_s if self.latency_known else 0.0
+
     def fault_objects(self) -> tuple:
         """The injected faults as :mod:`aerobat.sim.faults` objects."""
         if not self.faults:
@@ -122,6 +131,7 @@ class Condition:
         d = {"name": self.name, "wind_mps": self.wind_mps, "wind_from_deg": self.wind_from_deg,
              "turbulence": self.turbulence, "gusts": [g.to_dict() for g in self.gusts],
              "noise_scale": self.noise_scale, "latency_s": self.latency_s,
+             "latency_known": self.latency_known,
              "camera_latency_s": self.camera_latency_s, "airframe": dict(self.airframe),
              "faults": [dict(f) for f in self.faults]}
         return {k: v for k, v in d.items() if v is not None}
@@ -173,6 +183,10 @@ def _condition(d, where: str) -> Condition:
         kw["noise_scale"] = _num(d["noise_scale"], f"{w}.noise_scale", 0.0, 10.0)
     if "latency_s" in d:
         kw["latency_s"] = _num(d["latency_s"], f"{w}.latency_s", 0.0, 1.0)
+    if "latency_known" in d:
+        if not isinstance(d["latency_known"], bool):
+            raise ValueError(f"{w}.latency_known: expected true or false")
+        kw["latency_known"] = d["latency_known"]
     if "camera_latency_s" in d:
         kw["camera_latency_s"] = _num(d["camera_latency_s"], f"{w}.camera_latency_s",
                                       0.0, 1.0)

@@ -145,7 +145,8 @@ def _condition_line(c: dict) -> str:
     if c.get("noise_scale", 1.0) != 1.0:
         bits.append(f"sensor noise ×{c['noise_scale']:g}")
     if c.get("latency_s", 0.0):
-        bits.append(f"estimate latency {1e3 * c['latency_s']:g} ms")
+        bits.append(f"estimate latency {1e3 * c['latency_s']:g} ms, "
+                    + ("compensated" if c.get("latency_known", True) else "not compensated"))
     if c.get("camera_latency_s") is not None:
         bits.append(f"camera latency {1e3 * c['camera_latency_s']:g} ms")
     for k, v in c.get("airframe", {}).items():

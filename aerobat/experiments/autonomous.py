@@ -219,7 +219,11 @@ class FlightConfig:
     ``disturbance_walk``: random-walk intensity (m/s² or rad/s² per √s) of the
     disturbance observer (:mod:`aerobat.control.observer`: the model's one-step
     prediction errors filtered into an acceleration the planner adds to β_t over its
-    horizon; offset-free tracking), 0 for none (receding horizon only).
+    horizon; offset-free tracking), 0 for none (receding horizon only);
+    ``latency_compensation_s``: the estimate's transport delay the controller knows of
+    (s, measured on the link; 0 = none): each estimate it reads is carried forward by that
+    time through the sticks it sent since, with its own model (:func:`predict_through`),
+    before anything else uses it.
     """
 
     rate_hz: float = 20.0
@@ -235,8 +239,13 @@ class FlightConfig:
     offline_iterations: int = 200
     past_end: str = "cruise"
     disturbance_walk: float = DEFAULT_DISTURBANCE_WALK
+    latency_compensation_s: float = 0.0
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.latency_compensation_s)
+                and 0 <= self.latency_compensation_s <= 1.0):
+            raise ValueError(f"FlightConfig.latency_compensation_s: "
+                             f"{self.latency_compensation_s} must be in [0, 1] s")
         if self.past_end not in ("cruise", "hold"):
             raise ValueError(f"FlightConfig.past_end: {self.past_end!r}, expected 'cruise' or "
                              "'hold'")
@@ -359,8 +368,47 @@ def attitude_errors(qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
     return 2.0 * np.arccos(np.clip(c, 0.0, 1.0))
 
 
+def _compensate(ctrl, x13, us, n_late, i, lag, zf, vf) -> np.ndarray:
+    """The late 13-state estimate carried forward (:func:`predict_through`); under the
+    rotor-lag model with the filters' current states (their small lag over the latency
+    is neglected)."""
+    if lag is None or zf is None:
+        return predict_through(ctrl.predict, x13, us, n_late, i)
+    xa = np.concatenate([x13, zf, vf])
+    return predict_through(ctrl.predict, xa, us, n_late, i)[:13]
+
+
 def _rms(a: np.ndarray) -> float:
     return float(np.sqrt(np.mean(a * a))) if a.size else math.nan
+
+
+def predict_through(predict: Callable, x: np.ndarray, sticks: list, n: float,
+                    index: int) -> np.ndarray:
+    """``x`` (nx,) read ``n`` control periods late (n >= 0, fractional) carried forward to
+    now by ``predict(x, u, index)`` (one period of the controller's model) under the
+    sticks sent since (``sticks``: the sticks of the past ticks, the last = the latest;
+    tick ``index`` is now). ⌈n⌉ periods are stepped from ``x``, step j under the stick
+    active at its start; now lies between the last two predictions, interpolated linearly
+    (quaternion renormalised). Exact for whole n; for n > 1 with a fraction, the sticks
+    are attributed up to a fraction of a period early."""
+    m = int(math.floor(n + 1e-9))
+    frac = n - m
+    steps = m + (1 if frac > 1e-9 else 0)
+    steps = min(steps, len(sticks))
+    if steps == 0:
+        return x
+    xs = [np.asarray(x, float)]
+    for j in range(steps):  # from the oldest stick in the window to the latest
+        xs.append(predict(xs[-1], sticks[len(sticks) - steps + j], index - steps + j))
+    if frac <= 1e-9 or steps <= m:
+        return xs[-1]
+    a, b = xs[-2], xs[-1]  # times now - frac and now + (1 - frac) periods
+    out = a + frac * (b - a)
+    q = out[3:7]
+    if np.dot(a[3:7], b[3:7]) < 0:
+        q = a[3:7] + frac * (-b[3:7] - a[3:7])
+    out[3:7] = q / np.linalg.norm(q)
+    return out
 
 
 def fly(target: Target, model: CrudeModelParams, weights: RewardWeights, *,
@@ -444,9 +492,13 @@ def fly(target: Target, model: CrudeModelParams, weights: RewardWeights, *,
                            supervisor)
     hover_ref = None  # after an actuator fault: the recovery hover's position
     held = replan_now = False
+    n_late = cfg.latency_compensation_s * cfg.rate_hz  # control periods
     for k in range(n_ticks):
         x_raw = world.state_estimate()
         i = min(k, plan.steps)
+        if n_late > 0 and us and np.all(np.isfinite(x_raw)):
+            x_raw = _compensate(ctrl, x_raw, us, n_late, i, lag, zf if lag is not None else None,
+                                vf if lag is not None else None)
         t_k = world.time
         a = sup.assess(x_raw, t_k)
         if a.action == "abort":

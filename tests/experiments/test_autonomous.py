@@ -168,3 +168,25 @@ def test_target_without_biases_gets_none_under_the_rotor_lag_model(model):
     assert np.array_equal(xb, xa)
     assert np.array_equal(bb, augment_target(hc.x, hc.u, with_b.biases, lag)[1])
     assert np.abs(bb[:, 4]).max() > 50.0  # the spin's rate step as a free pitch impulse
+
+
+def test_predict_through_carries_a_late_state_forward():
+    from aerobat.experiments.autonomous import predict_through
+
+    def additive(x, u, index):  # a model whose one-period step adds the stick
+        y = x.copy()
+        y[0:3] += u[0:3]
+        return y
+
+    s = [np.array([1.0, 0, 0, 0]), np.array([0, 2.0, 0, 0]), np.array([0, 0, 4.0, 0])]
+    x = np.zeros(13)
+    x[6] = 1.0
+    got = predict_through(additive, x, s, 1.0, 3)
+    np.testing.assert_allclose(got[0:3], [0, 0, 4.0])
+    got = predict_through(additive, x, s, 2.0, 3)
+    np.testing.assert_allclose(got[0:3], [0, 2.0, 4.0])
+    got = predict_through(additive, x, s, 0.4, 3)  # within the latest stick's period
+    np.testing.assert_allclose(got[0:3], [0, 0, 1.6])
+    assert np.isclose(np.linalg.norm(got[3:7]), 1.0)
+    np.testing.assert_array_equal(predict_through(additive, x, s, 0.0, 3), x)
+    np.testing.assert_allclose(predict_through(additive, x, s, 5.0, 3)[0:3], [1, 2, 4])
