@@ -523,6 +523,47 @@ CASES: tuple[Case, ...] = (
 )
 
 
+def _campaign(p, out, v):
+    return ["campaign", "--maneuvers", "flips", "--seeds", "2", "--conditions", str(p),
+            "--out", str(out / "campaign")]
+
+
+def _conditions(dst: Path, *conditions, fmt: str = "aerobat.conditions/1") -> Path:
+    dst.write_text(json.dumps({"format": fmt, "conditions": list(conditions)}))
+    return dst
+
+
+CASES = CASES + (
+    # campaign conditions files (aerobat campaign --conditions)
+    Case("cond_json.json", "conditions", "not JSON", lambda v, d: _text(
+        d / "cond_json.json", '{"format": "aerobat.conditions/1", "conditions": ['),
+        _campaign),
+    Case("cond_format.json", "conditions", "format 'aerobat.conditions/2'",
+         lambda v, d: _conditions(d / "cond_format.json", {"name": "a"},
+                                  fmt="aerobat.conditions/2"), _campaign),
+    Case("cond_key.json", "conditions", "unknown key 'wind_speed'", lambda v, d: _conditions(
+        d / "cond_key.json", {"name": "a", "wind_speed": 3}), _campaign),
+    Case("cond_wind.json", "conditions", "wind 90 m/s (km/h?)", lambda v, d: _conditions(
+        d / "cond_wind.json", {"name": "a", "wind_mps": 90}), _campaign),
+    Case("cond_latency.json", "conditions", "latency 50 (ms, not s)", lambda v, d: _conditions(
+        d / "cond_latency.json", {"name": "a", "latency_s": 50}), _campaign),
+    Case("cond_airframe.json", "conditions", "unknown Airframe field 'weight'",
+         lambda v, d: _conditions(d / "cond_airframe.json",
+                                  {"name": "a", "airframe": {"weight": 1.1}}), _campaign),
+    Case("cond_fault.json", "conditions", "unknown fault kind 'engine_out'",
+         lambda v, d: _conditions(d / "cond_fault.json",
+                                  {"name": "a", "faults": [{"kind": "engine_out"}]}),
+         _campaign),
+    Case("cond_dup.json", "conditions", "two conditions named 'a'", lambda v, d: _conditions(
+        d / "cond_dup.json", {"name": "a"}, {"name": "a"}), _campaign),
+    Case("cond_nan.json", "conditions", "noise_scale NaN", lambda v, d: _text(
+        d / "cond_nan.json", '{"format": "aerobat.conditions/1", "conditions": '
+        '[{"name": "a", "noise_scale": NaN}]}'), _campaign),
+    Case("cond_missing.json", "conditions", "file does not exist",
+         lambda v, d: d / "cond_missing.json", _campaign),
+)
+
+
 def _npy(dst: Path) -> Path:
     with open(dst, "wb") as f:
         np.save(f, np.zeros((3, 13)))
