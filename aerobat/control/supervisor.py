@@ -56,9 +56,14 @@ class SupervisorConfig:
     the one-tick prediction; ``hold_s`` s: longest dead-reckoning hold; ``consistent_ticks``
     raw estimates needed to re-anchor; ``actuator_loss`` (fraction of the model's stick
     gain lost; inf disables), ``actuator_window_s`` s, ``actuator_hold_s`` s and
-    ``actuator_channels`` (stick channels tested; the tail is not by default: its stick
+    ``actuator_channels`` (stick channels tested): the actuator-fault test (module
+    docstring). By default the two cyclics only. The tail is not tested: its stick
     commands the heading-hold gyro, whose saturation in aggressive flight looks like a
-    stuck servo to the test) : the actuator-fault test (module docstring).
+    stuck servo to the test. Nor is the collective: in the robustness campaign (8 m/s
+    wind, moderate turbulence) it raised false alarms in 5 of 20 airshows (lower bounds
+    0.57–0.72), each of which ended the show in a recovery hover 60 m RMS from the
+    intent, while with a truly stuck collective the recovery hover cannot be held either
+    (3 of 3 flips aborted after it): the test cost flights and saved none.
     """
 
     gate_pos_m: float = 2.0
@@ -68,7 +73,7 @@ class SupervisorConfig:
     actuator_loss: float = 0.55
     actuator_window_s: float = 1.0
     actuator_hold_s: float = 0.5
-    actuator_channels: tuple = (0, 1, 3)
+    actuator_channels: tuple = (0, 1)
 
     def __post_init__(self) -> None:
         for name in ("gate_pos_m", "gate_att_rad", "hold_s", "actuator_window_s",

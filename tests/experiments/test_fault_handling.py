@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from aerobat.control import RecedingHorizonConfig, RecedingHorizonController
+from aerobat.control.supervisor import SupervisorConfig
 from aerobat.experiments.autonomous import Target, fly, planning_problem
 from aerobat.geometry import hover_state
 from aerobat.sim.faults import (
@@ -22,6 +23,10 @@ from aerobat.sim.faults import (
 SUPERVISOR_KINDS = {"estimate_invalid", "estimate_rejected", "estimate_recovered",
                     "estimate_reanchored", "estimate_lost", "actuator_fault_suspected",
                     "recover_to_hover"}
+
+WITH_COLLECTIVE = SupervisorConfig(actuator_channels=(0, 1, 3))
+"""The actuator test on the collective too (off by default), to test its mechanism on a
+hover, where a stuck collective shows quickly."""
 
 
 def hover_target(model, seconds=4.0, z=-25.0, dt=0.05):
@@ -113,7 +118,8 @@ def test_imu_dropout_ends_the_flight_without_exception(model, weights):
 
 
 def test_stuck_collective_is_suspected_and_the_target_becomes_a_hover(model, weights, calm):
-    r = fly(hover_target(model), model, weights, seed=3, faults=(StuckServo(3, 1.0),))
+    r = fly(hover_target(model), model, weights, seed=3, faults=(StuckServo(3, 1.0),),
+            supervisor=WITH_COLLECTIVE)
     sus, rec = kinds(r, "actuator_fault_suspected"), kinds(r, "recover_to_hover")
     assert len(sus) == 1 and 1.5 <= sus[0].t <= 3.0 and "channel 3" in sus[0].message
     assert len(rec) == 1 and rec[0].t == sus[0].t
@@ -121,6 +127,12 @@ def test_stuck_collective_is_suspected_and_the_target_becomes_a_hover(model, wei
     p = r.log.x[int(round(sus[0].t / 0.01)), 0:3]  # the estimate at detection
     assert f"({p[0]:.1f}, {p[1]:.1f}, {p[2]:.1f})" in rec[0].message
     assert r.status in ("completed", "aborted", "crashed") and k <= r.u.shape[0]
+
+
+def test_by_default_the_collective_is_not_tested(model, weights, calm):
+    r = fly(hover_target(model), model, weights, seed=3, faults=(StuckServo(3, 1.0),))
+    assert kinds(r, "actuator_fault_suspected") == [] and kinds(r, "recover_to_hover") == []
+    assert r.status in ("completed", "aborted", "crashed")
 
 
 def test_diverged_solve_is_a_fallback(model, weights):
@@ -166,8 +178,8 @@ def test_rotor_lag_controller_handles_faults_as_the_crude_one(model, weights, fa
     th[:, 4:7] = np.diag([model.C_1, model.C_2, model.C_3])
     lag = RotorLagModel(0.03, 0.05, th)
     tgt = hover_target(model)
-    a = fly(tgt, model, weights, seed=3, faults=(fault,))
-    b = fly(tgt, model, weights, seed=3, faults=(fault,), lag=lag)
+    a = fly(tgt, model, weights, seed=3, faults=(fault,), supervisor=WITH_COLLECTIVE)
+    b = fly(tgt, model, weights, seed=3, faults=(fault,), lag=lag, supervisor=WITH_COLLECTIVE)
     story = [(e.kind, round(e.t, 6)) for e in a.events if e.kind in SUPERVISOR_KINDS]
     assert story and [(e.kind, round(e.t, 6)) for e in b.events
                       if e.kind in SUPERVISOR_KINDS] == story
@@ -184,7 +196,8 @@ def test_recovery_hover_then_lost_estimate_and_the_offline_controller(model, wei
     from aerobat.experiments.autonomous import FlightConfig
 
     r = fly(hover_target(model), model, weights, seed=3, config=FlightConfig(replan=replan),
-            faults=(StuckServo(3, 1.0), EstimateNaN(t_nan, t_nan + 0.2)))
+            faults=(StuckServo(3, 1.0), EstimateNaN(t_nan, t_nan + 0.2)),
+            supervisor=WITH_COLLECTIVE)
     ev = [e for e in r.events if e.kind in SUPERVISOR_KINDS]
     assert [e.kind for e in ev[:3]] == ["actuator_fault_suspected", "recover_to_hover",
                                         "estimate_invalid"]
