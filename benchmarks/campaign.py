@@ -1,6 +1,6 @@
 """Campaign throughput: flights per minute on the local executor and on a local Ray.
 
-Run: ``python benchmarks/campaign.py [--maneuver tictoc] [--seeds 12] [--repeats 3]
+Run: ``python benchmarks/campaign.py [--maneuver airshow] [--seeds 12] [--repeats 3]
 [--quick]``.
 
 The maneuver's controller is prepared once (``aerobat.campaign.prepare_spec``; cached
@@ -9,7 +9,10 @@ demonstrations and learning make this quick after the first run). Then the same 
 ``--seeds`` seeds) is flown ``--repeats`` times each way, side by side in alternation:
 ``local`` with 1 worker (the single-core reference), ``local`` with both cores, and
 ``ray`` (a local Ray instance started by the run, 2 CPUs; its start-up is timed apart
-and not counted). Every way must give identical metrics (checked). Prints one line per
+and not counted, and its workers stay up between runs, while each local run spawns its
+worker processes anew: a fixed ~3 s, which a campaign pays once). The default maneuver
+is the airshow (a 131 s flight, ~2.6 s to fly) so that flying, not start-up, dominates.
+Every way must give identical metrics (checked). Prints one line per
 run and, last, a JSON object: per way the median flights per minute and the median
 wall time, the ratios against 1 worker, and Ray's start-up seconds.
 """
@@ -37,7 +40,7 @@ def _fly(cells, spec_path, conds, executor, workers) -> tuple[float, list[dict]]
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--maneuver", default="tictoc")
+    ap.add_argument("--maneuver", default="airshow")
     ap.add_argument("--seeds", type=int, default=12)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--quick", action="store_true", help="4 seeds, 1 repeat")

@@ -69,7 +69,7 @@ def _f(v, nd=2) -> str:
 def markdown_table(rows: list[dict]) -> str:
     """The summary as a Markdown table (one row per maneuver × condition)."""
     lines = ["| maneuver | condition | flights | success | crashed | aborted | not flown | "
-             "RMS pos median / p90 / max (m) | RMS att median (rad) | failures |",
+             "RMS pos median / p90 / max (m) | RMS att to the intent, median (rad) | failures |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         causes = "; ".join(f"{k} ×{v}" for k, v in r["failure_causes"].items()) or "–"

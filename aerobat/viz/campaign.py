@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import matplotlib
+import matplotlib.ticker
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -56,6 +57,10 @@ def error_figure(results: list[dict], maneuvers, conditions):
                 jit = np.linspace(-0.15, 0.15, len(data[k]))
                 ax.plot(k + jit, data[k], ".", ms=3, alpha=0.6, color="tab:blue")
             ax.set_yscale("log")
+            fmt = matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}")
+            ax.yaxis.set_major_formatter(fmt)
+            ax.yaxis.set_minor_formatter(fmt)
+            ax.tick_params(axis="y", which="minor", labelsize=7)
         ax.set_xticks(range(len(conditions)), conditions if ax is axes[-1, 0] else [],
                       rotation=35, ha="right", fontsize=8)
         ax.set_xlim(-0.6, len(conditions) - 0.4)
