@@ -7,6 +7,8 @@ scalar ones, the distance, the one-parameter subgroup, Euler angles of arbitrary
 quaternions.
 """
 
+import warnings
+
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -93,7 +95,9 @@ def test_exp_is_a_one_parameter_subgroup(axis, a, b):
 @given(quat_raw)
 def test_euler_of_any_quaternion_matches_scipy(q):
     q = _unit(q)
-    yaw, pitch, roll = _scipy(q).as_euler("ZYX")
+    with warnings.catch_warnings():  # SciPy warns at gimbal lock; those are skipped below
+        warnings.simplefilter("ignore", UserWarning)
+        yaw, pitch, roll = _scipy(q).as_euler("ZYX")
     if abs(abs(pitch) - np.pi / 2) < 1e-3:  # gimbal lock: roll and yaw not unique
         return
     for got in (g.quat_to_euler(q), g.euler_batch(q[None])[0]):
