@@ -10,6 +10,7 @@ and the prepared specs, flies the grid maneuvers × conditions × seeds on an ex
 
 from __future__ import annotations
 
+import re
 import time
 from collections.abc import Callable, Sequence
 from datetime import UTC, datetime
@@ -58,6 +59,9 @@ def run_campaign(maneuvers: Sequence[str], conditions: Sequence[Condition], seed
     maneuvers = list(dict.fromkeys(maneuvers))
     if not maneuvers:
         raise ValueError("--maneuvers: at least one maneuver")
+    bad = [m for m in maneuvers if not re.fullmatch(r"[A-Za-z0-9_]+", m)]
+    if bad:  # names become file names under --out
+        raise ValueError(f"--maneuvers: {bad[0]!r} is not a maneuver name (letters, digits, _)")
     if not (isinstance(seeds, int) and 1 <= seeds <= 10_000):
         raise ValueError(f"--seeds: {seeds!r} must be an integer in 1..10000")
     names = [c.name for c in conditions]

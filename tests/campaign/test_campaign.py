@@ -142,3 +142,9 @@ def test_cli_bad_conditions_exit_2_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert "c.json: conditions[0] ('a').wind_mps: 99 outside" in err and "\n" not in err
     assert not (tmp_path / "o").exists()
+
+
+def test_maneuver_names_cannot_leave_the_output_folder(spec, small_conditions, tmp_path):
+    with pytest.raises(ValueError, match=r"--maneuvers: '\.\./x' is not a maneuver name"):
+        run_campaign(["../x"], small_conditions, 1, tmp_path / "o", specs={"../x": spec})
+    assert not (tmp_path / "o").exists()
