@@ -62,6 +62,12 @@ def run_campaign(maneuvers: Sequence[str], conditions: Sequence[Condition], seed
     bad = [m for m in maneuvers if not re.fullmatch(r"[A-Za-z0-9_]+", m)]
     if bad:  # names become file names under --out
         raise ValueError(f"--maneuvers: {bad[0]!r} is not a maneuver name (letters, digits, _)")
+    from aerobat.maneuvers import MANEUVERS
+
+    unknown = [m for m in maneuvers if m not in MANEUVERS and m not in (specs or {})]
+    if unknown:  # before any work
+        raise ValueError(f"--maneuvers: {unknown[0]!r} unknown; available: "
+                         f"{', '.join(sorted(MANEUVERS))}")
     if not (isinstance(seeds, int) and 1 <= seeds <= 10_000):
         raise ValueError(f"--seeds: {seeds!r} must be an integer in 1..10000")
     names = [c.name for c in conditions]
