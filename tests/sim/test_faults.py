@@ -144,3 +144,16 @@ def test_estimate_faults_corrupt_only_the_link_in_their_windows(trim_u):
     assert np.all(np.isnan(est_f[nan]))
     ok = ~(jump | nan)
     np.testing.assert_array_equal(est_f[ok], est[ok])
+
+
+def test_the_onboard_filter_restarts_after_an_imu_gap_and_reconverges(trim_u):
+    """Open-loop stick wiggles (the aircraft turning and accelerating) with the IMU lost
+    for 0.6 s: one ``ekf_restart`` event when it returns, and 1 s later the estimate is
+    back within 0.15 m of the truth (the camera's 3 cm fixes at 30 Hz)."""
+    U = _sticks(trim_u, n=50)
+    w, full, est = _fly((SensorDropout(0.5, 1.1, "imu"),), U, estimator="ekf")
+    restarts = [e for e in w.events if e.kind == "ekf_restart"]
+    assert len(restarts) == 1 and 1.1 <= restarts[0].t <= 1.2
+    err = np.linalg.norm(est[:, 0:3] - full[:, 0:3], axis=1)  # per 0.05 s tick
+    assert err[int(2.1 / 0.05):].max() < 0.15
+    assert np.all(np.isfinite(est))
