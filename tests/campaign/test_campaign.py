@@ -148,3 +148,19 @@ def test_maneuver_names_cannot_leave_the_output_folder(spec, small_conditions, t
     with pytest.raises(ValueError, match=r"--maneuvers: '\.\./x' is not a maneuver name"):
         run_campaign(["../x"], small_conditions, 1, tmp_path / "o", specs={"../x": spec})
     assert not (tmp_path / "o").exists()
+
+
+def test_cli_quick_campaign_end_to_end(tmp_path, capsys):
+    """The real path: demonstrations, trajectory learning and §5.2 weights (quick), two
+    seeds in one condition, the report and the terminal table."""
+    p = tmp_path / "c.json"
+    p.write_text(json.dumps({"format": "aerobat.conditions/1",
+                             "conditions": [{"name": "calm", "wind_mps": 0, "turbulence": 0}]}))
+    out = tmp_path / "campaign"
+    assert main(["campaign", "--maneuvers", "hover", "--seeds", "2", "--conditions", str(p),
+                 "--quick", "--workers", "1", "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    (row,) = s["rows"]
+    assert row["n"] == 2 and row["success"] == 2 and row["rms_pos_median_m"] < 1.0
+    assert load_spec(out / "prepared" / "hover.npz").source.startswith("learned from 2")
+    assert "report:" in capsys.readouterr().out
