@@ -19,6 +19,7 @@ first 20 events: t, kind, message), ``wind_mps`` (the steady wind flown, NED);
 
 from __future__ import annotations
 
+import hashlib
 import math
 import re
 import time
@@ -52,8 +53,6 @@ def _slug(s: str) -> str:
 def cell_id(maneuver: str, condition: str, seed: int) -> str:
     """A file-name-safe id (no path separators, no leading dot): ``flips__wind-5-m-s__s003``
     plus a short hash of the exact condition name (so that distinct names never collide)."""
-    import hashlib
-
     h = hashlib.sha256(condition.encode()).hexdigest()[:6]
     return f"{_slug(maneuver)}__{_slug(condition)}-{h}__s{int(seed):03d}"
 
@@ -82,11 +81,9 @@ def run_cell(spec: FlightSpec, condition: Condition, seed: int) -> dict:
     try:
         cfg = FlightConfig(wind=wind, disturbance_walk=spec.disturbance_walk,
                            latency_compensation_s=condition.latency_compensation_s)
-        faults = condition.fault_objects()
-        kw = {"faults": faults} if faults else {}
         r = fly(spec.target, spec.model, spec.weights, config=cfg, seed=int(seed),
                 reference=spec.reference, hover_point=spec.hover_point, lag=spec.lag,
-                world_config=condition.world_config(), **kw)
+                world_config=condition.world_config(), faults=condition.fault_objects())
     except Exception as e:  # recorded, never lost: the campaign goes on
         msg = f"{type(e).__name__}: {e}".splitlines()[0][:300]
         out.update({"status": "error", "cause": msg, "success": False, "not_flown": True,

@@ -105,8 +105,8 @@ class Condition:
 
     def world_config(self) -> WorldConfig:
         """The world apart from its weather: airframe, sensors, estimate latency."""
-        air = dataclasses.replace(Airframe(), **{k: getattr(Airframe(), k) * f
-                                                 for k, f in self.airframe})
+        base = Airframe()
+        air = dataclasses.replace(base, **{k: getattr(base, k) * f for k, f in self.airframe})
         sens = dataclasses.replace(WORLD_SENSORS, **{k: getattr(WORLD_SENSORS, k)
                                                      * self.noise_scale
                                                      for k in _NOISE_FIELDS})

@@ -87,9 +87,7 @@ def run_campaign(maneuvers: Sequence[str], conditions: Sequence[Condition], seed
                 "seeds": int(seeds), "specs": {m: s.digest() for m, s in sp.items()},
                 "preparation": prep, "code": _code_version(),
                 "created_utc": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")}
-    if store.root.exists() and not store.root.is_dir():
-        raise ValueError(f"{store.root}: --out exists and is not a directory")
-    store.prepared_dir.mkdir(parents=True, exist_ok=True)
+    store.make_prepared_dir()
     for m, s in sp.items():  # before the manifest: a manifest always has its specs
         if not (resume and store.spec_path(m).is_file()):
             save_spec(s, store.spec_path(m))

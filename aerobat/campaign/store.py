@@ -47,11 +47,16 @@ class Store:
             raise ValueError(f"cell id {cell_id!r} would leave {self.cells_dir}")
         return p
 
+    def make_prepared_dir(self) -> None:
+        """Create ``root/prepared`` (the specs are written before the manifest)."""
+        if self.root.exists() and not self.root.is_dir():
+            raise ValueError(f"{self.root}: --out exists and is not a directory")
+        self.prepared_dir.mkdir(parents=True, exist_ok=True)
+
     def open(self, manifest: dict, *, resume: bool) -> None:
         """Create the folders and the manifest, or (``resume``) check the existing one
         describes the same campaign. A one-line ValueError otherwise."""
-        if self.root.exists() and not self.root.is_dir():
-            raise ValueError(f"{self.root}: --out exists and is not a directory")
+        self.make_prepared_dir()
         if self.manifest_path.exists():
             if not resume:
                 raise ValueError(f"{self.manifest_path}: a campaign is already there; "
@@ -66,7 +71,6 @@ class Store:
         if resume and self.root.exists() and any(self.cells_dir.glob("*.json")):
             raise ValueError(f"{self.root}: cell results without a campaign.json")
         self.cells_dir.mkdir(parents=True, exist_ok=True)
-        self.prepared_dir.mkdir(parents=True, exist_ok=True)
         atomic_write_json(self.manifest_path, {"format": MANIFEST_FORMAT, **manifest})
 
     def read_manifest(self) -> dict:

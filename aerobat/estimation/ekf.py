@@ -1046,6 +1046,11 @@ class OnlineFilter:
         """Latest nominal state (16,) (p, q, v, b_g, b_a)."""
         return self._last_x.copy()
 
+    @property
+    def nominal_covariance(self) -> np.ndarray:
+        """Its error covariance (15, 15) ``[δp, δθ, δv, δb_g, δb_a]`` (a copy)."""
+        return self._last_P.copy()
+
     def history(self, copy: bool = True) -> FilterHistory:
         """The final filter history of every sample so far (needs ``keep_history``).
 

@@ -137,19 +137,31 @@ class SlowServo(_Fault):
 
 
 @dataclass(frozen=True)
-class SensorDropout(_Fault):
-    """In ``[t0_s, t1_s)`` no camera fixes / no IMU samples (``sensors``: "camera",
-    "imu" or "all")."""
+class _Windowed(_Fault):
+    """A fault active in ``[t0_s, t1_s)`` s (``t1_s`` may be inf)."""
 
     t0_s: float
     t1_s: float
+
+    def __post_init__(self) -> None:
+        a, b = _window(type(self).__name__, self.t0_s, self.t1_s)
+        object.__setattr__(self, "t0_s", a)
+        object.__setattr__(self, "t1_s", b)
+
+    def active(self, t: float) -> bool:
+        return self.t0_s <= t < self.t1_s
+
+
+@dataclass(frozen=True)
+class SensorDropout(_Windowed):
+    """In ``[t0_s, t1_s)`` no camera fixes / no IMU samples (``sensors``: "camera",
+    "imu" or "all")."""
+
     sensors: str = "camera"
     kind = "sensor_dropout"
 
     def __post_init__(self) -> None:
-        a, b = _window("SensorDropout", self.t0_s, self.t1_s)
-        object.__setattr__(self, "t0_s", a)
-        object.__setattr__(self, "t1_s", b)
+        super().__post_init__()
         if self.sensors not in ("camera", "imu", "all"):
             raise ValueError(f"SensorDropout.sensors: {self.sensors!r}, expected 'camera', "
                              "'imu' or 'all'")
@@ -203,40 +215,20 @@ class EstimateJump(_Fault):
 
 
 @dataclass(frozen=True)
-class EstimateNaN(_Fault):
+class EstimateNaN(_Windowed):
     """A non-finite estimate on the link in ``[t0_s, t1_s)``."""
 
-    t0_s: float
-    t1_s: float
     kind = "estimate_nan"
-
-    def __post_init__(self) -> None:
-        a, b = _window("EstimateNaN", self.t0_s, self.t1_s)
-        object.__setattr__(self, "t0_s", a)
-        object.__setattr__(self, "t1_s", b)
-
-    def active(self, t: float) -> bool:
-        return self.t0_s <= t < self.t1_s
 
     def describe(self) -> str:
         return f"non-finite estimate on the link for t in [{self.t0_s:g}, {self.t1_s:g}) s"
 
 
 @dataclass(frozen=True)
-class SolverFault(_Fault):
+class SolverFault(_Windowed):
     """Every controller solve in ``[t0_s, t1_s)`` is forced to fail (controller side)."""
 
-    t0_s: float
-    t1_s: float
     kind = "solver_fault"
-
-    def __post_init__(self) -> None:
-        a, b = _window("SolverFault", self.t0_s, self.t1_s)
-        object.__setattr__(self, "t0_s", a)
-        object.__setattr__(self, "t1_s", b)
-
-    def active(self, t: float) -> bool:
-        return self.t0_s <= t < self.t1_s
 
     def describe(self) -> str:
         return f"controller solves forced to fail for t in [{self.t0_s:g}, {self.t1_s:g}) s"

@@ -166,6 +166,19 @@ class WorldConfig:
             raise ValueError(f"WorldConfig.max_duration_s: {self.max_duration_s} must be > 0")
 
 
+COAST_ACCEL_MPS2 = 10.0
+COAST_ANG_ACCEL_RADPS2 = 20.0
+"""Unmodelled accelerations while the onboard system coasts without its IMU (m/s²,
+rad/s²): they size the restarted filter's uncertainty after the gap."""
+
+
+def _coast(x13: np.ndarray, dt: float) -> np.ndarray:
+    """``x13`` dead-reckoned ``dt`` s at constant world velocity and body rates."""
+    e = np.zeros(12)
+    e[0:3], e[3:6] = x13[7:10] * dt, x13[10:13] * dt
+    return state_retract(x13, e)
+
+
 def hidden_from_trim(x13: np.ndarray, trim: Trim) -> np.ndarray:
     """Full world state (NX,) for rigid 13-state ``x13`` with hidden states from ``trim``."""
     xf = np.array(trim.x_full, dtype=float)
@@ -407,12 +420,8 @@ class World:
         if sd.imu_t.size and np.isfinite(last) and sd.imu_t[0] - last > MAX_EXTRAPOLATION_S:
             # the IMU is back after a gap: restart the filter from the coasted estimate
             x = self._est
-            for j in range(knots.shape[0]):
-                if knots[j] > sd.imu_t[0] + 1e-12:
-                    break
-                e = np.zeros(12)
-                e[0:3], e[3:6] = x[7:10] * self.config.dt, x[10:13] * self.config.dt
-                x = state_retract(x, e)
+            for _ in range(int(np.count_nonzero(knots <= sd.imu_t[0] + 1e-12))):
+                x = _coast(x, self.config.dt)
             self._restart_filter(x, float(sd.imu_t[0] - last))
         if sd.imu_t.size:
             self._last_imu_t = float(sd.imu_t[-1])
@@ -424,17 +433,9 @@ class World:
         dt = self.config.dt
         for j in range(knots.shape[0]):
             if not ok[j]:
-                e = np.zeros(12)
-                e[0:3] = prev[7:10] * dt
-                e[3:6] = prev[10:13] * dt
-                X[j], P[j] = state_retract(prev, e), Pprev
+                X[j], P[j] = _coast(prev, dt), Pprev
             prev, Pprev = X[j], P[j]
         return X, P
-
-    COAST_ACCEL_MPS2 = 10.0
-    COAST_ANG_ACCEL_RADPS2 = 20.0
-    """Unmodelled accelerations while the onboard system coasts without its IMU (m/s²,
-    rad/s²): they size the restarted filter's uncertainty after the gap."""
 
     def _restart_filter(self, x13: np.ndarray, gap_s: float) -> None:
         """After an IMU gap of ``gap_s`` s: a fresh onboard filter at the coasted 13-state
@@ -443,16 +444,16 @@ class World:
         (σ_v = a·T, σ_p = a·T²/2, σ_θ = min(α·T²/2, 1 rad); uncorrelated). Without it the
         old filter bridged the whole gap in one strapdown step from its last sample and
         came back metres off (docs/reliability.md)."""
-        old = self._filter
-        P = np.array(old._last_P, float)
-        a, al, T = self.COAST_ACCEL_MPS2, self.COAST_ANG_ACCEL_RADPS2, gap_s
+        x16, P = self._filter.nominal, self._filter.nominal_covariance
+        a, al, T = COAST_ACCEL_MPS2, COAST_ANG_ACCEL_RADPS2, gap_s
         var = np.concatenate([np.full(3, (0.5 * a * T * T) ** 2),
                               np.full(3, min(0.5 * al * T * T, 1.0) ** 2),
                               np.full(3, (a * T) ** 2)])
+        d = np.diagonal(P)[0:9] + var
         P[0:9, :] = 0.0
         P[:, 0:9] = 0.0
-        P[np.arange(9), np.arange(9)] = np.diagonal(np.asarray(old._last_P))[0:9] + var
-        x0 = nominal_from_x13(x13, old._last_x[10:13], old._last_x[13:16])
+        P[np.arange(9), np.arange(9)] = d
+        x0 = nominal_from_x13(x13, x16[10:13], x16[13:16])
         self._filter = OnlineFilter(x0, P, self.config.ekf, keep_history=False)
         self._events.append(Event(self.time, "ekf_restart",
                                   f"onboard filter restarted after a {gap_s:.2f} s IMU gap"))

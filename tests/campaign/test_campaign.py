@@ -25,8 +25,7 @@ def test_spec_round_trip_and_corruption(spec, tmp_path):
     np.testing.assert_array_equal(s.target.x, spec.target.x)
     np.testing.assert_array_equal(s.reference, spec.reference)
     assert s.model == spec.model and s.digest() == spec.digest()
-    np.testing.assert_array_equal(s.weights.to_array() if hasattr(s.weights, "to_array")
-                                  else s.weights.state, spec.weights.state)
+    np.testing.assert_array_equal(s.weights.state, spec.weights.state)
     p.write_bytes(p.read_bytes()[:200])
     with pytest.raises(ValueError, match="hover.npz: not a readable NPZ"):
         load_spec(p)
