@@ -543,7 +543,8 @@ def fly(target: Target, model: CrudeModelParams, weights: RewardWeights, *,
             vf += lag.alpha * (np.asarray(u)[:3] - vf)
         res = world.step(u, target.dt)
         ctrl.apply(u)
-        if sup.after_tick(x_ctrl, x_raw_ctrl, u, i, t_k, valid=a.action == "solve"):
+        found = sup.after_tick(x_ctrl, x_raw_ctrl, u, i, t_k, valid=a.action == "solve")
+        if found is not None and found.action == "hover":
             hover_ref, msg = _recover_to_hover(ctrl, model, lag, x_est, i + 1)
             replan_now = True  # (the offline controller too: one solve for the hover)
             extra_events.append(Event(t_k, "recover_to_hover", msg))
@@ -553,6 +554,10 @@ def fly(target: Target, model: CrudeModelParams, weights: RewardWeights, *,
             progress(k + 1, n_ticks)
         if not res.ok:
             status, cause = "crashed", res.message or res.status.name.lower()
+            break
+        if found is not None and found.action == "abort":
+            status, cause = "aborted", f"actuator fault: {found.message}"
+            extra_events.append(Event(t_k, "abort", cause))
             break
     events = tuple(sorted(list(world.events) + list(ctrl.events) + sup.events
                           + extra_events, key=lambda e: e.t))

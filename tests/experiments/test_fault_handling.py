@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from aerobat.control import RecedingHorizonConfig, RecedingHorizonController
+from aerobat.control.actuator_monitor import ActuatorConfig
 from aerobat.control.supervisor import SupervisorConfig
 from aerobat.experiments.autonomous import Target, fly, planning_problem
 from aerobat.geometry import hover_state
@@ -24,7 +25,7 @@ SUPERVISOR_KINDS = {"estimate_invalid", "estimate_rejected", "estimate_recovered
                     "estimate_reanchored", "estimate_lost", "actuator_fault_suspected",
                     "recover_to_hover"}
 
-WITH_COLLECTIVE = SupervisorConfig(actuator_channels=(0, 1, 3))
+WITH_COLLECTIVE = SupervisorConfig(actuator=ActuatorConfig(channels=(0, 1, 3)))
 """The actuator test on the collective too (off by default), to test its mechanism on a
 hover, where a stuck collective shows quickly."""
 
