@@ -4,21 +4,39 @@ Runs inside :class:`~aerobat.control.supervisor.FlightSupervisor` on valid ticks
 it sees what the controller sees: the state it flew (the estimate), the controller's
 one-tick prediction of it from the previous tick, and the sticks sent.
 
-The model's one-step prediction error on each stick's axis -- r = (ω − ω̂⁻)/dt (rad/s²,
-body roll / pitch / yaw for channels 0–2) and the body-z acceleration error (m/s²,
-channel 3), the disturbance estimate included -- is regressed, by exponentially weighted
-least squares over ``window_s``, on the last three sticks sent on that channel and a
-constant: r ≈ a₁u_{k−1} + a₂u_{k−2} + a₃u_{k−3} + b. The *gain loss* θ = −(a₁ + a₂ +
-a₃)/C (C the model's stick gain, C_1..C_4) is 0 when the axis responds as the model says
-(however the servo and rotor lags spread the response over the three ticks) and 1 when
-the stick has no effect (a stuck servo: the residual is then −C·u). When θ's lower 2σ
-bound stays above ``loss`` for ``hold_s`` on a tested channel, the monitor reports an
-:class:`ActuatorFinding` (the flight loop then recovers to hover). A slowed servo keeps
-its static gain, so this test does not see it (it flags lost authority, not bandwidth).
+The residual on each stick's axis is the model's one-step prediction error, the
+disturbance estimate included: r = (ω − ω̂⁻)/dt (rad/s², body roll / pitch / yaw for
+channels 0–2) and the body-z acceleration error (m/s², channel 3). Two fault hypotheses
+are tested against the nominal model (r = disturbance only), each by an exponentially
+weighted least-squares regression of r over ``window_s``:
 
-Thresholds are measured on fault-free flights (docs/control.md, "Faults and fallbacks").
-Written by hand: fault detection from the controller's own model residuals is the
-project's own (no library fits this closed-loop setting).
+* **stuck** -- the servo no longer follows the stick, so the model's stick term becomes
+  the residual: r ≈ −C·(u − u_s) + b. Regressed on the last three sticks sent on the
+  channel and a constant (on the tail also on the previous yaw rate, because the
+  heading-hold gyro's damping, which the model has as a rate term, goes with the stuck
+  tail servo): r ≈ a₁u_{k−1} + a₂u_{k−2} + a₃u_{k−3} [+ a_ω ω_{k−1}] + b. The *gain
+  loss* θ = −(a₁ + a₂ + a₃)/C (C the model's stick gain C_1..C_4) is 0 when the axis
+  responds as the model says and 1 when the stick has no effect.
+* **slow** -- the servo follows through an extra first-order lag ``slow_tau_s`` and a
+  rate limit ``slow_rate`` (travel/s) (cf. a ×3 lag, ×0.3 rate servo): the monitor runs
+  that slowed servo on the sticks sent, ũ, and the effective stick error e = ũ − u (tick
+  mean) is what the model misses: r ≈ g·ē + b with ē the mean of the last three e.
+  θ = g/C is 0 nominally and 1 under the hypothesis.
+
+A hypothesis is *armed* on a tick when θ's lower 2σ bound is above its threshold
+(``stuck_loss``, ``slow_loss``) AND the regression explains at least ``*_r2`` of the
+residual's (weighted, mean-removed) variance -- the fit-quality criterion: a truly
+faulted servo's hypothesis explains the residual almost exactly, while wind-driven
+closed-loop correlation between sticks and residual leaves most of it unexplained. Armed
+for ``hold_s`` without a break on a tested channel, it is an :class:`ActuatorFinding`
+whose ``action`` is the fallback measured for that fault (``ActuatorConfig.actions``):
+``"hover"``, ``"abort"`` or ``"continue"`` (logged; the maneuver goes on and the monitor
+keeps testing the other hypotheses). Each (kind, channel) is reported once.
+
+Thresholds and fallbacks are measured on recorded flights (docs/control.md, "Faults and
+fallbacks"; benchmarks/actuator_detection.py). Written by hand: fault detection from the
+controller's own model residuals is the project's own (no library fits this closed-loop
+setting).
 """
 
 from __future__ import annotations
@@ -28,52 +46,96 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["ActuatorConfig", "ActuatorFinding", "ActuatorMonitor", "LAGS"]
+__all__ = ["ACTIONS", "ActuatorConfig", "ActuatorFinding", "ActuatorMonitor", "KINDS", "LAGS",
+           "slowed_stick_error"]
 
 LAGS = 3
 """Sticks regressed on: the last three sent (servo and rotor lags spread one stick's
 effect over more than one tick)."""
+
+KINDS = ("stuck", "slow")
+ACTIONS = ("hover", "abort", "continue")
+
+_DEFAULT_ACTIONS = (("stuck", 0, "hover"), ("stuck", 1, "hover"), ("stuck", 2, "hover"),
+                    ("stuck", 3, "abort"), ("slow", 0, "continue"), ("slow", 1, "continue"),
+                    ("slow", 2, "continue"), ("slow", 3, "continue"))
 
 
 @dataclass(frozen=True)
 class ActuatorConfig:
     """Thresholds of :class:`ActuatorMonitor` (module docstring).
 
-    ``loss``: fraction of the model's stick gain lost before a finding (inf disables the
-    test); ``window_s`` s: the regression's forgetting window; ``hold_s`` s: how long the
-    lower bound must stay above ``loss``; ``channels``: stick channels tested. By default
-    the two cyclics only. The tail is not tested: its stick commands the heading-hold
-    gyro, whose saturation in aggressive flight looks like a stuck servo to the test. Nor
-    is the collective: in the robustness campaign (8 m/s wind, moderate turbulence) it
-    raised false alarms in 5 of 20 airshows (lower bounds 0.57–0.72), each of which ended
-    the show in a recovery hover 60 m RMS from the intent, while with a truly stuck
-    collective the recovery hover cannot be held either (3 of 3 flips aborted after it).
+    ``stuck_loss`` / ``slow_loss``: the lower bound of θ above which a hypothesis is
+    armed (inf disables it); ``stuck_r2`` / ``slow_r2``: the least fraction of the
+    residual's variance the hypothesis must explain; ``window_s`` s: the regressions'
+    forgetting window; ``hold_s`` s: how long a hypothesis must stay armed;
+    ``stuck_loss_tail`` / ``stuck_r2_tail``: the stuck test's thresholds on the tail
+    (its regression has the yaw-rate term; measured separately); ``channels`` /
+    ``slow_channels``: stick channels tested for a stuck / a slow servo;
+    ``slow_tau_s`` s and ``slow_rate`` travel/s: the slow hypothesis' extra lag and rate
+    limit (on the tail: ``slow_tau_tail_s``, ``slow_rate_tail``); ``actions``: (kind,
+    channel, action) triples, the fallback per finding. ``loss``: the former name of
+    ``stuck_loss`` (if given, it overrides it). Defaults measured in docs/control.md.
     """
 
-    loss: float = 0.55
+    stuck_loss: float = 0.55
+    stuck_r2: float = 0.6
+    stuck_loss_tail: float = 0.2
+    stuck_r2_tail: float = 0.0
+    slow_loss: float = 0.4
+    slow_r2: float = 0.85
     window_s: float = 1.0
     hold_s: float = 0.5
-    channels: tuple = (0, 1)
+    channels: tuple = (0, 1, 2, 3)
+    slow_channels: tuple = (0, 1, 3)
+    slow_tau_s: float = 0.07
+    slow_rate: float = 3.6
+    slow_tau_tail_s: float = 0.04
+    slow_rate_tail: float = 6.0
+    actions: tuple = _DEFAULT_ACTIONS
+    loss: float | None = None
 
     def __post_init__(self) -> None:
-        for name in ("window_s", "hold_s"):
+        if self.loss is not None:
+            object.__setattr__(self, "stuck_loss", self.loss)
+        for name in ("window_s", "hold_s", "slow_tau_s", "slow_rate", "slow_tau_tail_s",
+                     "slow_rate_tail"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"ActuatorConfig.{name}: {v!r} must be > 0")
-        if not self.loss > 0:
-            raise ValueError(f"ActuatorConfig.loss: {self.loss!r} must be > 0 (inf: no "
-                             "actuator test)")
-        if not all(isinstance(c, int) and 0 <= c <= 3 for c in self.channels):
-            raise ValueError(f"ActuatorConfig.channels: {self.channels!r}, expected stick "
-                             "channels 0..3")
+        for name in ("stuck_loss", "slow_loss", "stuck_loss_tail"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"ActuatorConfig.{name}: {getattr(self, name)!r} must be "
+                                 "> 0 (inf: no test)")
+        for name in ("stuck_r2", "slow_r2", "stuck_r2_tail"):
+            if not 0 <= getattr(self, name) < 1:
+                raise ValueError(f"ActuatorConfig.{name}: {getattr(self, name)!r} must be "
+                                 "in [0, 1)")
+        for name in ("channels", "slow_channels"):
+            chs = getattr(self, name)
+            if not all(isinstance(c, int) and 0 <= c <= 3 for c in chs):
+                raise ValueError(f"ActuatorConfig.{name}: {chs!r}, expected stick "
+                                 "channels 0..3")
+        for a in self.actions:
+            if (len(a) != 3 or a[0] not in KINDS or a[1] not in (0, 1, 2, 3)
+                    or a[2] not in ACTIONS):
+                raise ValueError(f"ActuatorConfig.actions: {a!r}, expected (kind in "
+                                 f"{KINDS}, channel 0..3, action in {ACTIONS})")
+
+    def action(self, kind: str, channel: int) -> str:
+        """The fallback for a ``kind`` finding on ``channel`` (default "hover")."""
+        for k, c, a in self.actions:
+            if k == kind and c == channel:
+                return a
+        return "hover"
 
 
 @dataclass(frozen=True)
 class ActuatorFinding:
-    """A suspected actuator fault: stick ``channel`` (0..3), ``kind`` (``"lost_gain"``),
-    the fallback ``action`` the flight loop takes (``"hover"``: recover to a hover at the
-    estimated position; ``"abort"``: end the flight with ``message`` as the cause) and a
-    one-line ``message``."""
+    """A suspected actuator fault: stick ``channel`` (0..3), ``kind`` (``"stuck"`` or
+    ``"slow"``), the fallback ``action`` the flight loop takes (``"hover"``: recover to
+    a hover at the estimated position; ``"abort"``: end the flight with ``message`` as
+    the cause; ``"continue"``: logged only) and a one-line ``message``."""
 
     channel: int
     kind: str
@@ -81,10 +143,68 @@ class ActuatorFinding:
     message: str
 
 
+def slowed_stick_error(u: float, s, tau: float, rate: float, dt: float, substeps: int = 10):
+    """One control period of the slow hypothesis' servo: from position ``s`` (None: at
+    ``u``), the first-order lag ``tau`` s with rate limit ``rate`` /s toward the held stick
+    ``u`` over ``dt`` s (``substeps`` Euler-exact lag steps). Returns (new position, the
+    period's mean position − u)."""
+    if s is None:
+        s = u
+    h = dt / substeps
+    a = 1.0 - math.exp(-h / tau)
+    lim = rate * h
+    acc = 0.0
+    for _ in range(substeps):
+        s += min(lim, max(-lim, a * (u - s)))
+        acc += s
+    return s, acc / substeps - u
+
+
+class _EWReg:
+    """Batched exponentially weighted least squares: ``m`` regressions of p regressors."""
+
+    def __init__(self, m: int, p: int):
+        self.A = np.zeros((m, p, p))
+        self.b = np.zeros((m, p))
+        self.yy = np.zeros(m)
+        self.sy = np.zeros(m)
+        self.w = np.zeros(m)
+        self.p = p
+
+    def update(self, lam: float, Z: np.ndarray | None, y: np.ndarray) -> None:
+        """Forget by ``lam``; add rows ``Z`` (m, p) with targets ``y`` (m,) (None: only
+        forget)."""
+        self.A *= lam
+        self.b *= lam
+        self.yy *= lam
+        self.sy *= lam
+        self.w *= lam
+        if Z is None:
+            return
+        self.A += Z[:, :, None] * Z[:, None, :]
+        self.b += Z * y[:, None]
+        self.yy += y * y
+        self.sy += y
+        self.w += 1.0
+
+    def contrast(self, G: np.ndarray):
+        """θ = G·coef (m,), its standard error and the fit's R² (weighted, mean-removed)."""
+        Ainv = np.linalg.inv(self.A + 1e-6 * np.eye(self.p)[None])
+        coef = np.einsum("cij,cj->ci", Ainv, self.b)
+        sse = np.maximum(self.yy - np.einsum("ci,ci->c", coef, self.b), 0.0)
+        s2 = sse / np.maximum(self.w - self.p, 1.0)
+        th = np.einsum("ci,ci->c", G, coef)
+        se = np.sqrt(np.maximum(np.einsum("ci,cij,cj->c", G, Ainv, G) * s2, 0.0))
+        sst = np.maximum(self.yy - self.sy ** 2 / np.maximum(self.w, 1e-9), 1e-12)
+        return th, se, 1.0 - sse / sst
+
+
 class ActuatorMonitor:
-    """The gain-loss test (module docstring). ``gains`` (4,): the model's stick gains
-    C_1..C_4; ``dt`` the control period s. ``history`` per tested tick: (t, θ (4,), lower
-    bounds (4,)) flattened, the measurements the thresholds were chosen from."""
+    """The stuck / slow hypothesis tests (module docstring). ``gains`` (4,): the model's
+    stick gains C_1..C_4; ``dt`` the control period s. ``history`` per tested tick: (t,
+    stuck lower bounds (4,), stuck R² (4,), slow lower bounds (4,), slow R² (4,))
+    flattened, the measurements the thresholds were chosen from; ``last``: kind -> (θ,
+    lower bound, R²), each (4,), of the latest tick."""
 
     def __init__(self, gains, dt: float, config: ActuatorConfig | None = None):
         self.cfg = config or ActuatorConfig()
@@ -93,66 +213,101 @@ class ActuatorMonitor:
             raise ValueError(f"gains: expected 4 finite non-zero stick gains, got {gains!r}")
         self.dt = float(dt)
         self.history: list[tuple] = []
-        n = LAGS + 1
-        self._A = np.zeros((4, n, n))
-        self._b = np.zeros((4, n))
-        self._rr = np.zeros(4)
-        self._w = np.zeros(4)
-        self._n = 0
-        self._above_t0 = None
+        self.findings: list[ActuatorFinding] = []
+        self._stuck = _EWReg(4, LAGS + 2)  # [u_{k-1..k-3}, ω_{k-1} (tail only), 1]
+        self._slow = _EWReg(4, 2)  # [ē, 1]
+        self._Gs = np.zeros((4, LAGS + 2))
+        self._Gs[:, :LAGS] = -1.0 / self.gains[:, None]
+        self._Gl = np.zeros((4, 2))
+        self._Gl[:, 0] = 1.0 / self.gains
+        self._reported: set = set()
+        self.last: dict = {}
+        self.restart()
 
     def restart(self) -> None:
-        """Forget the warm-up and the hold timer (after a re-anchored estimate)."""
+        """Forget the warm-up, the hold timers and the slowed servo's state (after a
+        re-anchored estimate)."""
         self._n = 0
-        self._above_t0 = None
+        self._armed = {}  # (kind, channel) -> first armed tick time
+        self._servo = [None] * 4
+        self._e: list[np.ndarray] = []
+        self._x_prev = None
+
+    def _slow_errors(self, u: np.ndarray) -> np.ndarray:
+        c = self.cfg
+        e = np.empty(4)
+        for j in range(4):
+            tau, rate = ((c.slow_tau_tail_s, c.slow_rate_tail) if j == 2
+                         else (c.slow_tau_s, c.slow_rate))
+            self._servo[j], e[j] = slowed_stick_error(float(u[j]), self._servo[j], tau, rate,
+                                                      self.dt)
+        return e
 
     def update(self, x: np.ndarray, pred: np.ndarray, u_hist: list, t: float
                ) -> ActuatorFinding | None:
-        """One regression update per channel from the state flown ``x`` (nx,), its one-tick
-        prediction ``pred`` (nx,) and the sticks sent before it (``u_hist``: newest first,
-        at least :data:`LAGS` consecutive valid ticks); a finding when the test fires."""
+        """One regression update per channel and hypothesis from the state flown ``x``
+        (nx,), its one-tick prediction ``pred`` (nx,) and the sticks sent before it
+        (``u_hist``: newest first, consecutive valid ticks); a finding when a test fires
+        (at most one per tick, each (kind, channel) once)."""
         c = self.cfg
-        if len(u_hist) < LAGS:
+        lam = 1.0 - min(1.0, self.dt / c.window_s)
+        x_prev, self._x_prev = self._x_prev, np.array(x[:13], float)
+        if not u_hist:
+            self._servo = [None] * 4
+            self._e.clear()
             return None
         r = np.empty(4)
         r[0:3] = (x[10:13] - pred[10:13]) / self.dt
         r[3] = _rotate_inv(x[3:7], (x[7:10] - pred[7:10]) / self.dt)[2]
-        lam = 1.0 - min(1.0, self.dt / c.window_s)
-        n = LAGS + 1
-        Z = np.ones((4, n))  # per channel: [u_{k-1}, u_{k-2}, u_{k-3}, 1]
-        Z[:, :LAGS] = np.array(u_hist[:LAGS]).T
-        self._A = lam * self._A + Z[:, :, None] * Z[:, None, :]
-        self._b = lam * self._b + Z * r[:, None]
-        self._rr = lam * self._rr + r * r
-        self._w = lam * self._w + 1.0
-        try:  # one batched inverse of the four channels' normal matrices
-            Ainv = np.linalg.inv(self._A + 1e-6 * np.eye(n)[None])
-        except np.linalg.LinAlgError:
-            return None
-        coef = np.einsum("cij,cj->ci", Ainv, self._b)
-        s2 = (np.maximum(self._rr - np.einsum("ci,ci->c", coef, self._b), 0.0)
-              / np.maximum(self._w - n, 1.0))
-        G = np.zeros((4, n))
-        G[:, :LAGS] = -1.0 / self.gains[:, None]
-        theta = np.einsum("ci,ci->c", G, coef)
-        var = np.einsum("ci,cij,cj->c", G, Ainv, G) * s2
-        lo = theta - 2.0 * np.sqrt(np.maximum(var, 0.0))
-        self.history.append((t, *theta, *lo))
+        self._e.insert(0, self._slow_errors(np.asarray(u_hist[0], float)))
+        del self._e[LAGS:]
+        ok = np.isfinite(r).all()
+        if len(u_hist) >= LAGS and x_prev is not None and ok:
+            Z = np.zeros((4, LAGS + 2))
+            Z[:, :LAGS] = np.array(u_hist[:LAGS]).T
+            Z[2, LAGS] = x_prev[12]
+            Z[:, LAGS + 1] = 1.0
+            self._stuck.update(lam, Z, r)
+        else:
+            self._stuck.update(lam, None, r)
+        if len(self._e) >= LAGS and ok:
+            Zl = np.ones((4, 2))
+            Zl[:, 0] = np.mean(self._e, axis=0)
+            self._slow.update(lam, Zl, r)
+        else:
+            self._slow.update(lam, None, r)
+        ths, ses, r2s = self._stuck.contrast(self._Gs)
+        thl, sel, r2l = self._slow.contrast(self._Gl)
+        lo_s, lo_l = ths - 2.0 * ses, thl - 2.0 * sel
+        self.history.append((t, *lo_s, *r2s, *lo_l, *r2l))
+        self.last = {"stuck": (ths, lo_s, r2s), "slow": (thl, lo_l, r2l)}
         self._n += 1
-        warm = self._n * self.dt >= c.window_s - 1e-9
-        bad = [ch for ch in c.channels if warm and lo[ch] > c.loss]
-        if not bad:
-            self._above_t0 = None
+        if self._n * self.dt < c.window_s - 1e-9:
             return None
-        if self._above_t0 is None:
-            self._above_t0 = t
-        if t - self._above_t0 < c.hold_s - 1e-9:
-            return None
-        ch = max(bad, key=lambda j: lo[j])
-        return ActuatorFinding(ch, "lost_gain", "hover", (
-            f"channel {ch} responds {100 * (1 - theta[ch]):.0f}% as strongly as the model "
-            f"says (loss {theta[ch]:.2f}, lower bound {lo[ch]:.2f} > {c.loss:g}) for "
-            f"{t - self._above_t0:.2f} s"))
+        found = None
+        for kind, chans, lo, r2, th, loss, r2min in (
+                ("stuck", c.channels, lo_s, r2s, ths, c.stuck_loss, c.stuck_r2),
+                ("slow", c.slow_channels, lo_l, r2l, thl, c.slow_loss, c.slow_r2)):
+            for ch in chans:
+                key = (kind, ch)
+                if key in self._reported:
+                    continue
+                lmin, rmin = ((c.stuck_loss_tail, c.stuck_r2_tail)
+                              if kind == "stuck" and ch == 2 else (loss, r2min))
+                if not (lo[ch] > lmin and r2[ch] >= rmin):
+                    self._armed.pop(key, None)
+                    continue
+                t0 = self._armed.setdefault(key, t)
+                if found is None and t - t0 >= c.hold_s - 1e-9:
+                    self._reported.add(key)
+                    what = ("responds as if its servo were stuck" if kind == "stuck" else
+                            "responds as if its servo were slowed")
+                    found = ActuatorFinding(ch, kind, c.action(kind, ch), (
+                        f"channel {ch} {what} (θ {th[ch]:.2f}, lower bound {lo[ch]:.2f} > "
+                        f"{lmin:g}, R² {r2[ch]:.2f} >= {rmin:g}) for {t - t0:.2f} s"))
+        if found is not None:
+            self.findings.append(found)
+        return found
 
 
 def _rotate_inv(q: np.ndarray, v: np.ndarray) -> np.ndarray:

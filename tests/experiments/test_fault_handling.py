@@ -10,7 +10,7 @@ import pytest
 
 from aerobat.control import RecedingHorizonConfig, RecedingHorizonController
 from aerobat.control.actuator_monitor import ActuatorConfig
-from aerobat.control.supervisor import SupervisorConfig
+from aerobat.control.supervisor import IGNORE_SENSOR_STATUS, SupervisorConfig
 from aerobat.experiments.autonomous import Target, fly, planning_problem
 from aerobat.geometry import hover_state
 from aerobat.sim.faults import (
@@ -22,12 +22,12 @@ from aerobat.sim.faults import (
 )
 
 SUPERVISOR_KINDS = {"estimate_invalid", "estimate_rejected", "estimate_recovered",
-                    "estimate_reanchored", "estimate_lost", "actuator_fault_suspected",
-                    "recover_to_hover"}
+                    "estimate_reanchored", "estimate_lost", "estimate_degraded",
+                    "actuator_fault_suspected", "recover_to_hover"}
 
-WITH_COLLECTIVE = SupervisorConfig(actuator=ActuatorConfig(channels=(0, 1, 3)))
-"""The actuator test on the collective too (off by default), to test its mechanism on a
-hover, where a stuck collective shows quickly."""
+WITH_COLLECTIVE = SupervisorConfig(actuator=ActuatorConfig(actions=(("stuck", 3, "hover"),)))
+"""A stuck collective's fallback set to the recovery hover (by default it aborts), to test
+the hover mechanism on a hover, where a stuck collective shows quickly."""
 
 
 def hover_target(model, seconds=4.0, z=-25.0, dt=0.05):
@@ -103,19 +103,41 @@ def test_persistent_jump_is_reanchored_after_the_hold(model, weights):
     assert r.x_true[-1, 0] == pytest.approx(-3.0, abs=1.0)
 
 
-def test_camera_dropout_is_survived_on_the_imu(model, weights):
+def test_camera_dropout_is_detected_and_flown_through_on_the_imu(model, weights):
     r = fly(hover_target(model), model, weights, seed=3,
             faults=(SensorDropout(1.0, 3.0, "camera"),))
     assert r.status == "completed"
     err = np.linalg.norm(r.log.x[:, 0:3] - r.log.extras["x_true"][:, 0:3], axis=1)
     assert err.max() < 1.0
-    assert [e.kind for e in r.events if e.kind in SUPERVISOR_KINDS] == []
+    lost, back = kinds(r, "sensor_lost"), kinds(r, "sensor_recovered")
+    # the last fix captured before 1.0 s is delivered 50 ms later; lost past 0.5 s of age
+    assert len(lost) == 1 and "camera" in lost[0].message and 1.5 <= lost[0].t <= 1.6 + 1e-9
+    assert len(back) == 1 and 3.05 <= back[0].t <= 3.15 + 1e-9
+    assert [e.kind for e in r.events if e.kind in SUPERVISOR_KINDS] == []  # no hold
 
 
-def test_imu_dropout_ends_the_flight_without_exception(model, weights):
-    r = fly(hover_target(model), model, weights, seed=3, faults=(SensorDropout(1.0, 1.5, "imu"),))
-    assert r.status in ("completed", "aborted", "crashed")
-    assert kinds(r, "fault")[0].t == pytest.approx(1.0)
+def test_imu_dropout_is_detected_and_bridged_on_the_models_dead_reckoning(model, weights, calm):
+    """1 s without IMU samples: lost on the first tick after, held on the controller's dead
+    reckoning through the gap and the restarted filter's settling, then flown on the
+    estimate again; the hover stays within 0.5 m of the fault-free flight's. Ignoring the
+    estimator's report (the gate alone) flies the onboard system's constant-velocity coast
+    and strays further."""
+    gap = (SensorDropout(1.0, 2.0, "imu"),)
+    r = fly(hover_target(model), model, weights, seed=3, faults=gap)
+    assert r.status == "completed"
+    assert kinds(r, "sensor_lost")[0].t == pytest.approx(1.05)
+    assert "IMU" in kinds(r, "sensor_lost")[0].message
+    assert kinds(r, "estimate_degraded")[0].t == pytest.approx(1.05)
+    assert 2.0 <= kinds(r, "ekf_restart")[0].t <= 2.05 + 1e-9
+    rec = kinds(r, "estimate_recovered")
+    assert len(rec) == 1 and 2.0 < rec[0].t <= 2.5 and not kinds(r, "estimate_lost")
+    dev = np.linalg.norm(r.x_true[:, 0:3] - calm.x_true[:, 0:3], axis=1).max()
+    old = fly(hover_target(model), model, weights, seed=3, faults=gap,
+              supervisor=SupervisorConfig(**IGNORE_SENSOR_STATUS))
+    dev_old = np.linalg.norm(old.x_true[:, 0:3] - calm.x_true[:old.x_true.shape[0], 0:3],
+                             axis=1).max()
+    print(dev, dev_old)
+    assert dev < 0.5 and dev < 0.5 * dev_old
 
 
 def test_stuck_collective_is_suspected_and_the_target_becomes_a_hover(model, weights, calm):
@@ -130,10 +152,22 @@ def test_stuck_collective_is_suspected_and_the_target_becomes_a_hover(model, wei
     assert r.status in ("completed", "aborted", "crashed") and k <= r.u.shape[0]
 
 
-def test_by_default_the_collective_is_not_tested(model, weights, calm):
+def test_by_default_a_stuck_collective_aborts_with_cause(model, weights, calm):
     r = fly(hover_target(model), model, weights, seed=3, faults=(StuckServo(3, 1.0),))
-    assert kinds(r, "actuator_fault_suspected") == [] and kinds(r, "recover_to_hover") == []
-    assert r.status in ("completed", "aborted", "crashed")
+    sus = kinds(r, "actuator_fault_suspected")
+    assert len(sus) == 1 and 1.5 <= sus[0].t <= 3.0 and "stuck" in sus[0].message
+    assert kinds(r, "recover_to_hover") == []
+    assert r.status == "aborted" and r.cause.startswith("actuator fault: channel 3")
+    assert r.end_time_s == pytest.approx(sus[0].t + 0.05)
+
+
+@pytest.mark.parametrize("channel", [1, 2])
+def test_stuck_cyclic_or_tail_recovers_to_hover(model, weights, channel):
+    r = fly(hover_target(model), model, weights, seed=4, faults=(StuckServo(channel, 1.0),))
+    sus, rec = kinds(r, "actuator_fault_suspected"), kinds(r, "recover_to_hover")
+    assert len(sus) == 1 and 1.0 < sus[0].t <= 3.5 and f"channel {channel}" in sus[0].message
+    assert len(rec) == 1 and rec[0].t == sus[0].t
+    assert r.status == "completed"
 
 
 def test_diverged_solve_is_a_fallback(model, weights):

@@ -1,0 +1,162 @@
+"""The actuator monitor's stuck / slow hypothesis tests on synthetic residuals from a known
+linear stick -> acceleration system (closed form), and its slowed-servo reference against
+SciPy's ODE solver. No flight here (tests/experiments/test_fault_handling.py flies)."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from aerobat.control.actuator_monitor import (
+    ActuatorConfig,
+    ActuatorMonitor,
+    slowed_stick_error,
+)
+
+DT = 0.05
+GAINS = np.array([50.0, 55.0, 30.0, -20.0])
+
+
+def reference_slowed(u_seq, tau, rate, dt=DT):
+    """Period means of the slowed servo ds/dt = clip((u - s)/tau, ±rate) under the held
+    sticks ``u_seq`` (SciPy RK45 with dense output), minus the sticks."""
+    s = float(u_seq[0])
+    out = []
+    for u in u_seq:
+        sol = solve_ivp(lambda t, y, u=u: [min(rate, max(-rate, (u - y[0]) / tau))], (0, dt), [s],
+                        dense_output=True, rtol=1e-9, atol=1e-12, max_step=dt / 200)
+        tt = np.linspace(0, dt, 401)
+        out.append(np.trapezoid(sol.sol(tt)[0], tt) / dt - u)
+        s = float(sol.y[0, -1])
+    return np.array(out)
+
+
+def test_slowed_stick_error_matches_the_ode():
+    rng = np.random.default_rng(0)
+    u = np.clip(np.cumsum(rng.normal(0, 0.3, 40)), -1, 1)
+    for tau, rate in ((0.07, 3.6), (0.07, 100.0), (0.2, 1.0)):
+        ref = reference_slowed(u, tau, rate)
+        s, got = None, []
+        for v in u:
+            s, e = slowed_stick_error(float(v), s, tau, rate, DT, substeps=200)
+            got.append(e)
+        np.testing.assert_allclose(got, ref, atol=2e-3 * max(1.0, np.abs(ref).max()))
+
+
+def test_slowed_stick_error_closed_forms():
+    # pure rate limit: a 1.0 step at 2 /s moves linearly, substep positions j*rate*h
+    s, e = slowed_stick_error(1.0, 0.0, 1e-6, 2.0, DT, substeps=10)
+    h = DT / 10
+    assert s == pytest.approx(2.0 * DT)
+    assert e == pytest.approx(np.mean([2.0 * h * j for j in range(1, 11)]) - 1.0)
+    # pure lag (no rate limit): s_j = u + (s0 - u)(1 - a)^j with a = 1 - exp(-h/tau)
+    tau = 0.07
+    s, e = slowed_stick_error(0.2, 0.0, tau, 1e9, DT, substeps=10)
+    g = math.exp(-h / tau)
+    assert s == pytest.approx(0.2 - 0.2 * g ** 10)
+    assert e == pytest.approx(np.mean([-0.2 * g ** j for j in range(1, 11)]))
+
+
+def _ar(rng, n, phi, sd):
+    d = np.zeros(n)
+    for k in range(1, n):
+        d[k] = phi * d[k - 1] + rng.normal(0, sd)
+    return d
+
+
+def synthetic(fault, channel, n=200, onset=100, seed=1, corr=0.0):
+    """Sticks u (n, 4) and residuals r (n, 4) of a linear axis r_k = C (s_{k-1} - u_{k-1})
+    + d_k: s the servo's effective stick (= u nominally; held at u_onset when stuck; the
+    ODE-slowed stick, mean of the last three periods, when slow); d AR(1) disturbances;
+    ``corr``: the sticks also answer the last disturbance (closed-loop correlation)."""
+    rng = np.random.default_rng(seed)
+    d = np.stack([_ar(rng, n, 0.9, 0.4 * abs(g) * 0.05) for g in GAINS], 1)
+    k = np.arange(n)
+    u = np.stack([0.5 * np.sin(2 * np.pi * k * DT * (0.5 + 0.2 * j) + j) for j in range(4)], 1)
+    u = np.clip(u + 0.15 * rng.normal(size=u.shape), -1, 1)
+    u[1:] -= corr * d[:-1] / GAINS
+    r = d.copy()
+    if fault == "stuck":
+        r[onset + 1:, channel] += -GAINS[channel] * (u[onset:-1, channel] - u[onset, channel])
+    elif fault == "slow":
+        e = reference_slowed(u[onset:, channel], 0.07, 3.6)
+        ebar = np.array([e[max(0, k - 2):k + 1].mean() for k in range(len(e))])
+        r[onset + 1:, channel] += GAINS[channel] * ebar[:-1]
+    return u, r
+
+
+def run(u, r, config=None):
+    """Feed the monitor the states whose residuals are ``r`` (prediction 0, level)."""
+    mon = ActuatorMonitor(GAINS, DT, config)
+    rng = np.random.default_rng(7)
+    w = 0.3 * rng.normal(size=(len(u), 3))  # body rates (rad/s), independent of r
+    found, hist = None, []
+    for k in range(1, len(u)):
+        pred = np.zeros(13)
+        pred[3] = 1.0
+        pred[10:13] = w[k]
+        x = pred.copy()
+        x[10:13] += r[k, :3] * DT
+        x[9] = r[k, 3] * DT  # level: body z = world z
+        uh = [u[k - j - 1] for j in range(min(3, k))]
+        f = mon.update(x, pred, uh, k * DT)
+        hist.append({kk: tuple(np.array(v) for v in vv) for kk, vv in mon.last.items()}
+                    if mon.last else None)
+        if f is not None and found is None:
+            found = (k * DT, f)
+    return found, hist, mon
+
+
+@pytest.mark.parametrize("channel", [0, 1, 2, 3])
+def test_stuck_servo_is_found_on_its_channel_with_unit_gain_loss(channel):
+    u, r = synthetic("stuck", channel)
+    found, hist, _ = run(u, r)
+    assert found is not None
+    t, f = found
+    assert f.kind == "stuck" and f.channel == channel
+    # onset at tick 100 (5 s); the 1 s forgetting window must mostly see the fault (θ's
+    # weight on post-onset rows 1 - 0.95^n), then the 0.5 s hold
+    # (the tail's regression has the yaw-rate term too: a wider bound, a later detection)
+    assert 5.0 < t <= 5.0 + (4.5 if channel == 2 else 3.0)
+    th = hist[-1]["stuck"][0]  # 5 s after the onset: the window sees only the fault
+    # the generating gain loss (the tail's yaw-rate regressor carries last tick's residual,
+    # hence part of the fault's lagged signal: a wider tolerance)
+    assert th[channel] == pytest.approx(1.0, abs=0.15 if channel == 2 else 0.1)
+    others = [c for c in range(4) if c != channel]
+    assert np.all(np.abs(th[others]) < 0.5)
+
+
+@pytest.mark.parametrize("channel", [0, 1, 3])
+def test_slow_servo_is_found_with_unit_gain(channel):
+    u, r = synthetic("slow", channel)
+    found, hist, _ = run(u, r, ActuatorConfig(channels=()))
+    assert found is not None
+    t, f = found
+    assert f.kind == "slow" and f.channel == channel and t > 5.0
+    th = hist[-1]["slow"][0]  # (the monitor's slowed servo starts at the flight's start)
+    assert th[channel] == pytest.approx(1.0, abs=0.2)
+    others = [c for c in range(4) if c != channel]
+    assert np.all(np.abs(th[others]) < 0.5)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_nominal_axes_with_correlated_disturbance_raise_nothing(seed):
+    u, r = synthetic(None, 0, n=400, seed=seed, corr=0.8)
+    found, hist, mon = run(u, r)
+    assert found is None and mon.findings == []
+    th = np.array([h["stuck"][0] for h in hist[40:]])
+    assert np.abs(np.median(th, axis=0)).max() < 0.3  # the model's gains are right
+
+
+def test_default_fallbacks_and_config_checks():
+    c = ActuatorConfig()
+    assert c.action("stuck", 3) == "abort" and c.action("stuck", 0) == "hover"
+    assert c.action("slow", 3) == "continue"
+    assert ActuatorConfig(loss=0.7).stuck_loss == 0.7
+    with pytest.raises(ValueError, match="stuck_r2"):
+        ActuatorConfig(stuck_r2=1.5)
+    with pytest.raises(ValueError, match="actions"):
+        ActuatorConfig(actions=(("stuck", 0, "land"),))
+    with pytest.raises(ValueError, match="slow_channels"):
+        ActuatorConfig(slow_channels=(4,))
