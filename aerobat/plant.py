@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import Protocol, runtime_checkable
+from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -53,6 +53,22 @@ class StepResult:
     @property
     def ok(self) -> bool:
         return self.status == ExitStatus.OK
+
+
+class SensorStatus(NamedTuple):
+    """What an aircraft's estimator reports beside its estimate (an optional link
+    extension: a plant may offer ``sensor_status() -> SensorStatus | None``).
+
+    ``imu_age_s`` / ``camera_age_s``: time (s) since the last IMU sample / the last
+    valid camera fix reached the estimator (inf: none yet); ``pos_std_m`` /
+    ``att_std_rad``: the estimate's 1σ position (m) and attitude (rad) uncertainty, the
+    square root of the largest variance on the diagonal of its error covariance.
+    """
+
+    imu_age_s: float
+    camera_age_s: float
+    pos_std_m: float
+    att_std_rad: float
 
 
 @runtime_checkable

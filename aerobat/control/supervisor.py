@@ -40,9 +40,9 @@ from aerobat.control.actuator_monitor import (
     ActuatorFinding,
     ActuatorMonitor,
 )
-from aerobat.plant import Event
+from aerobat.plant import Event, SensorStatus
 
-__all__ = ["SupervisorConfig", "FlightSupervisor", "Assessment"]
+__all__ = ["IGNORE_SENSOR_STATUS", "SupervisorConfig", "FlightSupervisor", "Assessment"]
 
 
 @dataclass(frozen=True)
@@ -51,7 +51,13 @@ class SupervisorConfig:
 
     ``gate_pos_m`` m and ``gate_att_rad`` rad: innovation gate on the estimate against
     the one-tick prediction; ``hold_s`` s: longest dead-reckoning hold; ``consistent_ticks``
-    raw estimates needed to re-anchor; ``actuator``: the actuator test's thresholds
+    raw estimates needed to re-anchor. The estimator's report
+    (:class:`~aerobat.plant.SensorStatus`): a sensor is *lost* when its last sample is
+    older than ``imu_timeout_s`` / ``camera_timeout_s`` s; the estimate is *degraded* while
+    the IMU is lost or its 1σ exceeds ``max_pos_std_m`` m / ``max_att_std_rad`` rad; a
+    hold that began or went on for a degraded estimate may last ``sensor_hold_s`` s (inf
+    for the four thresholds: not checked; :data:`IGNORE_SENSOR_STATUS` all four).
+    ``actuator``: the actuator test's thresholds
     (:class:`~aerobat.control.actuator_monitor.ActuatorConfig`).
     """
 
@@ -59,19 +65,34 @@ class SupervisorConfig:
     gate_att_rad: float = 0.5
     hold_s: float = 0.5
     consistent_ticks: int = 5
+    imu_timeout_s: float = 0.03
+    camera_timeout_s: float = 0.5
+    max_pos_std_m: float = 1.0
+    max_att_std_rad: float = 0.2
+    sensor_hold_s: float = 2.0
     actuator: ActuatorConfig = ActuatorConfig()
 
     def __post_init__(self) -> None:
-        for name in ("gate_pos_m", "gate_att_rad", "hold_s"):
+        for name in ("gate_pos_m", "gate_att_rad", "hold_s", "sensor_hold_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"SupervisorConfig.{name}: {v!r} must be > 0")
+        for name in ("imu_timeout_s", "camera_timeout_s", "max_pos_std_m", "max_att_std_rad"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"SupervisorConfig.{name}: {getattr(self, name)!r} must be > 0 "
+                                 "(inf: not checked)")
         if not (isinstance(self.consistent_ticks, int) and self.consistent_ticks >= 1):
             raise ValueError(f"SupervisorConfig.consistent_ticks: {self.consistent_ticks!r} "
                              "must be an integer >= 1")
         if not isinstance(self.actuator, ActuatorConfig):
             raise ValueError("SupervisorConfig.actuator: expected an ActuatorConfig, got "
                              f"{type(self.actuator).__name__}")
+
+IGNORE_SENSOR_STATUS = dict(imu_timeout_s=math.inf, camera_timeout_s=math.inf,
+                            max_pos_std_m=math.inf, max_att_std_rad=math.inf)
+"""``SupervisorConfig(**IGNORE_SENSOR_STATUS)``: the estimate judged by the gate alone (the
+behaviour before the estimator's report was used)."""
+
 
 @dataclass(frozen=True)
 class Assessment:
@@ -110,6 +131,9 @@ class FlightSupervisor:
         self._pred = None  # prediction of this tick's state from the last one used
         self._raw_pred = None  # ... from the last raw estimate (self-consistency)
         self._hold_t0 = None
+        self._hold_degraded = False  # the hold began or went on for a degraded estimate
+        self._lost_since: dict[str, float] = {}  # sensor -> when it was declared lost
+        self.status_history: list[tuple[float, float, float, float, float]] = []
         self._consistent = 0
         self._u_hist: list[np.ndarray] = []  # the sticks of the last valid ticks, newest first
         self.actuator_finding: ActuatorFinding | None = None
@@ -121,10 +145,39 @@ class FlightSupervisor:
     def _gate(self, x: np.ndarray, ref: np.ndarray) -> tuple[float, float]:
         return (float(np.linalg.norm(x[0:3] - ref[0:3])), _angle(x[3:7], ref[3:7]))
 
-    def assess(self, x_raw: np.ndarray, t: float) -> Assessment:
-        """Check the raw estimate ``x_raw`` (13,) at time ``t`` s (module docstring, step
-        1); ``Assessment.x`` is a 13-state."""
+    def _sensors(self, status: SensorStatus | None, t: float) -> str:
+        """Log sensors lost and back; the reason the estimate is degraded ("" if not)."""
+        if status is None:
+            return ""
         c = self.cfg
+        self.status_history.append((t, *status))
+        for name, age, limit in (("IMU", status.imu_age_s, c.imu_timeout_s),
+                                 ("camera", status.camera_age_s, c.camera_timeout_s)):
+            lost = not age <= limit
+            if lost and name not in self._lost_since:
+                self._lost_since[name] = t
+                self.events.append(Event(t, "sensor_lost", (
+                    f"{name}: no {'sample' if name == 'IMU' else 'fix'} for {age:.2f} s "
+                    f"(> {limit:g} s)")))
+            elif not lost and name in self._lost_since:
+                self.events.append(Event(t, "sensor_recovered", (
+                    f"{name}: back after {t - self._lost_since.pop(name):.2f} s")))
+        why = []
+        if not status.imu_age_s <= c.imu_timeout_s:
+            why.append(f"no IMU sample for {status.imu_age_s:.2f} s")
+        if not status.pos_std_m <= c.max_pos_std_m:
+            why.append(f"position 1σ {status.pos_std_m:.2f} m > {c.max_pos_std_m:g} m")
+        if not status.att_std_rad <= c.max_att_std_rad:
+            why.append(f"attitude 1σ {status.att_std_rad:.2f} rad > {c.max_att_std_rad:g} rad")
+        return "; ".join(why)
+
+    def assess(self, x_raw: np.ndarray, t: float,
+               status: SensorStatus | None = None) -> Assessment:
+        """Check the raw estimate ``x_raw`` (13,) at time ``t`` s and the estimator's
+        ``status`` (None: not reported) (module docstring, step 1); ``Assessment.x`` is a
+        13-state."""
+        c = self.cfg
+        degraded = self._sensors(status, t)
         finite = bool(np.all(np.isfinite(x_raw)))
         # self-consistency of the raw stream (prediction from the previous raw estimate)
         rp = self._raw_pred
@@ -141,6 +194,7 @@ class FlightSupervisor:
         else:
             dp = da = math.nan
             ok = finite
+        ok = ok and not degraded
         if ok:
             if self.holding:
                 self.events.append(Event(t, "estimate_recovered", (
@@ -148,9 +202,16 @@ class FlightSupervisor:
                     f"reckoning ({dp:.2f} m, {da:.2f} rad from the prediction)")))
                 self._hold_t0 = None
             return Assessment("solve", np.array(x_raw, float))
+        if self.holding and degraded:
+            self._hold_degraded = True
         if not self.holding:
             self._hold_t0 = t
-            if not finite:
+            self._hold_degraded = bool(degraded)
+            if degraded:
+                self.events.append(Event(t, "estimate_degraded", (
+                    f"{degraded}; holding the last policy on the model's dead reckoning "
+                    f"(up to {c.sensor_hold_s:g} s)")))
+            elif not finite:
                 self.events.append(Event(t, "estimate_invalid", "non-finite state estimate; "
                                          "holding the last policy on the dead-reckoned "
                                          "state"))
@@ -164,8 +225,9 @@ class FlightSupervisor:
             self.events.append(Event(t, "estimate_lost", cause))
             return Assessment("abort", np.array(x_raw, float), cause)
         held = t - self._hold_t0
+        limit = c.sensor_hold_s if self._hold_degraded else c.hold_s
         if held > c.hold_s + 1e-9:
-            if finite and self._consistent >= c.consistent_ticks:
+            if finite and not degraded and self._consistent >= c.consistent_ticks:
                 self.events.append(Event(t, "estimate_reanchored", (
                     f"estimate self-consistent for {self._consistent} ticks but {dp:.2f} m "
                     f"/ {da:.2f} rad from the dead-reckoned state after {held:.2f} s: "
@@ -173,8 +235,10 @@ class FlightSupervisor:
                 self._hold_t0 = None
                 self.actuator.restart()
                 return Assessment("reanchor", np.array(x_raw, float))
-            cause = (f"estimate lost: {'non-finite' if not finite else 'inconsistent'} for "
-                     f"{held:.2f} s (> hold {c.hold_s:g} s) at t={t:.2f} s")
+        if held > limit + 1e-9:
+            what = degraded or ("non-finite" if not finite else "inconsistent")
+            cause = (f"estimate lost: {what} for {held:.2f} s (> hold {limit:g} s) at "
+                     f"t={t:.2f} s")
             self.events.append(Event(t, "estimate_lost", cause))
             return Assessment("abort", pred[:13].copy(), cause)
         return Assessment("hold", pred[:13].copy())

@@ -500,7 +500,7 @@ def fly(target: Target, model: CrudeModelParams, weights: RewardWeights, *,
             x_raw = _compensate(ctrl, x_raw, us, n_late, i, lag, zf if lag is not None else None,
                                 vf if lag is not None else None)
         t_k = world.time
-        a = sup.assess(x_raw, t_k)
+        a = sup.assess(x_raw, t_k, world.sensor_status())
         if a.action == "abort":
             status, cause = "aborted", a.cause
             extra_events.append(Event(t_k, "abort", cause))

@@ -53,7 +53,7 @@ from aerobat.estimation import (
 )
 from aerobat.geometry import state_retract
 from aerobat.logs import FlightLog
-from aerobat.plant import Event, ExitStatus, StepResult
+from aerobat.plant import Event, ExitStatus, SensorStatus, StepResult
 from aerobat.sim import state as S
 from aerobat.sim.estimate_noise import EstimateNoiseConfig, EstimateStream
 from aerobat.sim.faults import (
@@ -172,6 +172,16 @@ COAST_ANG_ACCEL_RADPS2 = 20.0
 rad/s²): they size the restarted filter's uncertainty after the gap."""
 
 
+def coast_variance(T: float) -> np.ndarray:
+    """Variances (9,) of ``[δp m², δθ rad², δv (m/s)²]`` after ``T`` s of coasting
+    without the IMU under the unmodelled accelerations above: σ_p = a·T²/2,
+    σ_θ = min(α·T²/2, 1 rad), σ_v = a·T (uncorrelated)."""
+    a, al = COAST_ACCEL_MPS2, COAST_ANG_ACCEL_RADPS2
+    return np.concatenate([np.full(3, (0.5 * a * T * T) ** 2),
+                           np.full(3, min(0.5 * al * T * T, 1.0) ** 2),
+                           np.full(3, (a * T) ** 2)])
+
+
 def _coast(x13: np.ndarray, dt: float) -> np.ndarray:
     """``x13`` dead-reckoned ``dt`` s at constant world velocity and body rates."""
     e = np.zeros(12)
@@ -283,6 +293,7 @@ class World:
         self._slow: dict[int, float] = {}  # channel -> extra filter's state
         self._u_last = None  # the last sticks sent
         self._last_imu_t = -np.inf
+        self._imu_seen_t = self._fix_seen_t = 0.0  # (sensor_status; the filter starts fresh)
         self._imu_gaps = [(f.t0_s, f.t1_s) for f in cfg.faults
                           if isinstance(f, SensorDropout) and f.imu]
         if cfg.estimator == "ekf":
@@ -337,6 +348,19 @@ class World:
             return None
         return self._P_last.copy()
 
+    def sensor_status(self) -> SensorStatus | None:
+        """What the onboard estimator reports about its sensors now
+        (:class:`aerobat.plant.SensorStatus`: the ages of the last IMU sample and of the
+        last valid camera fix, the estimate's position and attitude 1σ; None unless
+        ``estimator="ekf"``). Not delayed by ``estimate_latency_s``."""
+        if self._filter is None:
+            return None
+        t = self.time
+        d = np.diagonal(self._P_last)
+        return SensorStatus(t - self._imu_seen_t, t - self._fix_seen_t,
+                            float(np.sqrt(max(d[0:3].max(), 0.0))),
+                            float(np.sqrt(max(d[3:6].max(), 0.0))))
+
     def step(self, u: np.ndarray, duration: float) -> StepResult:
         """Hold sticks ``u`` (4,) in [-1, 1] for ``duration`` s (a multiple of ``dt``)."""
         if self._status != ExitStatus.OK:
@@ -363,6 +387,7 @@ class World:
             xs, U_eff, status = r.x_full[1:r.end_step + 1], U, r.status
         m = xs.shape[0]  # steps actually flown
         if self._filter is not None:
+            cfg_s = self.config.sensors
             if m > 0:
                 XF = np.vstack([self._xf[None], xs])
                 sd = self._sensors.push(XF, U_eff[:m], self._wind[self._k:self._k + m])
@@ -374,6 +399,11 @@ class World:
                 else:
                     self._sensor_parts.append(sd)
                     _, X, P = self._filter.update_at(Measurements.from_fields(sd), knots)
+                if sd.imu_t.size:
+                    self._imu_seen_t = float(sd.imu_t[-1])
+                fixes = sd.vision_t[sd.vision_var < cfg_s.camera_dropout_var_m2]
+                if fixes.size:
+                    self._fix_seen_t = max(self._fix_seen_t, float(fixes.max()))
                 self._rec_x_est.append(X)
                 self._rec_P.append(np.diagonal(P, axis1=1, axis2=2).copy())
                 self._est = X[-1].copy()
@@ -407,15 +437,18 @@ class World:
         (K, 12, 12) at ``knots``. A knot further than the filter's extrapolation limit
         (:data:`aerobat.estimation.ekf.MAX_EXTRAPOLATION_S`) after the last IMU sample
         gets the previous knot's estimate coasted one step at constant world velocity and
-        body rates (the covariance held): the onboard system dead-reckons without its
-        IMU."""
+        body rates, its covariance grown by :func:`coast_variance` of the time since
+        the last sample: the onboard system dead-reckons without its IMU, and says
+        so."""
         from aerobat.estimation.ekf import MAX_EXTRAPOLATION_S
 
         last = self._last_imu_t
         ok = np.empty(knots.shape[0], bool)
+        age_from = np.empty(knots.shape[0])  # the last IMU sample before each knot, s
         for j, t in enumerate(knots):
             before = sd.imu_t[sd.imu_t < t]
             s = before[-1] if before.size else last
+            age_from[j] = s if np.isfinite(s) else 0.0
             ok[j] = t - s <= MAX_EXTRAPOLATION_S - 1e-9
         if sd.imu_t.size and np.isfinite(last) and sd.imu_t[0] - last > MAX_EXTRAPOLATION_S:
             # the IMU is back after a gap: restart the filter from the coasted estimate
@@ -431,9 +464,12 @@ class World:
         X[ok], P[ok] = Xv, Pv
         prev, Pprev = self._est, self._P_last
         dt = self.config.dt
+        idx = np.arange(9)
         for j in range(knots.shape[0]):
             if not ok[j]:
-                X[j], P[j] = _coast(prev, dt), Pprev
+                T = float(knots[j] - age_from[j])
+                X[j], P[j] = _coast(prev, dt), Pprev.copy()
+                P[j][idx, idx] += coast_variance(T) - coast_variance(max(T - dt, 0.0))
             prev, Pprev = X[j], P[j]
         return X, P
 
@@ -441,15 +477,11 @@ class World:
         """After an IMU gap of ``gap_s`` s: a fresh onboard filter at the coasted 13-state
         ``x13``, keeping the old filter's bias estimates and their covariance, with the
         position, attitude and velocity uncertainty of ``gap_s`` s of coasting
-        (σ_v = a·T, σ_p = a·T²/2, σ_θ = min(α·T²/2, 1 rad); uncorrelated). Without it the
+        (:func:`coast_variance`). Without it the
         old filter bridged the whole gap in one strapdown step from its last sample and
         came back metres off (docs/reliability.md)."""
         x16, P = self._filter.nominal, self._filter.nominal_covariance
-        a, al, T = COAST_ACCEL_MPS2, COAST_ANG_ACCEL_RADPS2, gap_s
-        var = np.concatenate([np.full(3, (0.5 * a * T * T) ** 2),
-                              np.full(3, min(0.5 * al * T * T, 1.0) ** 2),
-                              np.full(3, (a * T) ** 2)])
-        d = np.diagonal(P)[0:9] + var
+        d = np.diagonal(P)[0:9] + coast_variance(gap_s)
         P[0:9, :] = 0.0
         P[:, 0:9] = 0.0
         P[np.arange(9), np.arange(9)] = d

@@ -10,7 +10,7 @@ import pytest
 
 from aerobat.control import RecedingHorizonConfig, RecedingHorizonController
 from aerobat.control.actuator_monitor import ActuatorConfig
-from aerobat.control.supervisor import SupervisorConfig
+from aerobat.control.supervisor import IGNORE_SENSOR_STATUS, SupervisorConfig
 from aerobat.experiments.autonomous import Target, fly, planning_problem
 from aerobat.geometry import hover_state
 from aerobat.sim.faults import (
@@ -22,8 +22,8 @@ from aerobat.sim.faults import (
 )
 
 SUPERVISOR_KINDS = {"estimate_invalid", "estimate_rejected", "estimate_recovered",
-                    "estimate_reanchored", "estimate_lost", "actuator_fault_suspected",
-                    "recover_to_hover"}
+                    "estimate_reanchored", "estimate_lost", "estimate_degraded",
+                    "actuator_fault_suspected", "recover_to_hover"}
 
 WITH_COLLECTIVE = SupervisorConfig(actuator=ActuatorConfig(actions=(("stuck", 3, "hover"),)))
 """A stuck collective's fallback set to the recovery hover (by default it aborts), to test
@@ -103,19 +103,42 @@ def test_persistent_jump_is_reanchored_after_the_hold(model, weights):
     assert r.x_true[-1, 0] == pytest.approx(-3.0, abs=1.0)
 
 
-def test_camera_dropout_is_survived_on_the_imu(model, weights):
+def test_camera_dropout_is_detected_and_flown_through_on_the_imu(model, weights):
     r = fly(hover_target(model), model, weights, seed=3,
             faults=(SensorDropout(1.0, 3.0, "camera"),))
     assert r.status == "completed"
     err = np.linalg.norm(r.log.x[:, 0:3] - r.log.extras["x_true"][:, 0:3], axis=1)
     assert err.max() < 1.0
-    assert [e.kind for e in r.events if e.kind in SUPERVISOR_KINDS] == []
+    lost, back = kinds(r, "sensor_lost"), kinds(r, "sensor_recovered")
+    # the last fix captured before 1.0 s is delivered 50 ms later; lost past 0.5 s of age
+    assert len(lost) == 1 and "camera" in lost[0].message and 1.5 <= lost[0].t <= 1.6 + 1e-9
+    assert len(back) == 1 and 3.05 <= back[0].t <= 3.15 + 1e-9
+    assert [e.kind for e in r.events if e.kind in SUPERVISOR_KINDS] == []  # no hold
 
 
-def test_imu_dropout_ends_the_flight_without_exception(model, weights):
-    r = fly(hover_target(model), model, weights, seed=3, faults=(SensorDropout(1.0, 1.5, "imu"),))
-    assert r.status in ("completed", "aborted", "crashed")
-    assert kinds(r, "fault")[0].t == pytest.approx(1.0)
+def test_imu_dropout_is_detected_and_bridged_on_the_models_dead_reckoning(model, weights, calm):
+    """1 s without IMU samples: lost on the first tick after, held on the controller's dead
+    reckoning through the gap and the restarted filter's settling, then flown on the
+    estimate again. Ignoring the estimator's report (the gate alone) flies the onboard
+    system's constant-velocity coast and strays more than three times as far from the
+    fault-free flight (this hand-calibrated model dead-reckons far worse than a fitted
+    one: the learned flips keep 0.38-0.44 m RMS through the same gap)."""
+    gap = (SensorDropout(1.0, 2.0, "imu"),)
+    r = fly(hover_target(model), model, weights, seed=3, faults=gap)
+    assert r.status == "completed"
+    assert kinds(r, "sensor_lost")[0].t == pytest.approx(1.05)
+    assert "IMU" in kinds(r, "sensor_lost")[0].message
+    assert kinds(r, "estimate_degraded")[0].t == pytest.approx(1.05)
+    assert 2.0 <= kinds(r, "ekf_restart")[0].t <= 2.05 + 1e-9
+    # (this crude model's dead reckoning drifts ~1 m in 1.25 s: it ends by re-anchoring)
+    rec = kinds(r, "estimate_recovered") + kinds(r, "estimate_reanchored")
+    assert len(rec) == 1 and 2.0 < rec[0].t <= 2.5 and not kinds(r, "estimate_lost")
+    dev = np.linalg.norm(r.x_true[:, 0:3] - calm.x_true[:, 0:3], axis=1).max()
+    old = fly(hover_target(model), model, weights, seed=3, faults=gap,
+              supervisor=SupervisorConfig(**IGNORE_SENSOR_STATUS))
+    dev_old = np.linalg.norm(old.x_true[:, 0:3] - calm.x_true[:old.x_true.shape[0], 0:3],
+                             axis=1).max()
+    assert dev < 0.3 * dev_old  # measured 2.3 m vs 13.9 m
 
 
 def test_stuck_collective_is_suspected_and_the_target_becomes_a_hover(model, weights, calm):

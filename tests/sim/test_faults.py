@@ -157,3 +157,32 @@ def test_the_onboard_filter_restarts_after_an_imu_gap_and_reconverges(trim_u):
     err = np.linalg.norm(est[:, 0:3] - full[:, 0:3], axis=1)  # per 0.05 s tick
     assert err[int(2.1 / 0.05):].max() < 0.15
     assert np.all(np.isfinite(est))
+
+
+def test_sensor_status_reports_sample_ages_and_a_growing_coasting_uncertainty(trim_u):
+    """Through a camera window and an IMU window: each sensor's age grows at 1 s/s from
+    its last sample (camera fixes delivered 50 ms after capture, at 30 Hz; IMU at 333 Hz)
+    and is back to a sample period after; while the IMU is lost the position 1σ grows at
+    least as the unmodelled acceleration's a·(T² − T₀²)/2 (10 m/s²) past the filter's own
+    extrapolation (T₀ = 0.1 s), and the attitude 1σ grows too."""
+    U = np.tile(trim_u, (60, 1))
+    w = World(WorldConfig(estimator="ekf", max_duration_s=10.0,
+                          faults=(SensorDropout(0.5, 1.0, "camera"),
+                                  SensorDropout(2.0, 2.5, "imu"))), seed=2)
+    w.reset(None, seed=2)
+    rows = []
+    for u in U:
+        w.step(u, 0.05)
+        rows.append((w.time, *w.sensor_status()))
+    t, imu, cam, ps, ats = np.array(rows).T
+    cam_out = (t > 1.0) & (t < 1.05)  # the last fix captured before 0.5 s, delivered ~0.52
+    assert np.all(cam[cam_out] > 0.45) and np.all(cam[(t > 1.2) & (t < 2.0)] <= 1 / 30 + 1e-9)
+    gap = (t > 2.0) & (t < 2.5 + 1e-6)  # (at 2.5 s the first sample is still to come)
+    np.testing.assert_allclose(imu[gap], t[gap] - 2.0, atol=1 / 333 + 1e-9)
+    assert np.all(imu[~gap & (t > 0.1)] <= 1 / 333 + 1e-9)
+    coast = gap & (imu > 0.15)  # past the filter's own 0.1 s extrapolation
+    T = imu[coast]
+    assert coast.sum() >= 7 and np.all(ps[coast] >= 0.5 * 10.0 * (T ** 2 - 0.1 ** 2))
+    assert np.all(np.diff(ps[gap]) > 0) and np.all(np.diff(ats[gap]) >= 0)
+    assert ats[gap][-1] > 0.95  # (the coasting's attitude term saturates at 1 rad)
+    assert np.all(ps[(t > 1.2) & (t < 2.0)] < 0.1)
