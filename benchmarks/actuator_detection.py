@@ -1,0 +1,129 @@
+"""Actuator-fault detection in flight: stuck and slow servos, and false alarms.
+
+The campaign's prepared controllers (``out/campaign/prepared/{flips,tictoc,airshow}.npz``,
+``aerobat campaign prepare``) flown closed loop with the default actuator monitor
+(:mod:`aerobat.control.actuator_monitor`) on:
+
+* the fault-free corpus: every condition of ``aerobat/campaign/robustness.json`` x
+  ``--seeds`` seeds x the three maneuvers (as :func:`aerobat.campaign.cells.run_cell`
+  flies them); any ``actuator_fault_suspected`` there is a false alarm (the "weak
+  collective servo" / "weakened servos" conditions included: airframe perturbations the
+  controller is expected to fly through);
+* faulted flights in the nominal condition: ``StuckServo`` and ``SlowServo`` (rate x0.3,
+  lag x3) on each channel at several onsets per maneuver, ``--fault-seeds`` seeds.
+
+Per fault kind x channel x maneuver: detected fraction (a finding of either kind after the
+onset), the latency median / max (s), the kinds found, and the outcomes (status counts,
+median RMS position error to the intent); per condition: false alarms. JSON last.
+
+    python benchmarks/actuator_detection.py [--quick] [--seeds 5] [--fault-seeds 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from aerobat.campaign.conditions import load_conditions
+from aerobat.campaign.spec import load_spec
+from aerobat.experiments.autonomous import FlightConfig, fly
+from aerobat.sim.faults import CHANNEL_NAMES, SlowServo, StuckServo
+
+ROOT = Path(__file__).resolve().parents[1]
+ONSETS = {"flips": (3.0, 4.0, 5.5), "tictoc": (3.0, 5.0, 7.0), "airshow": (10.0, 45.0, 90.0)}
+
+
+def flight(spec, cond, seed, extra=()):
+    cfg = FlightConfig(wind=cond.wind(seed), disturbance_walk=spec.disturbance_walk,
+                       latency_compensation_s=cond.latency_compensation_s)
+    r = fly(spec.target, spec.model, spec.weights, config=cfg, seed=seed,
+            reference=spec.reference, hover_point=spec.hover_point, lag=spec.lag,
+            world_config=cond.world_config(), faults=tuple(cond.fault_objects()) + tuple(extra))
+    found = [e for e in r.events if e.kind == "actuator_fault_suspected"]
+    return r, found
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="flips and tictoc, 1 seed, 1 onset")
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--fault-seeds", type=int, default=2)
+    ap.add_argument("--prepared", default=str(ROOT / "out/campaign/prepared"))
+    a = ap.parse_args(argv)
+    maneuvers = ("flips", "tictoc") if a.quick else ("flips", "tictoc", "airshow")
+    seeds = range(1 if a.quick else a.seeds)
+    fseeds = range(1 if a.quick else a.fault_seeds)
+    specs = {m: load_spec(f"{a.prepared}/{m}.npz") for m in maneuvers}
+    conds = load_conditions(ROOT / "aerobat/campaign/robustness.json")
+    nominal = next(c for c in conds if c.name == "nominal")
+    t0 = time.perf_counter()
+
+    fa = collections.Counter()
+    n_cond = collections.Counter()
+    fa_list = []
+    for m in maneuvers:
+        for c in conds:
+            for s in seeds:
+                r, found = flight(specs[m], c, s)
+                n_cond[c.name] += 1
+                if found:
+                    fa[c.name] += 1
+                    fa_list.append({"maneuver": m, "condition": c.name, "seed": s,
+                                    "t": found[0].t, "message": found[0].message,
+                                    "status": r.status})
+    rows = []
+    for m in maneuvers:
+        onsets = ONSETS[m][1:2] if a.quick else ONSETS[m]
+        for F in (StuckServo, SlowServo):
+            for ch in range(4):
+                lat, kinds, status, rms = [], collections.Counter(), collections.Counter(), []
+                n = 0
+                for ts in onsets:
+                    for s in fseeds:
+                        r, found = flight(specs[m], nominal, s, (F(ch, ts),))
+                        n += 1
+                        post = [e for e in found if e.t >= ts]
+                        if post:
+                            lat.append(post[0].t - ts)
+                            kinds[post[0].message.split("servo were ")[-1].split(" ")[0]] += 1
+                        status[r.status] += 1
+                        rms.append(r.rms_pos_m)
+                rows.append({"fault": F.kind, "channel": ch, "maneuver": m, "flights": n,
+                             "detected": len(lat),
+                             "latency_median_s": float(np.median(lat)) if lat else None,
+                             "latency_max_s": float(np.max(lat)) if lat else None,
+                             "found_as": dict(kinds), "status": dict(status),
+                             "rms_pos_median_m": float(np.median(rms))})
+    print("| fault | channel | maneuver | detected | latency median / max s | found as | "
+          "outcome | RMS pos median m |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        lat = (f"{r['latency_median_s']:.2f} / {r['latency_max_s']:.2f}"
+               if r["detected"] else "—")
+        print(f"| {r['fault']} | {r['channel']} {CHANNEL_NAMES[r['channel']]} | "
+              f"{r['maneuver']} | {r['detected']}/{r['flights']} | {lat} | "
+              f"{', '.join(f'{k} {v}' for k, v in r['found_as'].items()) or '—'} | "
+              f"{', '.join(f'{k} {v}' for k, v in r['status'].items())} | "
+              f"{r['rms_pos_median_m']:.2f} |")
+    print()
+    print("| condition | fault-free flights | false alarms |")
+    print("|---|---|---|")
+    for c in conds:
+        print(f"| {c.name} | {n_cond[c.name]} | {fa[c.name]} |")
+    for f in fa_list:
+        print("false alarm:", f)
+    out = {"format": "aerobat.bench.actuator_detection/1", "quick": a.quick,
+           "fault_free_flights": sum(n_cond.values()), "false_alarms": sum(fa.values()),
+           "false_alarms_by_condition": dict(fa), "faulted": rows,
+           "seconds": time.perf_counter() - t0}
+    print(json.dumps(out))
+    return out
+
+
+if __name__ == "__main__":
+    main()
