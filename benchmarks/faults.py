@@ -45,9 +45,11 @@ from aerobat.sim.faults import (
     StuckServo,
 )
 
-DETECTIONS = ("fallback", "estimate_invalid", "estimate_rejected", "estimate_recovered",
+DETECTIONS = ("fallback", "sensor_lost", "sensor_recovered", "estimate_degraded",
+              "estimate_invalid", "estimate_rejected", "estimate_recovered",
               "estimate_reanchored", "estimate_lost", "actuator_fault_suspected",
               "recover_to_hover", "abort", "crash", "out_of_bounds", "non_finite")
+HOLDS = ("estimate_invalid", "estimate_rejected", "estimate_degraded")
 
 
 def faults_at(t: float, quick: bool) -> list:
@@ -90,8 +92,10 @@ def _story(r, t_fault: float) -> tuple[str, str]:
     fb = []
     if "fallback" in seen:
         fb.append(f"previous plan ({seen['fallback'][1]} ticks)")
-    if "estimate_invalid" in seen or "estimate_rejected" in seen:
-        t0 = min(seen[k][0] for k in ("estimate_invalid", "estimate_rejected") if k in seen)
+    if "sensor_lost" in seen and not any(k in seen for k in HOLDS):
+        fb.append("flown on the remaining sensors")
+    if any(k in seen for k in HOLDS):
+        t0 = min(seen[k][0] for k in HOLDS if k in seen)
         ends = [seen[k][0] for k in ("estimate_recovered", "estimate_reanchored",
                                      "estimate_lost") if k in seen]
         fb.append(f"dead reckoning {max(ends) - t0:.2f} s" if ends else "dead reckoning")

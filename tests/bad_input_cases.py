@@ -326,6 +326,10 @@ CASES: tuple[Case, ...] = (
                            x=_scale((slice(None), slice(10, 13)), 180 / np.pi)), _csv),
     Case("log_pos_mm.npz", "flight log", "positions and velocities in mm, mm/s",
          lambda v, d: _npz(v[F], d / "log_pos_mm.npz", x=lambda a: _mm(a)), _csv),
+    Case("log_t_ms.npz", "flight log", "time in ms (a flight at 5 m/s)", lambda v, d: _npz(
+        v[F], d / "log_t_ms.npz", t=lambda a: a * 1000.0), _learn_model),
+    Case("log_v_kmh.npz", "flight log", "velocities in km/h", lambda v, d: _npz(
+        v[F], d / "log_v_kmh.npz", x=_scale((slice(None), slice(7, 10)), 3.6)), _csv),
     Case("log_truth_deg.npz", "flight log", "extras x_true rates in deg/s",
          lambda v, d: _npz(v[L], d / "log_truth_deg.npz", **{
              "extra.x_true": lambda a: _set(a, (slice(None), slice(10, 13)), 90.0)}), _csv),

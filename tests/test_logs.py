@@ -18,11 +18,13 @@ def make_arrays(T, seed=0):
     r = np.random.default_rng(seed)
     t = np.cumsum(r.uniform(0.001, 0.02, T)) + r.normal()
     x = np.empty((T, 13))
-    x[:, 0:3] = r.normal(size=(T, 3))
     q = Rotation.random(T, random_state=seed).as_quat()
     x[:, 3] = q[:, 3]
     x[:, 4:7] = q[:, 0:3]
     x[:, 7:13] = r.normal(size=(T, 6))
+    # positions the velocities' trapezoid integral (the reader checks the two agree)
+    steps = 0.5 * (x[1:, 7:10] + x[:-1, 7:10]) * np.diff(t)[:, None]
+    x[:, 0:3] = r.normal(size=3) + np.vstack([np.zeros((1, 3)), np.cumsum(steps, axis=0)])
     u = r.uniform(-1, 1, (T, 4))
     u[0] = [1.0, -1.0, 0.0, -0.0]
     return t, x, u
@@ -400,3 +402,38 @@ def test_atomic_write_helpers_and_permissions(tmp_path):
     assert sorted(x.name for x in tmp_path.iterdir()) == ["a.txt", "m.json"]
     with pytest.raises(OSError):
         atomic_write_text(tmp_path / "no_such_dir" / "x.txt", "x")
+
+
+def test_kinematic_check_catches_time_and_speed_units_and_passes_noisy_real_logs(tmp_path):
+    """A 20 s flight at 3 m/s along a circle: saved with time in ms, velocities in km/h or
+    positions in cm it is refused naming the likely mistake; the same flight with 5 cm
+    position noise and 0.2 m/s velocity noise (an estimate's) loads, and so does a noisy
+    hover that moves less than the 5 m the check needs."""
+    r = np.random.default_rng(3)
+    t = np.arange(2001) * 0.01
+    w = 3.0 / 20.0  # rad/s: a 20 m radius at 3 m/s
+    x = np.zeros((t.size, 13))
+    x[:, 3] = 1.0
+    x[:, 0], x[:, 1], x[:, 2] = 20 * np.cos(w * t), 20 * np.sin(w * t), -10.0
+    x[:, 7], x[:, 8] = -3.0 * np.sin(w * t), 3.0 * np.cos(w * t)
+    u = np.zeros((t.size, 4))
+
+    def saved(tt, xx, name):
+        return save(FlightLog(t=tt, x=xx, u=u, rate_hz=100.0, source="sim"), tmp_path / name)
+
+    noisy = x.copy()
+    noisy[:, 0:3] += r.normal(0, 0.05, (t.size, 3))
+    noisy[:, 7:10] += r.normal(0, 0.2, (t.size, 3))
+    load(saved(t, noisy, "ok.npz"))
+    hover = np.zeros_like(x)
+    hover[:, 3], hover[:, 2] = 1.0, -10.0
+    hover[:, 0:3] += r.normal(0, 0.05, (t.size, 3))
+    hover[:, 7:10] += r.normal(0, 0.2, (t.size, 3))
+    load(saved(t, hover, "hover.npz"))
+    kmh = x.copy()
+    kmh[:, 7:10] *= 3.6
+    cm = x.copy()
+    cm[:, 0:3] *= 100.0
+    for tt, xx, hint in ((t * 1000.0, x, "time in ms"), (t, kmh, "km/h"), (t, cm, "mm or cm")):
+        with pytest.raises(LogError, match="field 'x'.*" + hint):
+            load(saved(tt, xx, "bad.npz"))
