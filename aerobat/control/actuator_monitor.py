@@ -65,25 +65,23 @@ _DEFAULT_ACTIONS = (("stuck", 0, "hover"), ("stuck", 1, "hover"), ("stuck", 2, "
 class ActuatorConfig:
     """Thresholds of :class:`ActuatorMonitor` (module docstring).
 
-    ``stuck_loss`` / ``slow_loss``: the lower bound of θ above which a hypothesis is
-    armed (inf disables it); ``stuck_r2`` / ``slow_r2``: the least fraction of the
-    residual's variance the hypothesis must explain; ``window_s`` s: the regressions'
-    forgetting window; ``hold_s`` s: how long a hypothesis must stay armed;
-    ``stuck_loss_tail`` / ``stuck_r2_tail``: the stuck test's thresholds on the tail
-    (its regression has the yaw-rate term; measured separately); ``channels`` /
-    ``slow_channels``: stick channels tested for a stuck / a slow servo;
-    ``slow_tau_s`` s and ``slow_rate`` travel/s: the slow hypothesis' extra lag and rate
-    limit (on the tail: ``slow_tau_tail_s``, ``slow_rate_tail``); ``actions``: (kind,
-    channel, action) triples, the fallback per finding. ``loss``: the former name of
-    ``stuck_loss`` (if given, it overrides it). Defaults measured in docs/control.md.
+    Per channel (lateral, longitudinal, tail, collective): ``stuck_loss`` / ``slow_loss``,
+    the lower bound of θ above which a hypothesis is armed (inf: not tested);
+    ``stuck_r2`` / ``slow_r2``, the least fraction of the residual's variance the
+    hypothesis must explain. ``window_s`` s: the regressions' forgetting window;
+    ``hold_s`` s: how long a hypothesis must stay armed; ``channels`` / ``slow_channels``:
+    stick channels tested for a stuck / a slow servo; ``slow_tau_s`` s and ``slow_rate``
+    travel/s: the slow hypothesis' extra lag and rate limit (on the tail:
+    ``slow_tau_tail_s``, ``slow_rate_tail``); ``actions``: (kind, channel, action)
+    triples, the fallback per finding. Defaults measured in docs/control.md ("Faults and
+    fallbacks"): the largest fault-free value of each statistic on the robustness
+    campaign's corpus, plus a margin.
     """
 
-    stuck_loss: float = 0.55
-    stuck_r2: float = 0.6
-    stuck_loss_tail: float = 0.2
-    stuck_r2_tail: float = 0.0
-    slow_loss: float = 0.4
-    slow_r2: float = 0.85
+    stuck_loss: tuple = (0.55, 0.55, 0.3, 0.7)
+    stuck_r2: tuple = (0.6, 0.6, 0.0, 0.9)
+    slow_loss: tuple = (0.4, 0.4, 0.4, 0.4)
+    slow_r2: tuple = (0.85, 0.85, 0.9, 0.9)
     window_s: float = 1.0
     hold_s: float = 0.5
     channels: tuple = (0, 1, 2, 3)
@@ -93,24 +91,26 @@ class ActuatorConfig:
     slow_tau_tail_s: float = 0.04
     slow_rate_tail: float = 6.0
     actions: tuple = _DEFAULT_ACTIONS
-    loss: float | None = None
 
     def __post_init__(self) -> None:
-        if self.loss is not None:
-            object.__setattr__(self, "stuck_loss", self.loss)
         for name in ("window_s", "hold_s", "slow_tau_s", "slow_rate", "slow_tau_tail_s",
                      "slow_rate_tail"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"ActuatorConfig.{name}: {v!r} must be > 0")
-        for name in ("stuck_loss", "slow_loss", "stuck_loss_tail"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"ActuatorConfig.{name}: {getattr(self, name)!r} must be "
-                                 "> 0 (inf: no test)")
-        for name in ("stuck_r2", "slow_r2", "stuck_r2_tail"):
-            if not 0 <= getattr(self, name) < 1:
-                raise ValueError(f"ActuatorConfig.{name}: {getattr(self, name)!r} must be "
-                                 "in [0, 1)")
+        for name, ok, what in (("stuck_loss", lambda v: v > 0, "> 0 (inf: not tested)"),
+                               ("slow_loss", lambda v: v > 0, "> 0 (inf: not tested)"),
+                               ("stuck_r2", lambda v: 0 <= v < 1, "in [0, 1)"),
+                               ("slow_r2", lambda v: 0 <= v < 1, "in [0, 1)")):
+            v = getattr(self, name)
+            try:
+                vals = tuple(float(a) for a in v)
+            except TypeError:
+                vals = ()
+            if len(vals) != 4 or not all(ok(a) for a in vals):
+                raise ValueError(f"ActuatorConfig.{name}: {v!r}, expected 4 values (one per "
+                                 f"channel) {what}")
+            object.__setattr__(self, name, vals)
         for name in ("channels", "slow_channels"):
             chs = getattr(self, name)
             if not all(isinstance(c, int) and 0 <= c <= 3 for c in chs):
@@ -292,8 +292,7 @@ class ActuatorMonitor:
                 key = (kind, ch)
                 if key in self._reported:
                     continue
-                lmin, rmin = ((c.stuck_loss_tail, c.stuck_r2_tail)
-                              if kind == "stuck" and ch == 2 else (loss, r2min))
+                lmin, rmin = loss[ch], r2min[ch]
                 if not (lo[ch] > lmin and r2[ch] >= rmin):
                     self._armed.pop(key, None)
                     continue

@@ -117,8 +117,9 @@ def test_stuck_servo_is_found_on_its_channel_with_unit_gain_loss(channel):
     assert f.kind == "stuck" and f.channel == channel
     # onset at tick 100 (5 s); the 1 s forgetting window must mostly see the fault (θ's
     # weight on post-onset rows 1 - 0.95^n), then the 0.5 s hold
-    # (the tail's regression has the yaw-rate term too: a wider bound, a later detection)
-    assert 5.0 < t <= 5.0 + (4.5 if channel == 2 else 3.0)
+    # (the tail's regression has the yaw-rate term too: a wider bound, a later detection;
+    # the collective's R² >= 0.9 gate needs the window nearly all past the onset)
+    assert 5.0 < t <= 5.0 + {0: 3.0, 1: 3.0, 2: 4.5, 3: 3.5}[channel]
     th = hist[-1]["stuck"][0]  # 5 s after the onset: the window sees only the fault
     # the generating gain loss (the tail's yaw-rate regressor carries last tick's residual,
     # hence part of the fault's lagged signal: a wider tolerance)
@@ -153,9 +154,11 @@ def test_default_fallbacks_and_config_checks():
     c = ActuatorConfig()
     assert c.action("stuck", 3) == "abort" and c.action("stuck", 0) == "hover"
     assert c.action("slow", 3) == "continue"
-    assert ActuatorConfig(loss=0.7).stuck_loss == 0.7
+    assert ActuatorConfig(stuck_loss=[0.5, 0.5, 1, 2]).stuck_loss == (0.5, 0.5, 1.0, 2.0)
     with pytest.raises(ValueError, match="stuck_r2"):
-        ActuatorConfig(stuck_r2=1.5)
+        ActuatorConfig(stuck_r2=(0.5, 0.5, 0.5, 1.5))
+    with pytest.raises(ValueError, match="slow_loss"):
+        ActuatorConfig(slow_loss=0.4)
     with pytest.raises(ValueError, match="actions"):
         ActuatorConfig(actions=(("stuck", 0, "land"),))
     with pytest.raises(ValueError, match="slow_channels"):

@@ -222,7 +222,7 @@ def test_rotor_lag_controller_handles_faults_as_the_crude_one(model, weights, fa
     assert a.status == b.status
 
 
-@pytest.mark.parametrize("replan, t_nan", [(True, 1.7), (False, 2.9)])
+@pytest.mark.parametrize("replan, t_nan", [(True, 1.75), (False, 3.35)])
 def test_recovery_hover_then_lost_estimate_and_the_offline_controller(model, weights, replan,
                                                                        t_nan):
     """A recovery to hover followed at the next tick by a dead-reckoning hold (the cold
