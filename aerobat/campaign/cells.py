@@ -57,9 +57,11 @@ def cell_id(maneuver: str, condition: str, seed: int) -> str:
     return f"{_slug(maneuver)}__{_slug(condition)}-{h}__s{int(seed):03d}"
 
 
-def grid(maneuvers, conditions, seeds: int) -> list[Cell]:
-    """Every (maneuver, condition, seed) in a fixed order: maneuver, condition, seed."""
-    return [Cell(m, c.name, s) for m in maneuvers for c in conditions for s in range(seeds)]
+def grid(maneuvers, conditions, seeds: int, first_seed: int = 0) -> list[Cell]:
+    """Every (maneuver, condition, seed) in a fixed order: maneuver, condition, seed; the
+    world seeds ``first_seed`` .. ``first_seed + seeds - 1``."""
+    return [Cell(m, c.name, s) for m in maneuvers for c in conditions
+            for s in range(first_seed, first_seed + seeds)]
 
 
 def _rms(a) -> float:

@@ -65,7 +65,8 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
             if res["status"] != "completed":
                 con.log(f"{res['cell']}: {res['status']}: {res.get('cause', '')}")
 
-        s = run_campaign(args.maneuvers, conds, args.seeds, args.out, executor=args.executor,
+        s = run_campaign(args.maneuvers, conds, args.seeds, args.out,
+                         first_seed=args.first_seed, executor=args.executor,
                          workers=args.workers, address=args.address, resume=args.resume,
                          quick=args.quick, demo_seed=args.demo_seed,
                          controller_model=args.controller_model, progress=say,
@@ -82,6 +83,8 @@ def add_commands(subparsers) -> None:
                               "x seeds", description=__doc__.split("\n\n")[0])
     p.add_argument("--maneuvers", nargs="+", required=True, help="library maneuvers")
     p.add_argument("--seeds", type=int, default=20, help="world seeds per cell (default 20)")
+    p.add_argument("--first-seed", type=int, default=0,
+                   help="the first world seed (default 0): seeds FIRST .. FIRST+SEEDS-1")
     p.add_argument("--conditions", required=True,
                    help="conditions file (JSON) or a shipped name: robustness")
     p.add_argument("--only", nargs="+", metavar="NAME",

@@ -44,7 +44,8 @@ def _specs(store: Store, maneuvers, specs, resume: bool, prep: dict, say) -> dic
 
 
 def run_campaign(maneuvers: Sequence[str], conditions: Sequence[Condition], seeds: int,
-                 out: str | Path, *, executor: str = "local", workers: int | None = None,
+                 out: str | Path, *, first_seed: int = 0, executor: str = "local",
+                 workers: int | None = None,
                  address: str | None = None, resume: bool = False, quick: bool = False,
                  demo_seed: int = 0, controller_model: str | None = None,
                  specs: dict[str, FlightSpec] | None = None,
@@ -52,7 +53,9 @@ def run_campaign(maneuvers: Sequence[str], conditions: Sequence[Condition], seed
                  on_cell: Callable[[dict, int, int], None] | None = None) -> dict:
     """Run the campaign (module docstring) into ``out``; returns the summary dict.
 
-    ``specs``: prepared controllers by maneuver (tests; default: prepared here, as the
+    World seeds ``first_seed`` .. ``first_seed + seeds - 1`` (e.g. seeds held out from
+    those thresholds were chosen on). ``specs``: prepared controllers by maneuver (tests;
+    default: prepared here, as the
     learned arm of ``aerobat experiment``). ``on_cell(result, k, n)`` after each cell
     written (``k`` cells of ``n`` done)."""
     say = progress or (lambda s: None)
@@ -70,6 +73,8 @@ def run_campaign(maneuvers: Sequence[str], conditions: Sequence[Condition], seed
                          f"{', '.join(sorted(MANEUVERS))}")
     if not (isinstance(seeds, int) and 1 <= seeds <= 10_000):
         raise ValueError(f"--seeds: {seeds!r} must be an integer in 1..10000")
+    if not (isinstance(first_seed, int) and 0 <= first_seed <= 2**31):
+        raise ValueError(f"--first-seed: {first_seed!r} must be an integer >= 0")
     names = [c.name for c in conditions]
     if len(set(names)) != len(names) or not names:
         raise ValueError("--conditions: need at least one condition, with distinct names")
@@ -84,7 +89,8 @@ def run_campaign(maneuvers: Sequence[str], conditions: Sequence[Condition], seed
             "controller_model": controller_model}
     sp = _specs(store, maneuvers, specs, resume and store.manifest_path.exists(), prep, say)
     manifest = {"maneuvers": maneuvers, "conditions": [c.to_dict() for c in conditions],
-                "seeds": int(seeds), "specs": {m: s.digest() for m, s in sp.items()},
+                "seeds": int(seeds), "first_seed": int(first_seed),
+                "specs": {m: s.digest() for m, s in sp.items()},
                 "preparation": prep, "code": _code_version(),
                 "created_utc": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")}
     store.make_prepared_dir()
@@ -92,7 +98,7 @@ def run_campaign(maneuvers: Sequence[str], conditions: Sequence[Condition], seed
         if not (resume and store.spec_path(m).is_file()):
             save_spec(s, store.spec_path(m))
     store.open(manifest, resume=resume)
-    cells = grid(maneuvers, conditions, seeds)
+    cells = grid(maneuvers, conditions, seeds, first_seed)
     done = store.done()
     todo = [c for c in cells if c.id not in done]
     say(f"{len(cells)} cells, {len(cells) - len(todo)} already done, {len(todo)} to fly "
@@ -118,6 +124,7 @@ def write_summary(store: Store, maneuvers, condition_names, *, seconds: float,
     rows = summarize(results, maneuvers, condition_names)
     summary = {"format": SUMMARY_FORMAT, "maneuvers": list(maneuvers),
                "conditions": list(condition_names), "seeds": man["seeds"],
+               "first_seed": man.get("first_seed", 0),
                "flights": len(results), "rows": rows, "code": man.get("code"),
                "seconds_this_run": seconds, "executor_this_run": executor,
                "flight_seconds_total": sum(r.get("timing", {}).get("seconds", 0.0)
@@ -135,6 +142,11 @@ def write_summary(store: Store, maneuvers, condition_names, *, seconds: float,
     atomic_write_json(store.root / "summary.json", summary)
     atomic_write_text(store.root / "report.md", _report(man, rows))
     return summary
+
+
+def _seed_range(man: dict) -> str:
+    a = int(man.get("first_seed", 0))
+    return f"seeds {a}–{a + int(man['seeds']) - 1}"
 
 
 def _condition_line(c: dict) -> str:
@@ -167,7 +179,8 @@ def _condition_line(c: dict) -> str:
 def _report(man: dict, rows: list[dict]) -> str:
     lines = ["# Robustness campaign", "",
              f"Maneuvers {', '.join(man['maneuvers'])}; {man['seeds']} world seeds per "
-             f"cell; code {man.get('code')}; started {man.get('created_utc')}. "
+             f"cell ({_seed_range(man)}); code {man.get('code')}; started "
+             f"{man.get('created_utc')}. "
              "Success: the flight completed (no crash, no abort) and flew the maneuver "
              "(RMS attitude error to its target or to the intent ≤ 0.5 rad). RMS position "
              "error: to the pilot's intended trajectory, over the completed flights.", "",

@@ -2,7 +2,8 @@
 
 Layout of ``OUT``::
 
-    campaign.json            manifest: format, maneuvers, conditions, seeds, spec digests
+    campaign.json            manifest: format, maneuvers, conditions, seeds, first_seed,
+                             spec digests
     prepared/<maneuver>.npz  the controller flown (:mod:`aerobat.campaign.spec`)
     cells/<cell id>.json     one finished flight each (:mod:`aerobat.campaign.cells`)
     summary.json, report.md, figures/*.png   written at the end
@@ -62,8 +63,8 @@ class Store:
                 raise ValueError(f"{self.manifest_path}: a campaign is already there; "
                                  "--resume it or choose another --out")
             old = self.read_manifest()
-            for k in ("maneuvers", "conditions", "seeds", "specs"):
-                if old.get(k) != manifest.get(k):
+            for k in ("maneuvers", "conditions", "seeds", "first_seed", "specs"):
+                if old.get(k, 0 if k == "first_seed" else None) != manifest.get(k):
                     raise ValueError(f"{self.manifest_path}: field {k!r} differs from this "
                                      "campaign's; --resume needs the same maneuvers, "
                                      "conditions, seeds and prepared specs")

@@ -65,6 +65,22 @@ def test_two_local_workers_give_the_same_results(sequential, spec, small_conditi
     assert _cells(tmp_path) == _cells(sequential)
 
 
+def test_first_seed_flies_the_later_seeds_as_the_cells_of_a_longer_campaign(
+        sequential, spec, small_conditions, tmp_path):
+    """Seeds 1-2 as their own campaign (``first_seed=1``) equal cells 1-2 of seeds 0-2;
+    resuming it with another first seed is refused."""
+    run_campaign(["hover"], small_conditions, 2, tmp_path, first_seed=1, workers=1,
+                 specs={"hover": spec})
+    later = _cells(tmp_path)
+    full = _cells(sequential)
+    assert set(later) == {c.id for c in grid(["hover"], small_conditions, 2, 1)}
+    assert len(later) == 4 and all(later[k] == full[k] for k in later)
+    assert "seeds 1–2" in (tmp_path / "report.md").read_text()
+    with pytest.raises(ValueError, match="field 'first_seed' differs"):
+        run_campaign(["hover"], small_conditions, 2, tmp_path, first_seed=0, resume=True,
+                     specs={"hover": spec})
+
+
 def test_existing_campaign_needs_resume_and_the_same_grid(sequential, spec, small_conditions):
     with pytest.raises(ValueError, match="campaign.json: a campaign is already there"):
         run_campaign(["hover"], small_conditions, 3, sequential, specs={"hover": spec})
