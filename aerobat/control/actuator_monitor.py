@@ -57,8 +57,15 @@ KINDS = ("stuck", "slow")
 ACTIONS = ("hover", "abort", "continue")
 
 _DEFAULT_ACTIONS = (("stuck", 0, "hover"), ("stuck", 1, "hover"), ("stuck", 2, "hover"),
-                    ("stuck", 3, "abort"), ("slow", 0, "continue"), ("slow", 1, "continue"),
-                    ("slow", 2, "continue"), ("slow", 3, "continue"))
+                    ("stuck", 3, "abort"), ("slow", 0, "hover"), ("slow", 1, "hover"),
+                    ("slow", 2, "hover"), ("slow", 3, "hover"))
+"""The fallbacks, measured on the campaign's prepared flips / tictoc / airshow (nominal
+condition, 3 onsets x 2 seeds each): a hover is held with a stuck tail (every detected
+flight completed) or a slowed collective (flips and airshow: all completed); with a stuck
+cyclic it is held in only 8 of 18 flights per cyclic (the others end in a divergence abort,
+up to 12 m RMS; aborting at detection instead is ``("stuck", c, "abort")``), and a stuck
+collective aborts at detection (the safety pilot takes over). The slowed cyclics' hover is
+the conservative choice, not measured against continuing."""
 
 
 @dataclass(frozen=True)

@@ -153,7 +153,8 @@ def test_nominal_axes_with_correlated_disturbance_raise_nothing(seed):
 def test_default_fallbacks_and_config_checks():
     c = ActuatorConfig()
     assert c.action("stuck", 3) == "abort" and c.action("stuck", 0) == "hover"
-    assert c.action("slow", 3) == "continue"
+    assert c.action("stuck", 2) == "hover" and c.action("slow", 3) == "hover"
+    assert ActuatorConfig(actions=(("slow", 3, "continue"),)).action("slow", 3) == "continue"
     assert ActuatorConfig(stuck_loss=[0.5, 0.5, 1, 2]).stuck_loss == (0.5, 0.5, 1.0, 2.0)
     with pytest.raises(ValueError, match="stuck_r2"):
         ActuatorConfig(stuck_r2=(0.5, 0.5, 0.5, 1.5))

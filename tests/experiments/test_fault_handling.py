@@ -167,6 +167,7 @@ def test_stuck_cyclic_or_tail_recovers_to_hover(model, weights, channel):
     r = fly(hover_target(model), model, weights, seed=4, faults=(StuckServo(channel, 1.0),))
     sus, rec = kinds(r, "actuator_fault_suspected"), kinds(r, "recover_to_hover")
     assert len(sus) == 1 and 1.0 < sus[0].t <= 3.5 and f"channel {channel}" in sus[0].message
+    assert "stuck" in sus[0].message
     assert len(rec) == 1 and rec[0].t == sus[0].t
     assert r.status == "completed"
 
