@@ -248,12 +248,15 @@ class FlightSupervisor:
         """Record the controller state used (nx,) at ``index`` (time ``t``), the raw
         estimate in the controller's state (nx,; None or non-finite if there was none) and
         the stick sent; ``valid``: the tick flew a valid estimate. Returns the actuator
-        test's finding on the tick it fires (module docstring, step 2; once per flight)."""
+        test's finding on the tick it fires (module docstring, step 2); the test goes on
+        after a finding whose action is ``"continue"`` (logged only), and stops after
+        any other."""
         found = None
         pred = self._pred
         if valid and pred is not None:
             self.history.append((t, *self._gate(x_used, pred)))
-            if self._u_hist and self.actuator_finding is None:
+            f = self.actuator_finding
+            if self._u_hist and (f is None or f.action == "continue"):
                 found = self.actuator.update(x_used, pred, self._u_hist, t)
                 if found is not None:
                     self.actuator_finding = found
