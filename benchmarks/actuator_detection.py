@@ -1,7 +1,8 @@
 """Actuator-fault detection in flight: stuck and slow servos, and false alarms.
 
 The campaign's prepared controllers (``out/campaign/prepared/{flips,tictoc,airshow}.npz``,
-``aerobat campaign prepare``) flown closed loop with the default actuator monitor
+written by any ``aerobat campaign`` run into ``out/campaign``; ``--prepared`` for another
+folder) flown closed loop with the default actuator monitor
 (:mod:`aerobat.control.actuator_monitor`) on:
 
 * the fault-free corpus: every condition of ``aerobat/campaign/robustness.json`` x
@@ -16,7 +17,8 @@ Per fault kind x channel x maneuver: detected fraction (a finding of either kind
 onset), the latency median / max (s), the kinds found, and the outcomes (status counts,
 median RMS position error to the intent); per condition: false alarms. JSON last.
 
-    python benchmarks/actuator_detection.py [--quick] [--seeds 5] [--fault-seeds 2]
+    python benchmarks/actuator_detection.py [--quick] [--seeds 5] [--first-seed 0]
+                                             [--fault-seeds 2] [--prepared DIR]
 """
 
 from __future__ import annotations
@@ -51,12 +53,14 @@ def flight(spec, cond, seed, extra=()):
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="flips and tictoc, 1 seed, 1 onset")
-    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--seeds", type=int, default=5, help="fault-free seeds per cell (0: none)")
+    ap.add_argument("--first-seed", type=int, default=0,
+                    help="the first fault-free seed (e.g. 20: held out from the thresholds)")
     ap.add_argument("--fault-seeds", type=int, default=2)
     ap.add_argument("--prepared", default=str(ROOT / "out/campaign/prepared"))
     a = ap.parse_args(argv)
     maneuvers = ("flips", "tictoc") if a.quick else ("flips", "tictoc", "airshow")
-    seeds = range(1 if a.quick else a.seeds)
+    seeds = range(a.first_seed, a.first_seed + (1 if a.quick else a.seeds))
     fseeds = range(1 if a.quick else a.fault_seeds)
     specs = {m: load_spec(f"{a.prepared}/{m}.npz") for m in maneuvers}
     conds = load_conditions(ROOT / "aerobat/campaign/robustness.json")
