@@ -79,7 +79,9 @@ weird_values = json_values | st.just(10**400) | st.just(float("nan")) | st.just(
 # -- round trips -----------------------------------------------------------------------
 
 
-def _states(rng, T):
+def _states(rng, T, t=None):
+    """Random 13-states (T, 13); with times ``t`` (T,) the positions are the velocities'
+    trapezoid integral (flight logs' reader checks the two agree)."""
     x = np.zeros((T, 13))
     x[:, 0:3] = rng.normal(scale=20.0, size=(T, 3))
     q = Rotation.random(T, random_state=int(rng.integers(1 << 30))).as_quat()
@@ -87,6 +89,9 @@ def _states(rng, T):
     x[:, 4:7] = q[:, 0:3]
     x[:, 7:10] = rng.normal(scale=5.0, size=(T, 3))
     x[:, 10:13] = rng.normal(scale=3.0, size=(T, 3))
+    if t is not None:
+        steps = 0.5 * (x[1:, 7:10] + x[:-1, 7:10]) * np.diff(t)[:, None]
+        x[:, 0:3] = x[0, 0:3] + np.vstack([np.zeros((1, 3)), np.cumsum(steps, axis=0)])
     return x
 
 
@@ -98,8 +103,8 @@ def _states(rng, T):
 def test_flightlog_round_trip(tmp_path, T, seed, rate, maneuver, s, info, n_stream):
     rng = np.random.default_rng(seed)
     t = np.cumsum(rng.uniform(1e-3, 0.1, T))
-    x, u = _states(rng, T), rng.uniform(-1, 1, (T, 4))
-    extras = {"x_true": _states(rng, T), "P_diag": rng.uniform(0, 1, (T, 12)),
+    x, u = _states(rng, T, t), rng.uniform(-1, 1, (T, 4))
+    extras = {"x_true": _states(rng, T, t), "P_diag": rng.uniform(0, 1, (T, 12)),
               "imu.t": np.cumsum(rng.uniform(1e-3, 0.01, n_stream)),
               "imu.gyro_radps": rng.normal(size=(n_stream, 3)), "w": np.full((T, 2, 2), -0.0)}
     log = FlightLog(t=t, x=x, u=u, rate_hz=rate, source="sim", maneuver=maneuver, seed=s,
