@@ -1,9 +1,9 @@
 """Actuator-fault detection in flight: stuck and slow servos, and false alarms.
 
 The campaign's prepared controllers (``out/campaign/prepared/{flips,tictoc,airshow}.npz``,
-written by any ``aerobat campaign`` run into ``out/campaign``; ``--prepared`` for another
-folder) flown closed loop with the default actuator monitor
-(:mod:`aerobat.control.actuator_monitor`) on:
+written by any ``aerobat campaign`` run into ``out/campaign``, or prepared here and saved
+there if missing; ``--prepared`` for another folder) flown closed loop with the default
+actuator monitor (:mod:`aerobat.control.actuator_monitor`) on:
 
 * the fault-free corpus: every condition of ``aerobat/campaign/robustness.json`` x
   ``--seeds`` seeds x the three maneuvers (as :func:`aerobat.campaign.cells.run_cell`
@@ -26,13 +26,14 @@ from __future__ import annotations
 import argparse
 import collections
 import json
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 from aerobat.campaign.conditions import load_conditions
-from aerobat.campaign.spec import load_spec
+from aerobat.campaign.spec import load_spec, prepare_spec, save_spec
 from aerobat.experiments.autonomous import FlightConfig, fly
 from aerobat.sim.faults import CHANNEL_NAMES, SlowServo, StuckServo
 
@@ -50,6 +51,17 @@ def flight(spec, cond, seed, extra=()):
     return r, found
 
 
+def _spec(folder: Path, maneuver: str):
+    """The prepared controller ``folder/<maneuver>.npz``, prepared here (as ``aerobat
+    campaign`` prepares it, a few minutes) and saved there if missing."""
+    path = folder / f"{maneuver}.npz"
+    if not path.is_file():
+        print(f"{maneuver}: preparing the controller into {path}", file=sys.stderr, flush=True)
+        folder.mkdir(parents=True, exist_ok=True)
+        save_spec(prepare_spec(maneuver), path)
+    return load_spec(path)
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="flips and tictoc, 1 seed, 1 onset")
@@ -62,7 +74,7 @@ def main(argv=None) -> dict:
     maneuvers = ("flips", "tictoc") if a.quick else ("flips", "tictoc", "airshow")
     seeds = range(a.first_seed, a.first_seed + (1 if a.quick else a.seeds))
     fseeds = range(1 if a.quick else a.fault_seeds)
-    specs = {m: load_spec(f"{a.prepared}/{m}.npz") for m in maneuvers}
+    specs = {m: _spec(Path(a.prepared), m) for m in maneuvers}
     conds = load_conditions(ROOT / "aerobat/campaign/robustness.json")
     nominal = next(c for c in conds if c.name == "nominal")
     t0 = time.perf_counter()
