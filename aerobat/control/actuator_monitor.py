@@ -46,6 +46,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from aerobat.geometry import rotate_inv
+
 __all__ = ["ACTIONS", "ActuatorConfig", "ActuatorFinding", "ActuatorMonitor", "KINDS", "LAGS",
            "slowed_stick_error"]
 
@@ -265,7 +267,7 @@ class ActuatorMonitor:
             return None
         r = np.empty(4)
         r[0:3] = (x[10:13] - pred[10:13]) / self.dt
-        r[3] = _rotate_inv(x[3:7], (x[7:10] - pred[7:10]) / self.dt)[2]
+        r[3] = rotate_inv(x[3:7], (x[7:10] - pred[7:10]) / self.dt)[2]
         self._e.insert(0, self._slow_errors(np.asarray(u_hist[0], float)))
         del self._e[LAGS:]
         ok = np.isfinite(r).all()
@@ -314,12 +316,3 @@ class ActuatorMonitor:
         if found is not None:
             self.findings.append(found)
         return found
-
-
-def _rotate_inv(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """R(q)ᵀ v (world → body)."""
-    w, x, y, z = q
-    R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                  [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                  [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-    return R.T @ v

@@ -118,7 +118,8 @@ class FlightSupervisor:
     are the controller's (13 or more; the first 13 the rigid body). ``events`` collects
     what happened; ``history`` per valid tick (t s, Δp m, Δθ rad): the estimate's distance
     from its one-tick prediction (what the gate's thresholds were chosen from);
-    ``actuator.history`` the actuator test's.
+    ``status_history`` per tick with a report (t s, *SensorStatus), what the sensor
+    thresholds were chosen from; ``actuator.history`` the actuator test's.
     """
 
     def __init__(self, predict, dt: float, gains, config: SupervisorConfig | None = None):

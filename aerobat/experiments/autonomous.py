@@ -369,11 +369,11 @@ def attitude_errors(qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
     return 2.0 * np.arccos(np.clip(c, 0.0, 1.0))
 
 
-def _compensate(ctrl, x13, us, n_late, i, lag, zf, vf) -> np.ndarray:
+def _compensate(ctrl, x13, us, n_late, i, zf, vf) -> np.ndarray:
     """The late 13-state estimate carried forward (:func:`predict_through`); under the
     rotor-lag model with the filters' current states (their small lag over the latency
     is neglected)."""
-    if lag is None or zf is None:
+    if zf is None:  # the crude model (or the filters' first tick)
         return predict_through(ctrl.predict, x13, us, n_late, i)
     xa = np.concatenate([x13, zf, vf])
     return predict_through(ctrl.predict, xa, us, n_late, i)[:13]
@@ -462,8 +462,7 @@ def fly(target: Target, model: CrudeModelParams, weights: RewardWeights, *,
     plan = (extend_past_end(target, n_tail + int(round(cfg.horizon_s * cfg.rate_hz)))
             if cfg.past_end == "cruise" else target)
     dyn, cost = planning_problem(plan, model, weights, lag, u_prev=target.u[0])
-    if lag is not None:
-        zf = vf = None
+    zf = vf = None  # the rotor-lag model's filter states (set on the first tick)
     rh = cfg.receding()
     if not cfg.replan:  # the earlier controller: one solve over the whole target (+ tail)
         rh = dataclasses.replace(rh, horizon_s=(N + n_tail) * target.dt,
@@ -498,8 +497,7 @@ def fly(target: Target, model: CrudeModelParams, weights: RewardWeights, *,
         x_raw = world.state_estimate()
         i = min(k, plan.steps)
         if n_late > 0 and us and np.all(np.isfinite(x_raw)):
-            x_raw = _compensate(ctrl, x_raw, us, n_late, i, lag, zf if lag is not None else None,
-                                vf if lag is not None else None)
+            x_raw = _compensate(ctrl, x_raw, us, n_late, i, zf, vf)
         t_k = world.time
         a = sup.assess(x_raw, t_k, world.sensor_status())
         if a.action == "abort":

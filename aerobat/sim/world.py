@@ -292,8 +292,8 @@ class World:
         self._stuck: dict[int, float] = {}  # channel -> held servo position
         self._slow: dict[int, float] = {}  # channel -> extra filter's state
         self._u_last = None  # the last sticks sent
-        self._last_imu_t = -np.inf
-        self._imu_seen_t = self._fix_seen_t = 0.0  # (sensor_status; the filter starts fresh)
+        self._last_imu_t = -np.inf  # the last IMU sample's time, s (-inf: none yet)
+        self._fix_seen_t = 0.0  # the last valid camera fix's (sensor_status; 0: fresh start)
         self._imu_gaps = [(f.t0_s, f.t1_s) for f in cfg.faults
                           if isinstance(f, SensorDropout) and f.imu]
         if cfg.estimator == "ekf":
@@ -357,7 +357,7 @@ class World:
             return None
         t = self.time
         d = np.diagonal(self._P_last)
-        return SensorStatus(t - self._imu_seen_t, t - self._fix_seen_t,
+        return SensorStatus(t - max(self._last_imu_t, 0.0), t - self._fix_seen_t,
                             float(np.sqrt(max(d[0:3].max(), 0.0))),
                             float(np.sqrt(max(d[3:6].max(), 0.0))))
 
@@ -400,7 +400,7 @@ class World:
                     self._sensor_parts.append(sd)
                     _, X, P = self._filter.update_at(Measurements.from_fields(sd), knots)
                 if sd.imu_t.size:
-                    self._imu_seen_t = float(sd.imu_t[-1])
+                    self._last_imu_t = float(sd.imu_t[-1])
                 fixes = sd.vision_t[sd.vision_var < cfg_s.camera_dropout_var_m2]
                 if fixes.size:
                     self._fix_seen_t = max(self._fix_seen_t, float(fixes.max()))
@@ -456,8 +456,6 @@ class World:
             for _ in range(int(np.count_nonzero(knots <= sd.imu_t[0] + 1e-12))):
                 x = _coast(x, self.config.dt)
             self._restart_filter(x, float(sd.imu_t[0] - last))
-        if sd.imu_t.size:
-            self._last_imu_t = float(sd.imu_t[-1])
         _, Xv, Pv = self._filter.update_at(Measurements.from_fields(sd), knots[ok])
         X = np.empty((knots.shape[0], 13))
         P = np.empty((knots.shape[0], 12, 12))
