@@ -64,7 +64,7 @@ from aerobat.sim.faults import (
     SlowServo,
     StuckServo,
 )
-from aerobat.sim.params import XCELL60, Airframe, pack
+from aerobat.sim.params import P_TAIL_SERVO_RATE, XCELL60, Airframe, pack
 from aerobat.sim.rollout import Envelope, rollout
 from aerobat.sim.sensors import SensorConfig, SensorData, SensorStream
 from aerobat.sim.trim import Trim, trim_hover
@@ -208,9 +208,11 @@ class World:
     * :class:`~aerobat.sim.faults.StuckServo` on a swash-plate channel (0, 1, 3): from
       the first knot at or after ``t_s`` the servo's command is its own position then, so
       its rate (cmd − s)/τ is exactly zero and it holds; on the tail channel (2, whose
-      servo the heading-hold gyro drives) the servo state is reset to the held value
-      after every world step (the world then steps one ``dt`` at a time; within a step
-      the servo moves for ``dt``, an O(dt) approximation).
+      servo the heading-hold gyro drives) the tail servo's rate limit is zero from then
+      on (the airframe parameters the world steps with), so it holds exactly too.
+      (Before, the tail servo was reset to its held value after every world step and
+      moved freely within it: with its 0.02 s lag at the 0.01 s step it kept about a
+      third of its authority, and a "stuck" tail still held heading.)
     * :class:`~aerobat.sim.faults.SlowServo`: the channel's command passes, at the world
       step ``dt``, through an extra discrete first-order lag of time constant
       (lag_scale − 1)·τ and a rate limit rate_scale·rate before the unchanged servo model
@@ -518,8 +520,6 @@ class World:
                             else xf[S.I_SERVO_LAT + f.channel])
             nxt = [o - self._k for o in onsets if o > k]
             end = min(n, nxt[0]) if nxt else n
-            if 2 in self._stuck:
-                end = j + 1
             for f in cfg.faults:
                 if isinstance(f, SlowServo) and f.channel in self._slow:
                     tau = a.tail_servo_tau if f.channel == 2 else a.servo_tau
@@ -535,11 +535,13 @@ class World:
             for ch, s in self._stuck.items():
                 if ch != 2:
                     U_eff[j:end, ch] = s
-            r = rollout(xf, U_eff[j:end], wind=self._wind[k:k + end - j], airframe=self._p,
+            p = self._p
+            if 2 in self._stuck:  # the tail servo, driven by the gyro, cannot move
+                p = self._p.copy()
+                p[P_TAIL_SERVO_RATE] = 0.0
+            r = rollout(xf, U_eff[j:end], wind=self._wind[k:k + end - j], airframe=p,
                         dt=dt, envelope=cfg.envelope)
             part = r.x_full[1:r.end_step + 1].copy()
-            if 2 in self._stuck and part.shape[0]:
-                part[-1, S.I_SERVO_TAIL] = self._stuck[2]
             rows.append(part)
             if r.status != ExitStatus.OK:
                 status = r.status

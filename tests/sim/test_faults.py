@@ -98,6 +98,22 @@ def test_stuck_servo_holds_the_hidden_servo_state(trim_u, channel):
     assert [e.kind for e in w.events] == ["fault"] and w.events[0].t == 0.5
 
 
+def test_a_stuck_tail_servo_holds_at_every_world_step_and_the_gyro_loses_heading(trim_u):
+    """The tail servo is inside the heading-hold gyro's loop: stuck, it must not move even
+    within a control period (before the fix it moved freely within each world step and
+    kept about a third of its authority), so a commanded yaw rate is no longer flown."""
+    U = np.tile(trim_u, (150, 1))
+    U[50:, 2] = np.clip(trim_u[2] + 0.3, -1, 1)  # yaw-rate command step at 0.5 s
+    _, stuck, _ = _fly((StuckServo(2, 0.3),), U, dt_tick=0.01)
+    _, free, _ = _fly((), U, dt_tick=0.01)
+    idx = S.I_SERVO_TAIL
+    assert np.all(stuck[30:, idx] == stuck[30, idx])  # every world step
+    assert np.ptp(free[30:, idx]) > 0.05
+    r_cmd = 0.3 * World(WorldConfig(max_duration_s=1.0)).config.airframe.gyro_rate_max
+    assert abs(free[-1, 12] - r_cmd) < 0.2 * abs(r_cmd)  # the healthy tail flies it
+    assert abs(stuck[-1, 12] - r_cmd) > 0.5 * abs(r_cmd)  # the stuck one does not
+
+
 def test_slow_servo_respects_its_reduced_rate_limit(trim_u):
     """A stick step: the healthy collective servo slews at its rate limit; the slowed one
     no faster than rate_scale times it (the airframe's servo_rate, the spec's bound)."""
