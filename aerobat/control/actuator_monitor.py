@@ -58,16 +58,18 @@ effect over more than one tick)."""
 KINDS = ("stuck", "slow")
 ACTIONS = ("hover", "abort", "continue")
 
-_DEFAULT_ACTIONS = (("stuck", 0, "hover"), ("stuck", 1, "hover"), ("stuck", 2, "hover"),
+_DEFAULT_ACTIONS = (("stuck", 0, "hover"), ("stuck", 1, "hover"), ("stuck", 2, "continue"),
                     ("stuck", 3, "abort"), ("slow", 0, "hover"), ("slow", 1, "hover"),
                     ("slow", 2, "hover"), ("slow", 3, "hover"))
 """The fallbacks, measured on the campaign's prepared flips / tictoc / airshow (nominal
-condition, 3 onsets x 2 seeds each): a hover is held with a stuck tail (every detected
-flight completed) or a slowed collective (flips and airshow: all completed); with a stuck
-cyclic it is held in only 8 of 18 flights per cyclic (the others end in a divergence abort,
-up to 12 m RMS; aborting at detection instead is ``("stuck", c, "abort")``), and a stuck
-collective aborts at detection (the safety pilot takes over). The slowed cyclics' hover is
-the conservative choice, not measured against continuing."""
+condition, 3 onsets x 2 seeds each): a hover is held with a slowed collective (flips and
+airshow: all completed); with a stuck cyclic it is held in only 8 of 18 flights per
+cyclic (the others end in a divergence abort, up to 12 m RMS; aborting at detection
+instead is ``("stuck", c, "abort")``), and a stuck collective aborts at detection (the
+safety pilot takes over). A stuck tail is flown on ("continue": logged, the show goes on
+under the full controller): a hover cannot hold heading without the tail (2 of the 3
+detected airshows then diverged), while flown on all 3 completed (3.1-3.7 m RMS). The
+slowed cyclics' hover is the conservative choice, not measured against continuing."""
 
 
 @dataclass(frozen=True)

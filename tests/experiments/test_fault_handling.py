@@ -163,12 +163,15 @@ def test_by_default_a_stuck_collective_aborts_with_cause(model, weights, calm):
 
 
 @pytest.mark.parametrize("channel", [1, 2])
-def test_stuck_cyclic_or_tail_recovers_to_hover(model, weights, channel):
+def test_stuck_cyclic_recovers_to_hover_and_a_stuck_tail_flies_on(model, weights, channel):
     r = fly(hover_target(model), model, weights, seed=4, faults=(StuckServo(channel, 1.0),))
     sus, rec = kinds(r, "actuator_fault_suspected"), kinds(r, "recover_to_hover")
     assert len(sus) == 1 and 1.0 < sus[0].t <= 3.5 and f"channel {channel}" in sus[0].message
     assert "stuck" in sus[0].message
-    assert len(rec) == 1 and rec[0].t == sus[0].t
+    if channel == 2:  # the default for the tail: logged, flown on (no hover without it)
+        assert rec == []
+    else:
+        assert len(rec) == 1 and rec[0].t == sus[0].t
     assert r.status == "completed"
 
 
