@@ -16,15 +16,30 @@ weighted least-squares regression of r over ``window_s``:
   heading-hold gyro's damping, which the model has as a rate term, goes with the stuck
   tail servo): r ≈ a₁u_{k−1} + a₂u_{k−2} + a₃u_{k−3} [+ a_ω ω_{k−1}] + b. The *gain
   loss* θ = −(a₁ + a₂ + a₃)/C (C the model's stick gain C_1..C_4) is 0 when the axis
-  responds as the model says and 1 when the stick has no effect.
+  responds as the model says and 1 when the stick has no effect. Off on the tail by
+  default (``stuck_loss`` inf there): the yaw-loop test below replaces it.
 * **slow** -- the servo follows through an extra first-order lag ``slow_tau_s`` and a
   rate limit ``slow_rate`` (travel/s) (cf. a ×3 lag, ×0.3 rate servo): the monitor runs
   that slowed servo on the sticks sent, ũ, and the effective stick error e = ũ − u (tick
   mean) is what the model misses: r ≈ g·ē + b with ē the mean of the last three e.
   θ = g/C is 0 nominally and 1 under the hypothesis.
 
+* **yaw loop** (the tail's stuck test) -- the tail stick commands a yaw rate to the
+  heading-hold gyro, whose servo closes the loop: stuck, the whole loop is gone, the
+  command term *and* the rate damping, and with the controller's stick following the
+  yaw rate the two cannot be told apart in the stuck regression above (collinear). The
+  model's own yaw-loop term is one regressor instead: c = ω̇_z(x, u) − ω̇_z(x°, u°), the
+  model's yaw acceleration minus the same with the loop's inputs zeroed (yaw rate, its
+  filter and stick filter states, the tail stick; computed by the supervisor with the
+  controller's model, :meth:`FlightSupervisor.after_tick`). Stuck, r ≈ −c + b: r is
+  regressed on [c, 1] over ``yaw_loop_window_s`` and θ = −coef is 0 nominally and 1
+  stuck. Thresholds ``yaw_loop_loss`` and ``yaw_loop_r2``, held for ``yaw_loop_hold_s``
+  (a healthy tail at its travel limit in a gust opens the loop too, for moments), and θ
+  at most ``yaw_loop_max`` (a residual far larger than the whole loop term is another
+  mismatch, an estimate's latency, not a missing loop).
+
 A hypothesis is *armed* on a tick when θ's lower 2σ bound is above its threshold
-(``stuck_loss``, ``slow_loss``) AND the regression explains at least ``*_r2`` of the
+(``stuck_loss``, ``slow_loss``, ``yaw_loop_loss``) AND the regression explains at least ``*_r2`` of the
 residual's (weighted, mean-removed) variance -- the fit-quality criterion: a truly
 faulted servo's hypothesis explains the residual almost exactly, while wind-driven
 closed-loop correlation between sticks and residual leaves most of it unexplained. Armed
@@ -80,7 +95,11 @@ class ActuatorConfig:
     the lower bound of θ above which a hypothesis is armed (inf: not tested);
     ``stuck_r2`` / ``slow_r2``, the least fraction of the residual's variance the
     hypothesis must explain. ``window_s`` s: the regressions' forgetting window;
-    ``hold_s`` s: how long a hypothesis must stay armed; ``channels`` / ``slow_channels``:
+    ``hold_s`` s: how long a hypothesis must stay armed; ``yaw_loop_loss`` /
+    ``yaw_loop_r2`` / ``yaw_loop_max`` / ``yaw_loop_window_s`` s / ``yaw_loop_hold_s`` s:
+    the tail's yaw-loop test (loss inf: not tested; its own, longer window and hold: a
+    healthy tail at its travel limit in a gust or a fast turn opens the loop too, but
+    only for moments); ``channels`` / ``slow_channels``:
     stick channels tested for a stuck / a slow servo; ``slow_tau_s`` s and ``slow_rate``
     travel/s: the slow hypothesis' extra lag and rate limit (on the tail:
     ``slow_tau_tail_s``, ``slow_rate_tail``); ``actions``: (kind, channel, action)
@@ -89,7 +108,7 @@ class ActuatorConfig:
     campaign's corpus, plus a margin.
     """
 
-    stuck_loss: tuple = (0.55, 0.55, 0.3, 0.7)
+    stuck_loss: tuple = (0.55, 0.55, math.inf, 0.7)
     stuck_r2: tuple = (0.6, 0.6, 0.0, 0.9)
     slow_loss: tuple = (0.4, 0.4, 0.4, 0.4)
     slow_r2: tuple = (0.85, 0.85, 0.9, 0.9)
@@ -101,14 +120,28 @@ class ActuatorConfig:
     slow_rate: float = 3.6
     slow_tau_tail_s: float = 0.04
     slow_rate_tail: float = 6.0
+    yaw_loop_loss: float = 0.0
+    yaw_loop_r2: float = 0.2
+    yaw_loop_max: float = 2.0
+    yaw_loop_window_s: float = 3.0
+    yaw_loop_hold_s: float = 2.0
     actions: tuple = _DEFAULT_ACTIONS
 
     def __post_init__(self) -> None:
         for name in ("window_s", "hold_s", "slow_tau_s", "slow_rate", "slow_tau_tail_s",
-                     "slow_rate_tail"):
+                     "slow_rate_tail", "yaw_loop_window_s", "yaw_loop_hold_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"ActuatorConfig.{name}: {v!r} must be > 0")
+        if not self.yaw_loop_loss >= 0:
+            raise ValueError(f"ActuatorConfig.yaw_loop_loss: {self.yaw_loop_loss!r} must be "
+                             ">= 0 (inf: not tested)")
+        if not self.yaw_loop_max > 1:
+            raise ValueError(f"ActuatorConfig.yaw_loop_max: {self.yaw_loop_max!r} must be "
+                             "> 1")
+        if not 0 <= self.yaw_loop_r2 < 1:
+            raise ValueError(f"ActuatorConfig.yaw_loop_r2: {self.yaw_loop_r2!r} must be in "
+                             "[0, 1)")
         for name, ok, what in (("stuck_loss", lambda v: v > 0, "> 0 (inf: not tested)"),
                                ("slow_loss", lambda v: v > 0, "> 0 (inf: not tested)"),
                                ("stuck_r2", lambda v: 0 <= v < 1, "in [0, 1)"),
@@ -213,9 +246,10 @@ class _EWReg:
 class ActuatorMonitor:
     """The stuck / slow hypothesis tests (module docstring). ``gains`` (4,): the model's
     stick gains C_1..C_4; ``dt`` the control period s. ``history`` per tested tick: (t,
-    stuck lower bounds (4,), stuck R² (4,), slow lower bounds (4,), slow R² (4,))
-    flattened, the measurements the thresholds were chosen from; ``last``: kind -> (θ,
-    lower bound, R²), each (4,), of the latest tick."""
+    stuck lower bounds (4,), stuck R² (4,), slow lower bounds (4,), slow R² (4,), the
+    yaw-loop test's lower bound, R² and θ) flattened, the measurements the thresholds were
+    chosen from; ``last``: kind -> (θ, lower bound, R²), each (4,) (``"yaw_loop"``:
+    scalars), of the latest tick."""
 
     def __init__(self, gains, dt: float, config: ActuatorConfig | None = None):
         self.cfg = config or ActuatorConfig()
@@ -231,6 +265,8 @@ class ActuatorMonitor:
         self._Gs[:, :LAGS] = -1.0 / self.gains[:, None]
         self._Gl = np.zeros((4, 2))
         self._Gl[:, 0] = 1.0 / self.gains
+        self._loop = _EWReg(1, 2)  # the tail's r on [c, 1]
+        self._Gy = np.array([[-1.0, 0.0]])
         self._reported: set = set()
         self.last: dict = {}
         self.restart()
@@ -239,7 +275,7 @@ class ActuatorMonitor:
         """Forget the warm-up, the hold timers and the slowed servo's state (after a
         re-anchored estimate)."""
         self._n = 0
-        self._armed = {}  # (kind, channel) -> first armed tick time
+        self._armed = {}  # (test, channel) -> first armed tick time
         self._servo = [None] * 4
         self._e: list[np.ndarray] = []
         self._x_prev = None
@@ -254,14 +290,17 @@ class ActuatorMonitor:
                                                       self.dt)
         return e
 
-    def update(self, x: np.ndarray, pred: np.ndarray, u_hist: list, t: float
-               ) -> ActuatorFinding | None:
+    def update(self, x: np.ndarray, pred: np.ndarray, u_hist: list, t: float,
+               yaw_loop: float | None = None) -> ActuatorFinding | None:
         """One regression update per channel and hypothesis from the state flown ``x``
         (nx,), its one-tick prediction ``pred`` (nx,) and the sticks sent before it
-        (``u_hist``: newest first, consecutive valid ticks); a finding when a test fires
-        (at most one per tick, each (kind, channel) once)."""
+        (``u_hist``: newest first, consecutive valid ticks); ``yaw_loop`` rad/s²: the
+        model's yaw-loop term c of that prediction (None: the yaw-loop test skips this
+        tick); a finding when a test fires (at most one per tick, each (kind, channel)
+        once)."""
         c = self.cfg
         lam = 1.0 - min(1.0, self.dt / c.window_s)
+        lam_y = 1.0 - min(1.0, self.dt / c.yaw_loop_window_s)
         x_prev, self._x_prev = self._x_prev, np.array(x[:13], float)
         if not u_hist:
             self._servo = [None] * 4
@@ -287,34 +326,52 @@ class ActuatorMonitor:
             self._slow.update(lam, Zl, r)
         else:
             self._slow.update(lam, None, r)
+        if yaw_loop is not None and ok and math.isfinite(yaw_loop):
+            self._loop.update(lam_y, np.array([[float(yaw_loop), 1.0]]), r[2:3])
+        else:
+            self._loop.update(lam_y, None, r[2:3])
+        thy, sey, r2y = (a[0] for a in self._loop.contrast(self._Gy))
         ths, ses, r2s = self._stuck.contrast(self._Gs)
         thl, sel, r2l = self._slow.contrast(self._Gl)
         lo_s, lo_l = ths - 2.0 * ses, thl - 2.0 * sel
-        self.history.append((t, *lo_s, *r2s, *lo_l, *r2l))
-        self.last = {"stuck": (ths, lo_s, r2s), "slow": (thl, lo_l, r2l)}
+        lo_y = thy - 2.0 * sey
+        self.history.append((t, *lo_s, *r2s, *lo_l, *r2l, lo_y, r2y, thy))
+        self.last = {"stuck": (ths, lo_s, r2s), "slow": (thl, lo_l, r2l),
+                     "yaw_loop": (thy, lo_y, r2y)}
         self._n += 1
         if self._n * self.dt < c.window_s - 1e-9:
             return None
         found = None
-        for kind, chans, lo, r2, th, loss, r2min in (
-                ("stuck", c.channels, lo_s, r2s, ths, c.stuck_loss, c.stuck_r2),
-                ("slow", c.slow_channels, lo_l, r2l, thl, c.slow_loss, c.slow_r2)):
+        nan4 = np.full(4, np.nan)
+        tail = ((2,) if 2 in c.channels and self._n * self.dt >= c.yaw_loop_window_s - 1e-9
+                else ())  # (its own warm-up: a full window)
+        loop = (nan4.copy(), nan4.copy(), nan4.copy())
+        for a, v in zip(loop, (lo_y if thy <= c.yaw_loop_max else -np.inf, r2y, thy)):
+            a[2] = v
+        for test, kind, chans, lo, r2, th, loss, r2min in (
+                ("stuck", "stuck", c.channels, lo_s, r2s, ths, c.stuck_loss, c.stuck_r2),
+                ("slow", "slow", c.slow_channels, lo_l, r2l, thl, c.slow_loss, c.slow_r2),
+                ("yaw loop", "stuck", tail, *loop, (0, 0, c.yaw_loop_loss, 0),
+                 (0, 0, c.yaw_loop_r2, 0))):
             for ch in chans:
                 key = (kind, ch)
                 if key in self._reported:
                     continue
                 lmin, rmin = loss[ch], r2min[ch]
                 if not (lo[ch] > lmin and r2[ch] >= rmin):
-                    self._armed.pop(key, None)
+                    self._armed.pop((test, ch), None)
                     continue
-                t0 = self._armed.setdefault(key, t)
-                if found is None and t - t0 >= c.hold_s - 1e-9:
+                t0 = self._armed.setdefault((test, ch), t)
+                hold = c.yaw_loop_hold_s if test == "yaw loop" else c.hold_s
+                if found is None and t - t0 >= hold - 1e-9:
                     self._reported.add(key)
                     what = ("responds as if its servo were stuck" if kind == "stuck" else
                             "responds as if its servo were slowed")
+                    how = " (the yaw loop's term)" if test == "yaw loop" else ""
                     found = ActuatorFinding(ch, kind, c.action(kind, ch), (
-                        f"channel {ch} {what} (θ {th[ch]:.2f}, lower bound {lo[ch]:.2f} > "
-                        f"{lmin:g}, R² {r2[ch]:.2f} >= {rmin:g}) for {t - t0:.2f} s"))
+                        f"channel {ch} {what}{how} (θ {th[ch]:.2f}, lower bound "
+                        f"{lo[ch]:.2f} > {lmin:g}, R² {r2[ch]:.2f} >= {rmin:g}) for "
+                        f"{t - t0:.2f} s"))
         if found is not None:
             self.findings.append(found)
         return found

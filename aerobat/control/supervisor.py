@@ -137,11 +137,31 @@ class FlightSupervisor:
         self.status_history: list[tuple[float, float, float, float, float]] = []
         self._consistent = 0
         self._u_hist: list[np.ndarray] = []  # the sticks of the last valid ticks, newest first
+        self._yaw_loop = None  # the model's yaw-loop term of the pending prediction
         self.actuator_finding: ActuatorFinding | None = None
 
     @property
     def holding(self) -> bool:
         return self._hold_t0 is not None
+
+    def _yaw_loop_term(self, x: np.ndarray, u: np.ndarray, index: int) -> float | None:
+        """The model's yaw-loop term c (rad/s²) of the prediction from ``x`` under ``u``:
+        its yaw acceleration minus the same with the loop's inputs zeroed (yaw rate; in
+        the rotor-lag model's 19-state also the yaw-rate filter z_z and the tail stick
+        filter v_3; the tail stick; the disturbance estimate, additive, cancels). None when
+        no test needs it."""
+        c = self.cfg.actuator
+        if 2 not in c.channels or not math.isfinite(c.yaw_loop_loss):
+            return None
+        x0 = np.array(x, float)
+        x0[12] = 0.0
+        if x0.shape[0] >= 19:
+            x0[15] = 0.0
+            x0[18] = 0.0
+        u0 = np.array(u, float)
+        u0[2] = 0.0
+        p0 = self._predict(x0, u0, index)
+        return float((self._pred[12] - x[12] - p0[12]) / self.dt)
 
     def _gate(self, x: np.ndarray, ref: np.ndarray) -> tuple[float, float]:
         return (float(np.linalg.norm(x[0:3] - ref[0:3])), _angle(x[3:7], ref[3:7]))
@@ -258,13 +278,14 @@ class FlightSupervisor:
             self.history.append((t, *self._gate(x_used, pred)))
             f = self.actuator_finding
             if self._u_hist and (f is None or f.action == "continue"):
-                found = self.actuator.update(x_used, pred, self._u_hist, t)
+                found = self.actuator.update(x_used, pred, self._u_hist, t, self._yaw_loop)
                 if found is not None:
                     self.actuator_finding = found
                     self.events.append(Event(t, "actuator_fault_suspected", found.message))
         elif not valid:
             self._u_hist.clear()  # the regression needs consecutive valid ticks
         self._pred = self._predict(x_used, u, index)
+        self._yaw_loop = self._yaw_loop_term(x_used, u, index)
         if x_raw is None or not np.all(np.isfinite(x_raw)):
             self._raw_pred = None
         elif valid:

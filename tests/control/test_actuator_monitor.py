@@ -111,7 +111,9 @@ def run(u, r, config=None):
 @pytest.mark.parametrize("channel", [0, 1, 2, 3])
 def test_stuck_servo_is_found_on_its_channel_with_unit_gain_loss(channel):
     u, r = synthetic("stuck", channel)
-    found, hist, _ = run(u, r)
+    # (the tail's stuck regression is off by default, the yaw-loop test replaces it;
+    # tested here with the threshold it had)
+    found, hist, _ = run(u, r, ActuatorConfig(stuck_loss=(0.55, 0.55, 0.3, 0.7)))
     assert found is not None
     t, f = found
     assert f.kind == "stuck" and f.channel == channel
@@ -153,7 +155,7 @@ def test_nominal_axes_with_correlated_disturbance_raise_nothing(seed):
 def test_default_fallbacks_and_config_checks():
     c = ActuatorConfig()
     assert c.action("stuck", 3) == "abort" and c.action("stuck", 0) == "hover"
-    assert c.action("stuck", 2) == "hover" and c.action("slow", 3) == "hover"
+    assert c.action("stuck", 2) == "continue" and c.action("slow", 3) == "hover"
     assert ActuatorConfig(actions=(("slow", 3, "continue"),)).action("slow", 3) == "continue"
     assert ActuatorConfig(stuck_loss=[0.5, 0.5, 1, 2]).stuck_loss == (0.5, 0.5, 1.0, 2.0)
     with pytest.raises(ValueError, match="stuck_r2"):
@@ -164,3 +166,63 @@ def test_default_fallbacks_and_config_checks():
         ActuatorConfig(actions=(("stuck", 0, "land"),))
     with pytest.raises(ValueError, match="slow_channels"):
         ActuatorConfig(slow_channels=(4,))
+
+
+def yaw_loop_synthetic(stuck, n=240, onset=100, seed=3, follow=0.9):
+    """The tail's axis under a heading-hold loop: the model's loop term c_k = −8 ω_k +
+    30 u_k with the stick following the yaw rate (``follow``: the collinearity that
+    defeats the stuck regression), AR(1) disturbances r; stuck from ``onset``: r −= c."""
+    rng = np.random.default_rng(seed)
+    w = _ar(rng, n, 0.95, 0.3)
+    u3 = np.clip(-follow * w / 4 + 0.05 * rng.normal(size=n), -1, 1)
+    c = -8.0 * w + 30.0 * u3
+    r = np.zeros((n, 4))
+    r[:, 2] = _ar(rng, n, 0.9, 0.6)
+    if stuck:
+        r[onset + 1:, 2] -= c[onset:-1]
+    u = np.zeros((n, 4))
+    u[:, 2] = u3
+    return u, r, c
+
+
+def run_loop(u, r, c, config=None):
+    mon = ActuatorMonitor(GAINS, DT, config)
+    found, hist = None, []
+    for k in range(1, len(u)):
+        pred = np.zeros(13)
+        pred[3] = 1.0
+        x = pred.copy()
+        x[10:13] += r[k, :3] * DT
+        x[9] = r[k, 3] * DT
+        uh = [u[k - j - 1] for j in range(min(3, k))]
+        f = mon.update(x, pred, uh, k * DT, yaw_loop=c[k - 1])
+        hist.append(mon.last["yaw_loop"])
+        if f is not None and found is None:
+            found = (k * DT, f)
+    return found, hist
+
+
+def test_a_stuck_tail_is_found_by_the_yaw_loop_term_where_the_stick_follows_the_rate():
+    u, r, c = yaw_loop_synthetic(stuck=True)
+    found, hist = run_loop(u, r, c)
+    assert found is not None
+    t, f = found
+    assert f.kind == "stuck" and f.channel == 2 and "yaw loop" in f.message
+    assert 5.0 + 2.0 < t <= 8.5  # onset 5 s; the 3 s window sees the fault, the 2 s hold
+    assert hist[-1][0] == pytest.approx(1.0, abs=0.1)  # θ: the whole loop term is missing
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 4])
+def test_a_healthy_yaw_loop_raises_nothing(seed):
+    u, r, c = yaw_loop_synthetic(stuck=False, seed=seed)
+    found, hist = run_loop(u, r, c)
+    assert found is None
+    assert abs(np.median([h[0] for h in hist[40:]])) < 0.2
+
+
+def test_the_yaw_loop_test_can_be_switched_off():
+    u, r, c = yaw_loop_synthetic(stuck=True)
+    found, _ = run_loop(u, r, c, ActuatorConfig(yaw_loop_loss=math.inf, channels=(0, 1, 3)))
+    assert found is None
+    with pytest.raises(ValueError, match="yaw_loop_r2"):
+        ActuatorConfig(yaw_loop_r2=1.0)

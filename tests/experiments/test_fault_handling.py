@@ -162,17 +162,27 @@ def test_by_default_a_stuck_collective_aborts_with_cause(model, weights, calm):
     assert r.end_time_s == pytest.approx(sus[0].t + 0.05)
 
 
-@pytest.mark.parametrize("channel", [1, 2])
-def test_stuck_cyclic_recovers_to_hover_and_a_stuck_tail_flies_on(model, weights, channel):
-    r = fly(hover_target(model), model, weights, seed=4, faults=(StuckServo(channel, 1.0),))
+def test_stuck_cyclic_recovers_to_hover(model, weights):
+    r = fly(hover_target(model), model, weights, seed=4, faults=(StuckServo(1, 1.0),))
     sus, rec = kinds(r, "actuator_fault_suspected"), kinds(r, "recover_to_hover")
-    assert len(sus) == 1 and 1.0 < sus[0].t <= 3.5 and f"channel {channel}" in sus[0].message
+    assert len(sus) == 1 and 1.0 < sus[0].t <= 3.5 and "channel 1" in sus[0].message
     assert "stuck" in sus[0].message
-    if channel == 2:  # the default for the tail: logged, flown on (no hover without it)
-        assert rec == []
-    else:
-        assert len(rec) == 1 and rec[0].t == sus[0].t
+    assert len(rec) == 1 and rec[0].t == sus[0].t
     assert r.status == "completed"
+
+
+def test_a_stuck_tail_is_found_by_the_yaw_loop_test_and_flown_on(model, weights):
+    """The heading-hold loop is gone: found once the yaw-loop test's 3 s window has
+    filled and 2 s held, logged, and the flight goes on (no hover holds heading without
+    the tail)."""
+    r = fly(hover_target(model, seconds=10.0), model, weights, seed=4,
+            faults=(StuckServo(2, 1.0),))
+    sus = kinds(r, "actuator_fault_suspected")
+    assert len(sus) == 1 and 5.0 <= sus[0].t <= 9.0
+    assert "channel 2" in sus[0].message and "yaw loop" in sus[0].message
+    assert kinds(r, "recover_to_hover") == [] and r.status == "completed"
+    free = fly(hover_target(model, seconds=10.0), model, weights, seed=4)
+    assert kinds(free, "actuator_fault_suspected") == []
 
 
 def test_diverged_solve_is_a_fallback(model, weights):
