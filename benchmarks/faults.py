@@ -105,6 +105,9 @@ def _story(r, t_fault: float) -> tuple[str, str]:
         fb.append("recover to hover")
     if "abort" in seen:
         fb.append("abort")
+    if "actuator_fault_suspected" in seen and not any(k in seen for k in (
+            "recover_to_hover", "abort")):
+        fb.append("flown on (logged)")
     return det or "not detected", "; ".join(fb) or "none"
 
 
