@@ -140,8 +140,12 @@ def main(argv=None) -> dict:
         for ts in (ONSETS[m][1:2] if a.quick else ONSETS[m]):
             for s in range(1 if a.quick else a.fault_seeds):
                 tasks.append((("stuck", m, ts, s), a.prepared, m, "nominal", s, ts))
+    recs = []
     with mp.get_context("spawn").Pool(a.workers) as pool:
-        recs = pool.map(_record, tasks, chunksize=4)
+        for rec in pool.imap(_record, tasks, chunksize=4):
+            recs.append(rec)
+            if len(recs) % 100 == 0 or len(recs) == len(tasks):
+                print(f"{len(recs)}/{len(tasks)} flights", file=sys.stderr, flush=True)
     cfg = ActuatorConfig()
     default = (cfg.yaw_loop_window_s, cfg.yaw_loop_loss, cfg.yaw_loop_r2, cfg.yaw_loop_hold_s)
     mismatches = []
