@@ -102,7 +102,7 @@ def replay(rows: np.ndarray, window: float, lower: float, r2min: float, hold: fl
     armed = ((lo > lower) & (1.0 - sse / sst >= r2min) & (th <= thmax)
              & (n * dt >= window - 1e-9) & (t >= t0))
     start = None
-    for ti, on in zip(t, armed):
+    for ti, on in zip(t, armed, strict=True):
         if not on:
             start = None
             continue

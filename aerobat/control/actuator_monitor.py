@@ -39,8 +39,8 @@ weighted least-squares regression of r over ``window_s``:
   mismatch, an estimate's latency, not a missing loop).
 
 A hypothesis is *armed* on a tick when θ's lower 2σ bound is above its threshold
-(``stuck_loss``, ``slow_loss``, ``yaw_loop_loss``) AND the regression explains at least ``*_r2`` of the
-residual's (weighted, mean-removed) variance -- the fit-quality criterion: a truly
+(``stuck_loss``, ``slow_loss``, ``yaw_loop_loss``) AND the regression explains at least
+``*_r2`` of the residual's (weighted, mean-removed) variance -- the fit-quality criterion: a truly
 faulted servo's hypothesis explains the residual almost exactly, while wind-driven
 closed-loop correlation between sticks and residual leaves most of it unexplained. Armed
 for ``hold_s`` without a break on a tested channel, it is an :class:`ActuatorFinding`
@@ -346,7 +346,8 @@ class ActuatorMonitor:
         tail = ((2,) if 2 in c.channels and self._n * self.dt >= c.yaw_loop_window_s - 1e-9
                 else ())  # (its own warm-up: a full window)
         loop = (nan4.copy(), nan4.copy(), nan4.copy())
-        for a, v in zip(loop, (lo_y if thy <= c.yaw_loop_max else -np.inf, r2y, thy)):
+        for a, v in zip(loop, (lo_y if thy <= c.yaw_loop_max else -np.inf, r2y, thy),
+                        strict=True):
             a[2] = v
         for test, kind, chans, lo, r2, th, loss, r2min in (
                 ("stuck", "stuck", c.channels, lo_s, r2s, ths, c.stuck_loss, c.stuck_r2),
