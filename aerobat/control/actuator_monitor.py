@@ -342,18 +342,14 @@ class ActuatorMonitor:
         if self._n * self.dt < c.window_s - 1e-9:
             return None
         found = None
-        nan4 = np.full(4, np.nan)
         tail = ((2,) if 2 in c.channels and self._n * self.dt >= c.yaw_loop_window_s - 1e-9
                 else ())  # (its own warm-up: a full window)
-        loop = (nan4.copy(), nan4.copy(), nan4.copy())
-        for a, v in zip(loop, (lo_y if thy <= c.yaw_loop_max else -np.inf, r2y, thy),
-                        strict=True):
-            a[2] = v
+        lo_gate = lo_y if thy <= c.yaw_loop_max else -np.inf  # (scalars, for channel 2)
         for test, kind, chans, lo, r2, th, loss, r2min in (
                 ("stuck", "stuck", c.channels, lo_s, r2s, ths, c.stuck_loss, c.stuck_r2),
                 ("slow", "slow", c.slow_channels, lo_l, r2l, thl, c.slow_loss, c.slow_r2),
-                ("yaw loop", "stuck", tail, *loop, (0, 0, c.yaw_loop_loss, 0),
-                 (0, 0, c.yaw_loop_r2, 0))):
+                ("yaw loop", "stuck", tail, *(np.full(4, v) for v in (
+                    lo_gate, r2y, thy, c.yaw_loop_loss, c.yaw_loop_r2)))):
             for ch in chans:
                 key = (kind, ch)
                 if key in self._reported:

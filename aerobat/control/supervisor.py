@@ -149,9 +149,10 @@ class FlightSupervisor:
         its yaw acceleration minus the same with the loop's inputs zeroed (yaw rate; in
         the rotor-lag model's 19-state also the yaw-rate filter z_z and the tail stick
         filter v_3; the tail stick; the disturbance estimate, additive, cancels). None when
-        no test needs it."""
-        c = self.cfg.actuator
-        if 2 not in c.channels or not math.isfinite(c.yaw_loop_loss):
+        no test needs it (the tail not tested, or the actuator test stopped)."""
+        c, f = self.cfg.actuator, self.actuator_finding
+        if (2 not in c.channels or not math.isfinite(c.yaw_loop_loss)
+                or (f is not None and f.action != "continue")):  # (the test has stopped)
             return None
         x0 = np.array(x, float)
         x0[12] = 0.0
