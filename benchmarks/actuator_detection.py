@@ -51,6 +51,15 @@ def flight(spec, cond, seed, extra=()):
     return r, found
 
 
+def _found_as(message: str) -> str:
+    """The test a finding's message names: stuck, slowed, limit or yaw loop."""
+    if "stick limit" in message:
+        return "limit"
+    if "yaw loop" in message:
+        return "yaw loop"
+    return message.split("servo were ")[-1].split(" ")[0]
+
+
 def _spec(folder: Path, maneuver: str):
     """The prepared controller ``folder/<maneuver>.npz``, prepared here (as ``aerobat
     campaign`` prepares it, a few minutes) and saved there if missing."""
@@ -106,7 +115,7 @@ def main(argv=None) -> dict:
                         post = [e for e in found if e.t >= ts]
                         if post:
                             lat.append(post[0].t - ts)
-                            kinds[post[0].message.split("servo were ")[-1].split(" ")[0]] += 1
+                            kinds[_found_as(post[0].message)] += 1
                         status[r.status] += 1
                         rms.append(r.rms_pos_m)
                 rows.append({"fault": F.kind, "channel": ch, "maneuver": m, "flights": n,

@@ -38,6 +38,20 @@ weighted least-squares regression of r over ``window_s``:
   at most ``yaw_loop_max`` (a residual far larger than the whole loop term is another
   mismatch, an estimate's latency, not a missing loop).
 
+* **stick limit** (the collective's stuck test where the regressions go blind) -- a
+  stuck collective drives the controller's stick to its travel limit within tenths of a
+  second, and a stick held at its limit is a constant regressor: the stuck regression
+  above can no longer tell a missing response from a disturbance. At the limit p = ±1
+  the model's stick term is C·p, and a servo that does not follow leaves the residual
+  r ≈ −C·(p − u_s): the missing fraction ρ = −r/(C·p) is ≈ 1 − u_s·p (0.8-2 measured)
+  where a healthy servo leaves the disturbance only. The test fires when the stick sent
+  stayed at ``limit_stick`` or beyond, on one side, for every tick of ``limit_window_s``
+  and the window's mean ρ exceeds ``limit_loss``. It cannot tell stuck from slowed (a
+  slowed servo still travelling toward the limit misses part of the response too), so
+  its finding is its own kind, ``"limit"``, with its own fallback; a second finding in
+  the fallback's hover (the collective still does not respond at its limit) is
+  ``"limit"`` again with ``limit_again_action``.
+
 A hypothesis is *armed* on a tick when θ's lower 2σ bound is above its threshold
 (``stuck_loss``, ``slow_loss``, ``yaw_loop_loss``) AND the regression explains at least
 ``*_r2`` of the residual's (weighted, mean-removed) variance -- the fit-quality criterion: a truly
@@ -70,12 +84,13 @@ LAGS = 3
 """Sticks regressed on: the last three sent (servo and rotor lags spread one stick's
 effect over more than one tick)."""
 
-KINDS = ("stuck", "slow")
+KINDS = ("stuck", "slow", "limit")
 ACTIONS = ("hover", "abort", "continue")
 
 _DEFAULT_ACTIONS = (("stuck", 0, "hover"), ("stuck", 1, "hover"), ("stuck", 2, "continue"),
                     ("stuck", 3, "abort"), ("slow", 0, "hover"), ("slow", 1, "hover"),
-                    ("slow", 2, "hover"), ("slow", 3, "hover"))
+                    ("slow", 2, "hover"), ("slow", 3, "hover"), ("limit", 0, "hover"),
+                    ("limit", 1, "hover"), ("limit", 2, "hover"), ("limit", 3, "hover"))
 """The fallbacks, measured on the campaign's prepared flips / tictoc / airshow (nominal
 condition, 3 onsets x 2 seeds each): a hover is held with a slowed collective (flips and
 airshow: all completed); with a stuck cyclic it is held in only 8 of 18 flights per
@@ -102,10 +117,12 @@ class ActuatorConfig:
     only for moments); ``channels`` / ``slow_channels``:
     stick channels tested for a stuck / a slow servo; ``slow_tau_s`` s and ``slow_rate``
     travel/s: the slow hypothesis' extra lag and rate limit (on the tail:
-    ``slow_tau_tail_s``, ``slow_rate_tail``); ``actions``: (kind, channel, action)
-    triples, the fallback per finding. Defaults measured in docs/control.md ("Faults and
-    fallbacks"): the largest fault-free value of each statistic on the robustness
-    campaign's corpus, plus a margin.
+    ``slow_tau_tail_s``, ``slow_rate_tail``); ``limit_loss`` (per channel, inf: not
+    tested), ``limit_stick`` (stick units) and ``limit_window_s`` s: the stick-limit
+    test, ``limit_again_action`` its second finding's fallback; ``actions``: (kind,
+    channel, action) triples, the fallback per finding. Defaults measured in
+    docs/control.md ("Faults and fallbacks"): the largest fault-free value of each
+    statistic on the robustness campaign's corpus, plus a margin.
     """
 
     stuck_loss: tuple = (0.55, 0.55, math.inf, 0.7)
@@ -125,17 +142,28 @@ class ActuatorConfig:
     yaw_loop_max: float = 2.0
     yaw_loop_window_s: float = 3.0
     yaw_loop_hold_s: float = 2.0
+    limit_loss: tuple = (math.inf, math.inf, math.inf, 1.1)
+    limit_stick: float = 0.98
+    limit_window_s: float = 0.4
+    limit_again_action: str = "abort"
     actions: tuple = _DEFAULT_ACTIONS
 
     def __post_init__(self) -> None:
         for name in ("window_s", "hold_s", "slow_tau_s", "slow_rate", "slow_tau_tail_s",
-                     "slow_rate_tail", "yaw_loop_window_s", "yaw_loop_hold_s"):
+                     "slow_rate_tail", "yaw_loop_window_s", "yaw_loop_hold_s",
+                     "limit_window_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"ActuatorConfig.{name}: {v!r} must be > 0")
         if not self.yaw_loop_loss >= 0:
             raise ValueError(f"ActuatorConfig.yaw_loop_loss: {self.yaw_loop_loss!r} must be "
                              ">= 0 (inf: not tested)")
+        if not 0.5 <= self.limit_stick <= 1.0:
+            raise ValueError(f"ActuatorConfig.limit_stick: {self.limit_stick!r} must be in "
+                             "[0.5, 1] (stick units)")
+        if self.limit_again_action not in ACTIONS:
+            raise ValueError(f"ActuatorConfig.limit_again_action: {self.limit_again_action!r}"
+                             f", expected one of {ACTIONS}")
         if not self.yaw_loop_max > 1:
             raise ValueError(f"ActuatorConfig.yaw_loop_max: {self.yaw_loop_max!r} must be "
                              "> 1")
@@ -144,6 +172,7 @@ class ActuatorConfig:
                              "[0, 1)")
         for name, ok, what in (("stuck_loss", lambda v: v > 0, "> 0 (inf: not tested)"),
                                ("slow_loss", lambda v: v > 0, "> 0 (inf: not tested)"),
+                               ("limit_loss", lambda v: v > 0, "> 0 (inf: not tested)"),
                                ("stuck_r2", lambda v: 0 <= v < 1, "in [0, 1)"),
                                ("slow_r2", lambda v: 0 <= v < 1, "in [0, 1)")):
             v = getattr(self, name)
@@ -247,9 +276,10 @@ class ActuatorMonitor:
     """The stuck / slow hypothesis tests (module docstring). ``gains`` (4,): the model's
     stick gains C_1..C_4; ``dt`` the control period s. ``history`` per tested tick: (t,
     stuck lower bounds (4,), stuck R² (4,), slow lower bounds (4,), slow R² (4,), the
-    yaw-loop test's lower bound, R² and θ) flattened, the measurements the thresholds were
-    chosen from; ``last``: kind -> (θ, lower bound, R²), each (4,) (``"yaw_loop"``:
-    scalars), of the latest tick."""
+    yaw-loop test's lower bound, R² and θ, the stick-limit test's window mean ρ (4,), NaN
+    off the limit) flattened, the measurements the thresholds were chosen from; ``last``:
+    kind -> (θ, lower bound, R²), each (4,) (``"yaw_loop"``: scalars; ``"limit"``: ρ
+    (4,) alone), of the latest tick."""
 
     def __init__(self, gains, dt: float, config: ActuatorConfig | None = None):
         self.cfg = config or ActuatorConfig()
@@ -269,6 +299,7 @@ class ActuatorMonitor:
         self._Gy = np.array([[-1.0, 0.0]])
         self._reported: set = set()
         self.last: dict = {}
+        self._n_lim = max(1, int(round(self.cfg.limit_window_s / self.dt)))
         self.restart()
 
     def restart(self) -> None:
@@ -279,6 +310,7 @@ class ActuatorMonitor:
         self._servo = [None] * 4
         self._e: list[np.ndarray] = []
         self._x_prev = None
+        self._lim: list[tuple[np.ndarray, np.ndarray]] = []  # (side p (4,), ρ (4,)), newest first
 
     def _slow_errors(self, u: np.ndarray) -> np.ndarray:
         c = self.cfg
@@ -289,6 +321,51 @@ class ActuatorMonitor:
             self._servo[j], e[j] = slowed_stick_error(float(u[j]), self._servo[j], tau, rate,
                                                       self.dt)
         return e
+
+    @property
+    def in_limit_hover(self) -> bool:
+        """A stick-limit finding's hover is being flown: only that test goes on (its
+        second finding is the escalation)."""
+        return any(f.kind == "limit" and f.action == "hover" for f in self.findings)
+
+    def _limit_statistic(self, u: np.ndarray, r: np.ndarray, ok: bool) -> np.ndarray:
+        """The window's mean missing fraction ρ (4,) of the stick-limit test; NaN on a
+        channel whose stick left its limit (or changed side) within the window."""
+        c = self.cfg
+        p = np.where(np.abs(u) >= c.limit_stick, np.sign(u), 0.0)
+        rho = -r / (self.gains * np.where(p == 0.0, 1.0, p))
+        if not ok:
+            self._lim.clear()
+            return np.full(4, np.nan)
+        self._lim.insert(0, (p, rho))
+        del self._lim[self._n_lim:]
+        if len(self._lim) < self._n_lim:
+            return np.full(4, np.nan)
+        P = np.array([a for a, _ in self._lim])
+        held = np.all(P == P[0], axis=0) & (P[0] != 0.0)
+        return np.where(held, np.mean([b for _, b in self._lim], axis=0), np.nan)
+
+    def _limit_finding(self, lim: np.ndarray, t: float) -> ActuatorFinding | None:
+        c = self.cfg
+        for ch in range(4):
+            if not lim[ch] > c.limit_loss[ch]:
+                continue
+            first = ("limit", ch) not in self._reported
+            if not first and (("limit again", ch) in self._reported
+                              or not self.in_limit_hover):
+                continue
+            if self.in_limit_hover and first:
+                continue  # (in another channel's hover: one escalation path)
+            self._reported.add(("limit", ch) if first else ("limit again", ch))
+            self._lim.clear()  # (the escalation needs a fresh, full window)
+            action = c.action("limit", ch) if first else c.limit_again_action
+            what = ("does not respond at its stick limit" if first else
+                    "still does not respond at its stick limit in the recovery hover")
+            return ActuatorFinding(ch, "limit", action, (
+                f"channel {ch} {what}: {lim[ch]:.2f} of the model's response missing "
+                f"(> {c.limit_loss[ch]:g}) over {c.limit_window_s:g} s at the limit "
+                "(servo stuck or slowed)"))
+        return None
 
     def update(self, x: np.ndarray, pred: np.ndarray, u_hist: list, t: float,
                yaw_loop: float | None = None) -> ActuatorFinding | None:
@@ -305,6 +382,7 @@ class ActuatorMonitor:
         if not u_hist:
             self._servo = [None] * 4
             self._e.clear()
+            self._lim.clear()
             return None
         r = np.empty(4)
         r[0:3] = (x[10:13] - pred[10:13]) / self.dt
@@ -330,18 +408,22 @@ class ActuatorMonitor:
             self._loop.update(lam_y, np.array([[float(yaw_loop), 1.0]]), r[2:3])
         else:
             self._loop.update(lam_y, None, r[2:3])
+        lim = self._limit_statistic(np.asarray(u_hist[0], float), r, ok)
         thy, sey, r2y = (a[0] for a in self._loop.contrast(self._Gy))
         ths, ses, r2s = self._stuck.contrast(self._Gs)
         thl, sel, r2l = self._slow.contrast(self._Gl)
         lo_s, lo_l = ths - 2.0 * ses, thl - 2.0 * sel
         lo_y = thy - 2.0 * sey
-        self.history.append((t, *lo_s, *r2s, *lo_l, *r2l, lo_y, r2y, thy))
+        self.history.append((t, *lo_s, *r2s, *lo_l, *r2l, lo_y, r2y, thy, *lim))
         self.last = {"stuck": (ths, lo_s, r2s), "slow": (thl, lo_l, r2l),
-                     "yaw_loop": (thy, lo_y, r2y)}
+                     "yaw_loop": (thy, lo_y, r2y), "limit": lim}
         self._n += 1
-        if self._n * self.dt < c.window_s - 1e-9:
+        found = self._limit_finding(lim, t)
+        if found is not None:
+            self.findings.append(found)
+            return found
+        if self.in_limit_hover or self._n * self.dt < c.window_s - 1e-9:
             return None
-        found = None
         tail = ((2,) if 2 in c.channels and self._n * self.dt >= c.yaw_loop_window_s - 1e-9
                 else ())  # (its own warm-up: a full window)
         lo_gate = lo_y if thy <= c.yaw_loop_max else -np.inf  # (scalars, for channel 2)

@@ -271,14 +271,16 @@ class FlightSupervisor:
         estimate in the controller's state (nx,; None or non-finite if there was none) and
         the stick sent; ``valid``: the tick flew a valid estimate. Returns the actuator
         test's finding on the tick it fires (module docstring, step 2); the test goes on
-        after a finding whose action is ``"continue"`` (logged only), and stops after
-        any other."""
+        after a finding whose action is ``"continue"`` (logged only), only the stick-limit
+        test goes on in the hover of a stick-limit finding (its escalation), and the test
+        stops after any other."""
         found = None
         pred = self._pred
         if valid and pred is not None:
             self.history.append((t, *self._gate(x_used, pred)))
             f = self.actuator_finding
-            if self._u_hist and (f is None or f.action == "continue"):
+            if self._u_hist and (f is None or f.action == "continue"
+                                 or self.actuator.in_limit_hover):
                 found = self.actuator.update(x_used, pred, self._u_hist, t, self._yaw_loop)
                 if found is not None:
                     self.actuator_finding = found

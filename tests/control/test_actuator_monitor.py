@@ -226,3 +226,67 @@ def test_the_yaw_loop_test_can_be_switched_off():
     assert found is None
     with pytest.raises(ValueError, match="yaw_loop_r2"):
         ActuatorConfig(yaw_loop_r2=1.0)
+
+
+def pinned_synthetic(stuck_at, n=160, onset=60, seed=5, side=1.0, leave_every=None,
+                     sd=1.0):
+    """The collective (channel 3) stick pinned at ``side`` from ``onset`` (the controller
+    asking for all it has), the servo stuck at ``stuck_at`` there (None: healthy); residual
+    r_k = −C (u_{k−1} − s) + d_k with d AR(1) of ``sd`` m/s² innovations. ``leave_every``:
+    the stick leaves the limit for one tick that often."""
+    rng = np.random.default_rng(seed)
+    u = np.zeros((n, 4))
+    u[:, 3] = np.clip(0.3 * np.sin(np.arange(n) * 0.2) + 0.05 * rng.normal(size=n), -1, 1)
+    u[onset:, 3] = side
+    if leave_every:
+        u[onset::leave_every, 3] = 0.9 * side
+    r = np.zeros((n, 4))
+    r[:, 3] = _ar(rng, n, 0.9, sd)
+    if stuck_at is not None:
+        r[onset + 1:, 3] += -GAINS[3] * (u[onset:-1, 3] - stuck_at)
+    return u, r
+
+
+ONLY_LIMIT = ActuatorConfig(channels=(), slow_channels=())
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_a_collective_stuck_against_its_pinned_stick_is_found_at_the_limit(side):
+    u, r = pinned_synthetic(stuck_at=-0.4 * side, side=side)
+    found, hist, mon = run(u, r, ONLY_LIMIT)
+    assert found is not None
+    t, f = found
+    assert f.kind == "limit" and f.channel == 3 and f.action == "hover"
+    assert "stick limit" in f.message
+    # pinned from tick 60 (3.0 s), residuals from tick 61 on; the 0.4 s window (8 ticks)
+    assert 3.0 + 0.4 <= t <= 3.0 + 0.5
+    rho = hist[-1]["limit"][3]
+    assert rho == pytest.approx(1.4, abs=0.25)  # 1 − u_s·p, the stuck servo's deficit
+    assert np.all(np.isnan(hist[-1]["limit"][:3]))  # (the other sticks are not at a limit)
+
+
+def test_a_healthy_pinned_collective_and_a_stick_off_the_limit_raise_nothing():
+    for u, r in (pinned_synthetic(stuck_at=None, sd=2.0),
+                 pinned_synthetic(stuck_at=-0.4, leave_every=7)):
+        found, hist, mon = run(u, r, ONLY_LIMIT)
+        assert found is None and mon.findings == []
+    u, r = pinned_synthetic(stuck_at=None, sd=2.0)
+    _, hist, _ = run(u, r, ONLY_LIMIT)
+    rho = np.array([h["limit"][3] for h in hist[80:]])
+    assert np.all(np.isfinite(rho)) and abs(np.median(rho)) < 0.3
+
+
+def test_the_stick_limit_finding_escalates_once_in_its_hover():
+    u, r = pinned_synthetic(stuck_at=-0.4, n=200)
+    _, _, mon = run(u, r, ActuatorConfig())  # (every test on: only the limit one goes on)
+    kinds = [(f.kind, f.action) for f in mon.findings]
+    assert kinds[0] == ("limit", "hover")
+    assert ("limit", "abort") in kinds and len(kinds) == kinds.index(("limit", "abort")) + 1
+    first, again = mon.findings[0], mon.findings[kinds.index(("limit", "abort"))]
+    assert "in the recovery hover" in again.message and "in the recovery" not in first.message
+    assert mon.in_limit_hover
+    assert ActuatorConfig(limit_again_action="continue").limit_again_action == "continue"
+    for bad in ({"limit_stick": 0.2}, {"limit_again_action": "land"},
+                {"limit_loss": (1.0, 1.0)}, {"limit_window_s": 0.0}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            ActuatorConfig(**bad)

@@ -185,6 +185,40 @@ def test_a_stuck_tail_is_found_by_the_yaw_loop_test_and_flown_on(model, weights)
     assert kinds(free, "actuator_fault_suspected") == []
 
 
+def step_target(model, seconds=5.0, dt=0.05, z=-25.0, steps=((1.0, -20.0), (2.0, -25.0))):
+    """A hover whose height steps 5 m down at 1 s and back up at 2 s: the collective swings
+    from near its lower limit to its upper one."""
+    N = int(round(seconds / dt))
+    zs, t = np.full(N + 1, z), np.arange(N + 1) * dt
+    for t0, zz in steps:
+        zs[t >= t0] = zz
+    x = np.array([hover_state((0.0, 0.0, zi)) for zi in zs])
+    return Target(x, np.tile(model.hover_controls(), (N, 1)), dt, name="steps", kind="test")
+
+
+STICK_LIMIT_ONLY = SupervisorConfig(actuator=ActuatorConfig(
+    channels=(), slow_channels=(), limit_stick=0.5, limit_loss=(math.inf,) * 3 + (0.5,),
+    limit_window_s=0.2))
+"""The stick-limit test alone, made sensitive (the tests' crude model keeps the collective
+off its limits; the defaults are measured on the maneuvers, benchmarks/actuator_detection.py)."""
+
+
+def test_the_stick_limit_finding_recovers_to_hover_then_aborts_with_cause(model, weights):
+    """The collective stuck low (1.6 s) while the target climbs (2 s): found at the limit,
+    the hover is tried, the collective still does not answer in it: abort."""
+    r = fly(step_target(model), model, weights, seed=3, faults=(StuckServo(3, 1.6),),
+            supervisor=STICK_LIMIT_ONLY)
+    sus, rec = kinds(r, "actuator_fault_suspected"), kinds(r, "recover_to_hover")
+    assert len(sus) == 2 and 2.0 < sus[0].t < sus[1].t <= 4.5
+    assert "does not respond at its stick limit" in sus[0].message
+    assert "still does not respond" in sus[1].message and "recovery hover" in sus[1].message
+    assert len(rec) == 1 and rec[0].t == sus[0].t
+    assert r.status == "aborted" and r.cause.startswith("actuator fault: channel 3 still")
+    assert r.end_time_s == pytest.approx(sus[1].t + 0.05)
+    free = fly(step_target(model), model, weights, seed=3, supervisor=STICK_LIMIT_ONLY)
+    assert kinds(free, "actuator_fault_suspected") == [] and free.status == "completed"
+
+
 def test_diverged_solve_is_a_fallback(model, weights):
     """A warm solve from an estimate 6 m off: its cost ratio to the previous tick's,
     measured with the check disabled, decides whether the check falls back."""
