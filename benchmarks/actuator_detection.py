@@ -41,12 +41,13 @@ ROOT = Path(__file__).resolve().parents[1]
 ONSETS = {"flips": (3.0, 4.0, 5.5), "tictoc": (3.0, 5.0, 7.0), "airshow": (10.0, 45.0, 90.0)}
 
 
-def flight(spec, cond, seed, extra=()):
+def flight(spec, cond, seed, extra=(), supervisor=None):
     cfg = FlightConfig(wind=cond.wind(seed), disturbance_walk=spec.disturbance_walk,
                        latency_compensation_s=cond.latency_compensation_s)
     r = fly(spec.target, spec.model, spec.weights, config=cfg, seed=seed,
             reference=spec.reference, hover_point=spec.hover_point, lag=spec.lag,
-            world_config=cond.world_config(), faults=tuple(cond.fault_objects()) + tuple(extra))
+            world_config=cond.world_config(), faults=tuple(cond.fault_objects()) + tuple(extra),
+            supervisor=supervisor)
     found = [e for e in r.events if e.kind == "actuator_fault_suspected"]
     return r, found
 

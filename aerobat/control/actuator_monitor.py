@@ -22,7 +22,11 @@ weighted least-squares regression of r over ``window_s``:
   rate limit ``slow_rate`` (travel/s) (cf. a ×3 lag, ×0.3 rate servo): the monitor runs
   that slowed servo on the sticks sent, ũ, and the effective stick error e = ũ − u (tick
   mean) is what the model misses: r ≈ g·ē + b with ē the mean of the last three e.
-  θ = g/C is 0 nominally and 1 under the hypothesis.
+  θ = g/C is 0 nominally and 1 under the hypothesis. An estimate that reaches the
+  controller late looks like a slowed servo on every channel at once, a slowed servo on
+  its own: on a cyclic the hypothesis is armed only while θ of the other cyclic stays
+  below ``slow_other_max`` (the common-mode gate; measured: uncompensated or 100 ms
+  latency raise both cyclics' θ, a slowed longitudinal servo its own only).
 
 * **yaw loop** (the tail's stuck test) -- the tail stick commands a yaw rate to the
   heading-hold gyro, whose servo closes the loop: stuck, the whole loop is gone, the
@@ -85,6 +89,8 @@ LAGS = 3
 effect over more than one tick)."""
 
 KINDS = ("stuck", "slow", "limit")
+_PARTNERS = {0: (1,), 1: (0,), 2: (0, 1), 3: (0, 1)}
+"""The channels whose slow θ the common-mode gate reads, per channel."""
 ACTIONS = ("hover", "abort", "continue")
 
 _DEFAULT_ACTIONS = (("stuck", 0, "hover"), ("stuck", 1, "hover"), ("stuck", 2, "continue"),
@@ -110,7 +116,10 @@ class ActuatorConfig:
     the lower bound of θ above which a hypothesis is armed (inf: not tested);
     ``stuck_r2`` / ``slow_r2``, the least fraction of the residual's variance the
     hypothesis must explain. ``window_s`` s: the regressions' forgetting window;
-    ``hold_s`` s: how long a hypothesis must stay armed; ``yaw_loop_loss`` /
+    ``hold_s`` s: how long a hypothesis must stay armed; ``slow_other_max``: the slow
+    hypothesis' common-mode gate, the largest θ of the partner channels (the other
+    cyclic; the cyclics for the tail and collective) while it is armed (inf: no gate);
+    ``yaw_loop_loss`` /
     ``yaw_loop_r2`` / ``yaw_loop_max`` / ``yaw_loop_window_s`` s / ``yaw_loop_hold_s`` s:
     the tail's yaw-loop test (loss inf: not tested; its own, longer window and hold: a
     healthy tail at its travel limit in a gust or a fast turn opens the loop too, but
@@ -128,7 +137,8 @@ class ActuatorConfig:
     stuck_loss: tuple = (0.55, 0.55, math.inf, 0.7)
     stuck_r2: tuple = (0.6, 0.6, 0.0, 0.9)
     slow_loss: tuple = (0.4, 0.4, 0.4, 0.4)
-    slow_r2: tuple = (0.85, 0.85, 0.9, 0.9)
+    slow_r2: tuple = (0.85, 0.6, 0.9, 0.9)
+    slow_other_max: tuple = (0.25, 0.25, math.inf, math.inf)
     window_s: float = 1.0
     hold_s: float = 0.5
     channels: tuple = (0, 1, 2, 3)
@@ -174,7 +184,8 @@ class ActuatorConfig:
                                ("slow_loss", lambda v: v > 0, "> 0 (inf: not tested)"),
                                ("limit_loss", lambda v: v > 0, "> 0 (inf: not tested)"),
                                ("stuck_r2", lambda v: 0 <= v < 1, "in [0, 1)"),
-                               ("slow_r2", lambda v: 0 <= v < 1, "in [0, 1)")):
+                               ("slow_r2", lambda v: 0 <= v < 1, "in [0, 1)"),
+                               ("slow_other_max", lambda v: v > 0, "> 0 (inf: no gate)")):
             v = getattr(self, name)
             try:
                 vals = tuple(float(a) for a in v)
@@ -437,7 +448,9 @@ class ActuatorMonitor:
                 if key in self._reported:
                     continue
                 lmin, rmin = loss[ch], r2min[ch]
-                if not (lo[ch] > lmin and r2[ch] >= rmin):
+                common = test == "slow" and not np.all(th[list(_PARTNERS[ch])]
+                                                       < c.slow_other_max[ch])
+                if not (lo[ch] > lmin and r2[ch] >= rmin) or common:
                     self._armed.pop((test, ch), None)
                     continue
                 t0 = self._armed.setdefault((test, ch), t)

@@ -290,3 +290,18 @@ def test_the_stick_limit_finding_escalates_once_in_its_hover():
                 {"limit_loss": (1.0, 1.0)}, {"limit_window_s": 0.0}):
         with pytest.raises(ValueError, match=next(iter(bad))):
             ActuatorConfig(**bad)
+
+
+def test_a_slow_signature_on_both_cyclics_is_common_mode_and_raises_nothing():
+    """Both cyclics lagging the model at once is what a late estimate looks like, not a
+    servo: the common-mode gate holds both slow hypotheses (each alone is found, above)."""
+    u, d = synthetic(None, 0)
+    r = synthetic("slow", 0)[1] + synthetic("slow", 1)[1] - d
+    found, hist, mon = run(u, r, ActuatorConfig(channels=()))
+    assert found is None
+    th = hist[-1]["slow"][0]
+    assert th[0] == pytest.approx(1.0, abs=0.2) and th[1] == pytest.approx(1.0, abs=0.2)
+    found, _, _ = run(u, r, ActuatorConfig(channels=(), slow_other_max=(math.inf,) * 4))
+    assert found is not None and found[1].kind == "slow" and found[1].channel in (0, 1)
+    with pytest.raises(ValueError, match="slow_other_max"):
+        ActuatorConfig(slow_other_max=(0.25, 0.0, 1.0, 1.0))
