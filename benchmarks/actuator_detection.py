@@ -19,13 +19,16 @@ median RMS position error to the intent); per condition: false alarms. JSON last
 
     python benchmarks/actuator_detection.py [--quick] [--seeds 5] [--first-seed 0]
                                              [--fault-seeds 2] [--prepared DIR]
+                                             [--workers 2]
 """
 
 from __future__ import annotations
 
 import argparse
 import collections
+import functools
 import json
+import multiprocessing as mp
 import sys
 import time
 from pathlib import Path
@@ -52,6 +55,25 @@ def flight(spec, cond, seed, extra=(), supervisor=None):
     return r, found
 
 
+def _fly_task(task):
+    """One flight of the benchmark (in a worker): ``(prepared, maneuver, condition name,
+    seed, fault)`` with fault None or (kind, channel, onset s) -> (key, (status, RMS
+    position m, [(t, message)] of the findings))."""
+    prepared, m, cname, s, fault = task
+    cond = _conditions()[cname]
+    extra = ()
+    if fault is not None:
+        kind, ch, ts = fault
+        extra = ((StuckServo if kind == StuckServo.kind else SlowServo)(ch, ts),)
+    r, found = flight(_spec(Path(prepared), m), cond, s, extra)
+    return (m, cname, s, fault), (r.status, r.rms_pos_m, [(e.t, e.message) for e in found])
+
+
+@functools.cache
+def _conditions() -> dict:
+    return {c.name: c for c in load_conditions(ROOT / "aerobat/campaign/robustness.json")}
+
+
 def _found_as(message: str) -> str:
     """The test a finding's message names: stuck, slowed, limit or yaw loop."""
     if "stick limit" in message:
@@ -61,6 +83,7 @@ def _found_as(message: str) -> str:
     return message.split("servo were ")[-1].split(" ")[0]
 
 
+@functools.cache
 def _spec(folder: Path, maneuver: str):
     """The prepared controller ``folder/<maneuver>.npz``, prepared here (as ``aerobat
     campaign`` prepares it, a few minutes) and saved there if missing."""
@@ -80,28 +103,40 @@ def main(argv=None) -> dict:
                     help="the first fault-free seed (e.g. 20: held out from the thresholds)")
     ap.add_argument("--fault-seeds", type=int, default=2)
     ap.add_argument("--prepared", default=str(ROOT / "out/campaign/prepared"))
+    ap.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     a = ap.parse_args(argv)
     maneuvers = ("flips", "tictoc") if a.quick else ("flips", "tictoc", "airshow")
     seeds = range(a.first_seed, a.first_seed + (1 if a.quick else a.seeds))
     fseeds = range(1 if a.quick else a.fault_seeds)
-    specs = {m: _spec(Path(a.prepared), m) for m in maneuvers}
-    conds = load_conditions(ROOT / "aerobat/campaign/robustness.json")
-    nominal = next(c for c in conds if c.name == "nominal")
+    for m in maneuvers:  # (prepared here, once, if missing)
+        _spec(Path(a.prepared), m)
+    conds = list(_conditions().values())
     t0 = time.perf_counter()
+
+    free = [(m, c.name, s, None) for m in maneuvers for c in conds for s in seeds]
+    faulted = [(m, "nominal", s, (F.kind, ch, ts)) for m in maneuvers
+               for F in (StuckServo, SlowServo) for ch in range(4)
+               for ts in (ONSETS[m][1:2] if a.quick else ONSETS[m]) for s in fseeds]
+    tasks = [(a.prepared, *t) for t in free + faulted]
+    with mp.get_context("spawn").Pool(a.workers) as pool:
+        done = {}
+        for i, (key, out) in enumerate(pool.imap_unordered(_fly_task, tasks, chunksize=1)):
+            done[key] = out
+            if (i + 1) % 25 == 0 or i + 1 == len(tasks):
+                print(f"{i + 1}/{len(tasks)} flights, {time.perf_counter() - t0:.0f} s",
+                      file=sys.stderr, flush=True)
 
     fa = collections.Counter()
     n_cond = collections.Counter()
     fa_list = []
-    for m in maneuvers:
-        for c in conds:
-            for s in seeds:
-                r, found = flight(specs[m], c, s)
-                n_cond[c.name] += 1
-                if found:
-                    fa[c.name] += 1
-                    fa_list.append({"maneuver": m, "condition": c.name, "seed": s,
-                                    "t": found[0].t, "message": found[0].message,
-                                    "status": r.status})
+    for key in free:
+        m, cname, s, _ = key
+        status, rms, found = done[key]
+        n_cond[cname] += 1
+        if found:
+            fa[cname] += 1
+            fa_list.append({"maneuver": m, "condition": cname, "seed": s,
+                            "t": found[0][0], "message": found[0][1], "status": status})
     rows = []
     for m in maneuvers:
         onsets = ONSETS[m][1:2] if a.quick else ONSETS[m]
@@ -111,14 +146,14 @@ def main(argv=None) -> dict:
                 n = 0
                 for ts in onsets:
                     for s in fseeds:
-                        r, found = flight(specs[m], nominal, s, (F(ch, ts),))
+                        st, rm, found = done[(m, "nominal", s, (F.kind, ch, ts))]
                         n += 1
-                        post = [e for e in found if e.t >= ts]
+                        post = [f for f in found if f[0] >= ts]
                         if post:
-                            lat.append(post[0].t - ts)
-                            kinds[_found_as(post[0].message)] += 1
-                        status[r.status] += 1
-                        rms.append(r.rms_pos_m)
+                            lat.append(post[0][0] - ts)
+                            kinds[_found_as(post[0][1])] += 1
+                        status[st] += 1
+                        rms.append(rm)
                 rows.append({"fault": F.kind, "channel": ch, "maneuver": m, "flights": n,
                              "detected": len(lat),
                              "latency_median_s": float(np.median(lat)) if lat else None,
