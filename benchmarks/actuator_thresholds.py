@@ -1,0 +1,312 @@
+"""The stick-limit test and the slow test's common-mode gate: thresholds replayed offline.
+
+Flies, with the default actuator monitor (:mod:`aerobat.control.actuator_monitor`), the
+campaign's prepared flips, tic-toc and airshow (``out/campaign/prepared``, prepared there
+if missing, as ``benchmarks/actuator_detection.py`` does):
+
+* fault-free: every condition of ``aerobat/campaign/robustness.json`` x ``--seeds`` seeds
+  from ``--first-seed``;
+* faulted, nominal condition: ``StuckServo`` and ``SlowServo`` (rate x0.3, lag x3) on the
+  longitudinal cyclic and the collective, 3 onsets per maneuver x ``--fault-seeds`` seeds;
+
+records on every monitored tick (t, the residual r (4,), the stick sent before it (4,))
+and replays two tests for a grid of settings:
+
+* the **stick-limit** test (collective): the window mean of ρ = −r/(C·p) while the stick
+  stayed at its limit p = ±1 (|u| ≥ ``limit_stick``) on one side; fires at the first tick
+  above the threshold;
+* the **slow** regression of a cyclic (exponentially weighted least squares of r on the
+  slowed-servo stick error, SciPy ``lfilter`` for the weighted sums) with the R² gate and
+  the common-mode gate on the other cyclic's θ, held ``hold_s``.
+
+The replay is checked against the flight for the default settings: a replayed finding
+must come at the in-flight finding's time whenever the test was still running then
+(``replay_mismatches``). Per setting: the faults found per maneuver (a finding after the
+onset, before the flight ended), the median latency, and the fault-free flights it fires
+in, by condition (the weakened-servo conditions apart: airframe changes the controller
+flies through). JSON last.
+
+    python benchmarks/actuator_thresholds.py [--quick] [--seeds 10] [--first-seed 0]
+                                              [--fault-seeds 2] [--workers 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import itertools
+import json
+import math
+import multiprocessing as mp
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.signal import lfilter
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+DT = 0.05
+LIMIT_WINDOWS = (0.3, 0.4, 0.5)
+LIMIT_LOSSES = (1.0, 1.1, 1.2)
+SLOW_GATES = (math.inf, 0.4, 0.25)
+SLOW_R2 = (0.85, 0.7, 0.6)
+WEAK = ("weakened servos", "weak collective servo")
+
+
+def _record(task):
+    """Fly one task; (key, rows (n, 9): t, r (4), u (4); findings [(t, message)], end s)."""
+    from actuator_detection import _spec
+
+    import aerobat.control.actuator_monitor as am
+    from aerobat.campaign.conditions import load_conditions
+    from aerobat.experiments.autonomous import FlightConfig, fly
+    from aerobat.geometry import rotate_inv
+    from aerobat.sim.faults import SlowServo, StuckServo
+
+    key, prepared, maneuver, cond_name, seed, fault = task
+    rows = []
+    orig = am.ActuatorMonitor.update
+
+    def update(self, x, pred, u_hist, t, *args, **kw):
+        r = np.empty(4)
+        r[0:3] = (x[10:13] - pred[10:13]) / self.dt
+        r[3] = rotate_inv(x[3:7], (x[7:10] - pred[7:10]) / self.dt)[2]
+        rows.append((t, *r, *(u_hist[0] if u_hist else np.full(4, np.nan))))
+        return orig(self, x, pred, u_hist, t, *args, **kw)
+
+    am.ActuatorMonitor.update = update
+    try:
+        cond = {c.name: c for c in load_conditions(ROOT / "aerobat/campaign/robustness.json")
+                }[cond_name]
+        spec = _spec(Path(prepared), maneuver)
+        extra = ()
+        if fault is not None:
+            kind, ch, ts = fault
+            extra = (StuckServo(ch, ts) if kind == "stuck" else SlowServo(ch, ts),)
+        cfg = FlightConfig(wind=cond.wind(seed), disturbance_walk=spec.disturbance_walk,
+                           latency_compensation_s=cond.latency_compensation_s)
+        r = fly(spec.target, spec.model, spec.weights, config=cfg, seed=seed,
+                reference=spec.reference, hover_point=spec.hover_point, lag=spec.lag,
+                world_config=cond.world_config(),
+                faults=tuple(cond.fault_objects()) + extra)
+    finally:
+        am.ActuatorMonitor.update = orig
+    gains = np.array([spec.model.C_1, spec.model.C_2, spec.model.C_3, spec.model.C_4])
+    found = [(e.t, e.message) for e in r.events if e.kind == "actuator_fault_suspected"]
+    return key, np.array(rows).reshape(-1, 9), gains, found, float(r.end_time_s)
+
+
+def limit_rho(rows: np.ndarray, gains: np.ndarray, ch: int, window: float,
+              stick: float = 0.98) -> np.ndarray:
+    """The stick-limit statistic per tick on channel ``ch``: the mean ρ over the last
+    ``window`` s of ticks whose stick stayed at the limit on one side (NaN otherwise)."""
+    n_w = max(1, int(round(window / DT)))
+    r, u = rows[:, 1 + ch], rows[:, 5 + ch]
+    p = np.where(np.abs(u) >= stick, np.sign(u), 0.0)
+    rho = -r / (gains[ch] * np.where(p == 0.0, 1.0, p))
+    out = np.full(len(r), np.nan)
+    for k in range(n_w - 1, len(r)):
+        pp = p[k - n_w + 1:k + 1]
+        if pp[-1] != 0.0 and np.all(pp == pp[-1]) and np.all(np.isfinite(r[k - n_w + 1:k + 1])):
+            out[k] = rho[k - n_w + 1:k + 1].mean()
+    return out
+
+
+def slow_stats(rows: np.ndarray, gains: np.ndarray, window: float = 1.0):
+    """The slow regression's θ, lower 2σ bound and R² per tick (n, 4), as the monitor."""
+    from aerobat.control.actuator_monitor import ActuatorConfig, slowed_stick_error
+
+    cfg = ActuatorConfig()
+    n = rows.shape[0]
+    e = np.full((n, 4), np.nan)
+    servo = [None] * 4
+    for k in range(n):
+        u = rows[k, 5:9]
+        if not np.all(np.isfinite(u)):
+            servo = [None] * 4
+            continue
+        for j in range(4):
+            tau, rate = ((cfg.slow_tau_tail_s, cfg.slow_rate_tail) if j == 2
+                         else (cfg.slow_tau_s, cfg.slow_rate))
+            servo[j], e[k, j] = slowed_stick_error(float(u[j]), servo[j], tau, rate, DT)
+    ebar = np.full((n, 4), np.nan)
+    ebar[2:] = (e[2:] + e[1:-1] + e[:-2]) / 3.0
+    r = rows[:, 1:5]
+    ok = np.isfinite(ebar) & np.isfinite(r)
+    z, y, one = np.where(ok, ebar, 0.0), np.where(ok, r, 0.0), ok.astype(float)
+    lam = 1.0 - min(1.0, DT / window)
+
+    def ew(v):
+        return lfilter([1.0], [1.0, -lam], v, axis=0)
+
+    szz, sz, s1, szy, sy, syy = ew(z * z), ew(z), ew(one), ew(z * y), ew(y), ew(y * y)
+    a, b, d = szz + 1e-6, sz, s1 + 1e-6
+    det = a * d - b * b
+    i00, i01, i11 = d / det, -b / det, a / det
+    k0, k1 = i00 * szy + i01 * sy, i01 * szy + i11 * sy
+    sse = np.maximum(syy - (k0 * szy + k1 * sy), 0.0)
+    th = k0 / gains
+    se = np.sqrt(np.maximum(i00 * sse / np.maximum(s1 - 2.0, 1.0), 0.0)) / np.abs(gains)
+    sst = np.maximum(syy - sy ** 2 / np.maximum(s1, 1e-9), 1e-12)
+    return th, th - 2.0 * se, 1.0 - sse / sst
+
+
+def first_limit(t, rho, loss, t0=-np.inf):
+    hit = np.flatnonzero((rho > loss) & (t >= t0))
+    return float(t[hit[0]]) if hit.size else None
+
+
+def first_slow(t, stats, ch, r2min, gate, loss=0.4, hold=0.5, warm=1.0, t0=-np.inf):
+    th, lo, r2 = stats
+    other = 1 - ch  # (the cyclics: each other's partner)
+    n = np.cumsum(np.isfinite(lo[:, ch]))  # (the monitor counts ticks with a stick sent)
+    armed = ((lo[:, ch] > loss) & (r2[:, ch] >= r2min) & (th[:, other] < gate)
+             & (n * DT >= warm - 1e-9) & (t >= t0))
+    start = None
+    for ti, on in zip(t, armed, strict=True):
+        if not on:
+            start = None
+            continue
+        start = ti if start is None else start
+        if ti - start >= hold - 1e-9:
+            return float(ti)
+    return None
+
+
+def _stopped_at(found):
+    """When the in-flight test stopped: its first finding whose fallback was not
+    'continue' (a 'limit' finding's hover keeps only the limit test: its time too)."""
+    for t, msg in found:
+        if "yaw loop" not in msg:
+            return t
+    return math.inf
+
+
+def main(argv=None) -> dict:
+    from actuator_detection import ONSETS, _spec
+
+    from aerobat.campaign.conditions import load_conditions
+    from aerobat.control.actuator_monitor import ActuatorConfig
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="2 conditions, 1 seed, 1 onset")
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--first-seed", type=int, default=0)
+    ap.add_argument("--fault-seeds", type=int, default=2)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--prepared", default=str(ROOT / "out/campaign/prepared"))
+    a = ap.parse_args(argv)
+    t_start = time.perf_counter()
+    maneuvers = ("flips", "tictoc", "airshow")
+    for m in maneuvers:  # prepare once, before the workers need them
+        _spec(Path(a.prepared), m)
+    conds = [c.name for c in load_conditions(ROOT / "aerobat/campaign/robustness.json")]
+    if a.quick:
+        conds = ["nominal", "wind 8 m/s, moderate"]
+    seeds = range(a.first_seed, a.first_seed + (1 if a.quick else a.seeds))
+    tasks = [(("free", m, c, s), a.prepared, m, c, s, None)
+             for m in maneuvers for c in conds for s in seeds]
+    for m, kind, ch in itertools.product(maneuvers, ("stuck", "slow"), (1, 3)):
+        for ts in (ONSETS[m][1:2] if a.quick else ONSETS[m]):
+            for s in range(1 if a.quick else a.fault_seeds):
+                tasks.append(((kind, m, ch, ts, s), a.prepared, m, "nominal", s, (kind, ch, ts)))
+    recs = []
+    with mp.get_context("spawn").Pool(a.workers) as pool:
+        for rec in pool.imap(_record, tasks, chunksize=4):
+            recs.append(rec)
+            if len(recs) % 100 == 0 or len(recs) == len(tasks):
+                print(f"{len(recs)}/{len(tasks)} flights, {time.perf_counter() - t_start:.0f} s",
+                      file=sys.stderr, flush=True)
+    cfg = ActuatorConfig()
+    flights = []
+    mismatches = []
+    for key, rows, gains, found, end in recs:
+        t = rows[:, 0]
+        rho = {w: limit_rho(rows, gains, 3, w, cfg.limit_stick) for w in LIMIT_WINDOWS}
+        stats = slow_stats(rows, gains, cfg.window_s)
+        flights.append((key, t, rho, stats, end))
+        stop = _stopped_at(found)
+        t_lim = first_limit(t, rho[cfg.limit_window_s], cfg.limit_loss[3])
+        t_lim_in = next((tf for tf, msg in found if "stick limit" in msg), None)
+        t_slow = first_slow(t, stats, 1, cfg.slow_r2[1], cfg.slow_other_max[1])
+        t_slow_in = next((tf for tf, msg in found
+                          if "channel 1" in msg and "slowed" in msg), None)
+        for name, rep, inf in (("limit", t_lim, t_lim_in), ("slow 1", t_slow, t_slow_in)):
+            if inf is not None:
+                same = rep is not None and abs(rep - inf) < 1e-9
+            else:
+                same = rep is None or rep > stop - 1e-9
+            if not same:
+                mismatches.append({"flight": list(key), "test": name, "replayed": rep,
+                                   "in_flight": inf})
+
+    def score(fire):
+        """fire(t, rho, stats, t0) -> time or None; (found per (kind, channel, maneuver),
+        latencies, fault-free fires by condition, weak-servo fires)."""
+        found, lat = collections.Counter(), collections.defaultdict(list)
+        fires, weak = collections.Counter(), collections.Counter()
+        for key, t, rho, stats, end in flights:
+            if key[0] == "free":
+                if fire(key, t, rho, stats, -np.inf) is not None:
+                    (weak if key[2] in WEAK else fires)[key[2]] += 1
+                continue
+            tf = fire(key, t, rho, stats, key[3])
+            if tf is not None and tf < end:
+                found[(key[0], key[2], key[1])] += 1
+                lat[(key[0], key[2])].append(tf - key[3])
+        return found, lat, fires, weak
+
+    n_fault = collections.Counter((k[0], k[2], k[1]) for k, *_ in flights if k[0] != "free")
+    table = []
+    for w, loss in itertools.product(LIMIT_WINDOWS, LIMIT_LOSSES):
+        found, lat, fires, weak = score(lambda k, t, rho, st, t0, w=w, loss=loss:
+                                        first_limit(t, rho[w], loss, t0))
+        table.append({"test": "limit", "window_s": w, "loss": loss,
+                      "default": (w, loss) == (cfg.limit_window_s, cfg.limit_loss[3]),
+                      "found": {f"{k[0]} {k[1]} {k[2]}": v for k, v in found.items()},
+                      "latency_median_s": {f"{k[0]} {k[1]}": float(np.median(v))
+                                           for k, v in lat.items()},
+                      "fault_free_fires": dict(fires), "weak_servo_fires": dict(weak)})
+    for gate, r2 in itertools.product(SLOW_GATES, SLOW_R2):
+        found, lat, fires, weak = score(lambda k, t, rho, st, t0, gate=gate, r2=r2:
+                                        first_slow(t, st, 1, r2, gate, t0=t0))
+        table.append({"test": "slow 1", "gate": gate, "r2": r2,
+                      "default": (gate, r2) == (cfg.slow_other_max[1], cfg.slow_r2[1]),
+                      "found": {f"{k[0]} {k[1]} {k[2]}": v for k, v in found.items()},
+                      "latency_median_s": {f"{k[0]} {k[1]}": float(np.median(v))
+                                           for k, v in lat.items()},
+                      "fault_free_fires": dict(fires), "weak_servo_fires": dict(weak)})
+    n_free = sum(1 for k, *_ in flights if k[0] == "free")
+    print(f"{n_free} fault-free flights (seeds {seeds.start}-{seeds.stop - 1}), "
+          f"{len(flights) - n_free} faulted; replay mismatches {len(mismatches)}")
+    print("| test | setting | stuck / slowed found, of the flights (flips / tic-toc / "
+          "airshow) | fault-free fires | weakened-servo fires |")
+    print("|---|---|---|---|---|")
+    for row in table:
+        if row["test"] == "limit":
+            setting, ch = f"window {row['window_s']:g} s, ρ > {row['loss']:g}", 3
+        else:
+            setting, ch = f"other cyclic θ < {row['gate']:g}, R² ≥ {row['r2']:g}", 1
+        f = row["found"]
+        cells = " · ".join(
+            f"{kind} " + " / ".join(f"{f.get(f'{kind} {ch} {m}', 0)}/{n_fault[(kind, ch, m)]}"
+                                    for m in maneuvers)
+            for kind in ("stuck", "slow"))
+        fires = ", ".join(f"{k} {v}" for k, v in sorted(row["fault_free_fires"].items()))
+        weak = ", ".join(f"{k} {v}" for k, v in sorted(row["weak_servo_fires"].items()))
+        print(f"| {row['test']} | {setting}{' (default)' if row['default'] else ''} | {cells} | "
+              f"{fires or 'none'} | {weak or 'none'} |")
+    out = {"format": "aerobat.bench.actuator_thresholds/1", "quick": a.quick,
+           "seeds": [seeds.start, seeds.stop - 1], "fault_free_flights": n_free,
+           "faulted_flights": {f"{k[0]} {k[1]} {k[2]}": v for k, v in n_fault.items()},
+           "replay_mismatches": mismatches, "settings": table,
+           "seconds": time.perf_counter() - t_start}
+    print(json.dumps(out))
+    return out
+
+
+if __name__ == "__main__":
+    main()
