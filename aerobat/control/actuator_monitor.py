@@ -356,21 +356,21 @@ class ActuatorMonitor:
         held = np.all(P == P[0], axis=0) & (P[0] != 0.0)
         return np.where(held, np.mean([b for _, b in self._lim], axis=0), np.nan)
 
-    def _limit_finding(self, lim: np.ndarray, t: float) -> ActuatorFinding | None:
+    def _limit_finding(self, lim: np.ndarray) -> ActuatorFinding | None:
+        """The stick-limit test's finding on this tick: the first per channel, then, in
+        the hover of a first finding, that channel's second (the escalation)."""
         c = self.cfg
+        hover = next((f.channel for f in self.findings
+                      if f.kind == "limit" and f.action == "hover"), None)
         for ch in range(4):
-            if not lim[ch] > c.limit_loss[ch]:
+            key = ("limit", ch) if hover is None else ("limit again", ch)
+            if (not lim[ch] > c.limit_loss[ch] or key in self._reported
+                    or hover not in (None, ch)):
                 continue
-            first = ("limit", ch) not in self._reported
-            if not first and (("limit again", ch) in self._reported
-                              or not self.in_limit_hover):
-                continue
-            if self.in_limit_hover and first:
-                continue  # (in another channel's hover: one escalation path)
-            self._reported.add(("limit", ch) if first else ("limit again", ch))
+            self._reported.add(key)
             self._lim.clear()  # (the escalation needs a fresh, full window)
-            action = c.action("limit", ch) if first else c.limit_again_action
-            what = ("does not respond at its stick limit" if first else
+            action = c.action("limit", ch) if hover is None else c.limit_again_action
+            what = ("does not respond at its stick limit" if hover is None else
                     "still does not respond at its stick limit in the recovery hover")
             return ActuatorFinding(ch, "limit", action, (
                 f"channel {ch} {what}: {lim[ch]:.2f} of the model's response missing "
@@ -429,7 +429,7 @@ class ActuatorMonitor:
         self.last = {"stuck": (ths, lo_s, r2s), "slow": (thl, lo_l, r2l),
                      "yaw_loop": (thy, lo_y, r2y), "limit": lim}
         self._n += 1
-        found = self._limit_finding(lim, t)
+        found = self._limit_finding(lim)
         if found is not None:
             self.findings.append(found)
             return found
