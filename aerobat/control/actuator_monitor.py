@@ -94,7 +94,7 @@ _PARTNERS = {0: (1,), 1: (0,), 2: (0, 1), 3: (0, 1)}
 ACTIONS = ("hover", "abort", "continue")
 
 _DEFAULT_ACTIONS = (("stuck", 0, "hover"), ("stuck", 1, "hover"), ("stuck", 2, "continue"),
-                    ("stuck", 3, "abort"), ("slow", 0, "hover"), ("slow", 1, "hover"),
+                    ("stuck", 3, "abort"), ("slow", 0, "continue"), ("slow", 1, "continue"),
                     ("slow", 2, "hover"), ("slow", 3, "hover"), ("limit", 0, "hover"),
                     ("limit", 1, "hover"), ("limit", 2, "hover"), ("limit", 3, "hover"))
 """The fallbacks, measured on the campaign's prepared flips / tictoc / airshow (nominal
@@ -104,8 +104,13 @@ cyclic (the others end in a divergence abort, up to 12 m RMS; aborting at detect
 instead is ``("stuck", c, "abort")``), and a stuck collective aborts at detection (the
 safety pilot takes over). A stuck tail is flown on ("continue": logged, the show goes on
 under the full controller): a hover cannot hold heading without the tail (2 of the 3
-detected airshows then diverged), while flown on all 3 completed (3.1-3.7 m RMS). The
-slowed cyclics' hover is the conservative choice, not measured against continuing."""
+detected airshows then diverged), while flown on all 3 completed (3.1-3.7 m RMS). A
+slowed cyclic is flown on too: with a slowed longitudinal servo all 18 flights complete
+either way (median RMS flown on / hover: flips 0.37 / 0.28 m, tic-toc 1.42 / 1.80 m,
+airshow 2.49 / 2.47 m), and a false alarm then costs nothing in flight; the test goes on,
+so a stuck servo first taken for a slowed one is still found as stuck. A stick-limit
+finding (stuck or slowed collective) recovers to hover and aborts if the collective
+still does not answer there (``limit_again_action``)."""
 
 
 @dataclass(frozen=True)

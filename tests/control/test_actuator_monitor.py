@@ -156,6 +156,8 @@ def test_default_fallbacks_and_config_checks():
     c = ActuatorConfig()
     assert c.action("stuck", 3) == "abort" and c.action("stuck", 0) == "hover"
     assert c.action("stuck", 2) == "continue" and c.action("slow", 3) == "hover"
+    assert c.action("slow", 0) == c.action("slow", 1) == "continue"
+    assert c.action("limit", 3) == "hover" and c.limit_again_action == "abort"
     assert ActuatorConfig(actions=(("slow", 3, "continue"),)).action("slow", 3) == "continue"
     assert ActuatorConfig(stuck_loss=[0.5, 0.5, 1, 2]).stuck_loss == (0.5, 0.5, 1.0, 2.0)
     with pytest.raises(ValueError, match="stuck_r2"):
