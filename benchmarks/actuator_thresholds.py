@@ -280,6 +280,14 @@ def main(argv=None) -> dict:
                                            for k, v in lat.items()},
                       "fault_free_fires": dict(fires), "weak_servo_fires": dict(weak)})
     n_free = sum(1 for k, *_ in flights if k[0] == "free")
+    rho_max = {}  # the largest fault-free window mean ρ per window (weakened servos apart)
+    for w in LIMIT_WINDOWS:
+        vals = [(float(np.nanmax(rho[w])), k[1], k[2], k[3]) for k, _, rho, _, _ in flights
+                if k[0] == "free" and k[2] not in WEAK and np.any(np.isfinite(rho[w]))]
+        rho_max[w] = max(vals) if vals else None
+        if vals:
+            print(f"stick limit, window {w:g} s: largest fault-free ρ {rho_max[w][0]:.2f} "
+                  f"({rho_max[w][1]}, {rho_max[w][2]}, seed {rho_max[w][3]})")
     print(f"{n_free} fault-free flights (seeds {seeds.start}-{seeds.stop - 1}), "
           f"{len(flights) - n_free} faulted; replay mismatches {len(mismatches)}")
     print("| test | setting | stuck / slowed found, of the flights (flips / tic-toc / "
@@ -303,6 +311,7 @@ def main(argv=None) -> dict:
            "seeds": [seeds.start, seeds.stop - 1], "fault_free_flights": n_free,
            "faulted_flights": {f"{k[0]} {k[1]} {k[2]}": v for k, v in n_fault.items()},
            "replay_mismatches": mismatches, "settings": table,
+           "limit_rho_max_fault_free": {str(w): v for w, v in rho_max.items()},
            "seconds": time.perf_counter() - t_start}
     print(json.dumps(out))
     return out
