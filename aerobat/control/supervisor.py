@@ -22,7 +22,7 @@ loop (:func:`aerobat.experiments.autonomous.fly`); it sees only what the control
    :class:`~aerobat.control.actuator_monitor.ActuatorMonitor` compares each stick's
    effect with the model's (its module docstring); a finding is event
    ``"actuator_fault_suspected"`` and is returned to the flight loop, which takes its
-   fallback (recover to hover, or abort).
+   fallback (recover to hover, abort, or log it and fly on).
 
 Thresholds are measured on fault-free flights (docs/control.md, "Faults and fallbacks").
 """

@@ -14,7 +14,8 @@ point), when the world reports a crash / envelope exit / non-finite state, or wh
 flight is *aborted*: the estimated position strays more than ``abort_position_m`` from
 the target (the safety pilot's take-over; a diverged flight), the estimate stays
 invalid (non-finite, or outside the innovation gate and not self-consistent) or degraded
-for longer than the supervisor's hold time, or a stuck collective is detected. The cause
+for longer than the supervisor's hold time, or a stuck collective is detected (by the
+stuck regression, or by the stick-limit test a second time in its recovery hover). The cause
 and time are in :attr:`FlightResult.events` and :attr:`FlightResult.cause`.
 
 Faults (``fly(..., faults=...)``, :mod:`aerobat.sim.faults`) and what the flight does
@@ -22,7 +23,8 @@ about them: a :class:`~aerobat.control.supervisor.FlightSupervisor` checks every
 estimate against the controller's one-tick prediction and the world's sensor report
 (:meth:`World.sensor_status`), holds the last policy on a dead-reckoned state while the
 estimate is invalid or degraded, and, when the model's one-step errors say a servo is
-stuck or slowed, recovers to a hover at the estimated position or aborts; the controller
+stuck or slowed, recovers to a hover at the estimated position, aborts, or logs the
+finding and flies on (a stuck tail, a slowed cyclic); the controller
 falls back to its previous plan when a solve fails or diverges. docs/control.md,
 "Faults and fallbacks", has the table; every step is an event in
 :attr:`FlightResult.events` and the log's ``info["events"]``.
