@@ -16,8 +16,8 @@ and replays two tests for a grid of settings:
   stayed at its limit p = ±1 (|u| ≥ ``limit_stick``) on one side; fires at the first tick
   above the threshold;
 * the **slow** regression of a cyclic (exponentially weighted least squares of r on the
-  slowed-servo stick error, SciPy ``lfilter`` for the weighted sums) with the R² gate and
-  the common-mode gate on the other cyclic's θ, held ``hold_s``.
+  slowed-servo stick error, SciPy ``lfilter`` for the weighted sums) with the R² gate,
+  the common-mode gate on the other cyclic's θ and θ ≤ ``slow_max``, held ``hold_s``.
 
 The replay is checked against the flight for the default settings: a replayed finding
 must come at the in-flight finding's time whenever the test was still running then
@@ -159,12 +159,13 @@ def first_limit(t, rho, loss, t0=-np.inf):
     return float(t[hit[0]]) if hit.size else None
 
 
-def first_slow(t, stats, ch, r2min, gate, loss=0.4, hold=0.5, warm=1.0, t0=-np.inf):
+def first_slow(t, stats, ch, r2min, gate, loss=0.4, hold=0.5, warm=1.0, t0=-np.inf,
+               thmax=3.0):
     th, lo, r2 = stats
     other = 1 - ch  # (the cyclics: each other's partner)
     n = np.cumsum(np.isfinite(lo[:, ch]))  # (the monitor counts ticks with a stick sent)
     armed = ((lo[:, ch] > loss) & (r2[:, ch] >= r2min) & (th[:, other] < gate)
-             & (n * DT >= warm - 1e-9) & (t >= t0))
+             & (th[:, ch] <= thmax) & (n * DT >= warm - 1e-9) & (t >= t0))
     start = None
     for ti, on in zip(t, armed, strict=True):
         if not on:
@@ -231,7 +232,8 @@ def main(argv=None) -> dict:
         stop = _stopped_at(found)
         t_lim = first_limit(t, rho[cfg.limit_window_s], cfg.limit_loss[3])
         t_lim_in = next((tf for tf, msg in found if "stick limit" in msg), None)
-        t_slow = first_slow(t, stats, 1, cfg.slow_r2[1], cfg.slow_other_max[1])
+        t_slow = first_slow(t, stats, 1, cfg.slow_r2[1], cfg.slow_other_max[1],
+                            thmax=cfg.slow_max)
         t_slow_in = next((tf for tf, msg in found
                           if "channel 1" in msg and "slowed" in msg), None)
         for name, rep, inf in (("limit", t_lim, t_lim_in), ("slow 1", t_slow, t_slow_in)):
@@ -272,7 +274,8 @@ def main(argv=None) -> dict:
                       "fault_free_fires": dict(fires), "weak_servo_fires": dict(weak)})
     for gate, r2 in itertools.product(SLOW_GATES, SLOW_R2):
         found, lat, fires, weak = score(lambda k, t, rho, st, t0, gate=gate, r2=r2:
-                                        first_slow(t, st, 1, r2, gate, t0=t0))
+                                        first_slow(t, st, 1, r2, gate, t0=t0,
+                                                   thmax=cfg.slow_max))
         table.append({"test": "slow 1", "gate": gate, "r2": r2,
                       "default": (gate, r2) == (cfg.slow_other_max[1], cfg.slow_r2[1]),
                       "found": {f"{k[0]} {k[1]} {k[2]}": v for k, v in found.items()},

@@ -26,7 +26,8 @@ weighted least-squares regression of r over ``window_s``:
   controller late looks like a slowed servo on every channel at once, a slowed servo on
   its own: on a cyclic the hypothesis is armed only while θ of the other cyclic stays
   below ``slow_other_max`` (the common-mode gate; measured: uncompensated or 100 ms
-  latency raise both cyclics' θ, a slowed longitudinal servo its own only).
+  latency raise both cyclics' θ, a slowed longitudinal servo its own only); and only
+  while θ ≤ ``slow_max`` (a stuck servo is not a slowed one: θ 3.8-4.7 measured).
 
 * **yaw loop** (the tail's stuck test) -- the tail stick commands a yaw rate to the
   heading-hold gyro, whose servo closes the loop: stuck, the whole loop is gone, the
@@ -124,6 +125,9 @@ class ActuatorConfig:
     ``hold_s`` s: how long a hypothesis must stay armed; ``slow_other_max``: the slow
     hypothesis' common-mode gate, the largest θ of the partner channels (the other
     cyclic; the cyclics for the tail and collective) while it is armed (inf: no gate);
+    ``slow_max``: the largest slow θ it is armed at (a residual several times the slowed
+    servo's whole error is another fault: a stuck servo gives 3.8-4.7, a slowed one
+    0.8-1.9, measured);
     ``yaw_loop_loss`` /
     ``yaw_loop_r2`` / ``yaw_loop_max`` / ``yaw_loop_window_s`` s / ``yaw_loop_hold_s`` s:
     the tail's yaw-loop test (loss inf: not tested; its own, longer window and hold: a
@@ -144,6 +148,7 @@ class ActuatorConfig:
     slow_loss: tuple = (0.4, 0.4, 0.4, 0.4)
     slow_r2: tuple = (0.85, 0.6, 0.9, 0.9)
     slow_other_max: tuple = (0.25, 0.25, math.inf, math.inf)
+    slow_max: float = 3.0
     window_s: float = 1.0
     hold_s: float = 0.5
     channels: tuple = (0, 1, 2, 3)
@@ -179,6 +184,8 @@ class ActuatorConfig:
         if self.limit_again_action not in ACTIONS:
             raise ValueError(f"ActuatorConfig.limit_again_action: {self.limit_again_action!r}"
                              f", expected one of {ACTIONS}")
+        if not self.slow_max > 1:
+            raise ValueError(f"ActuatorConfig.slow_max: {self.slow_max!r} must be > 1")
         if not self.yaw_loop_max > 1:
             raise ValueError(f"ActuatorConfig.yaw_loop_max: {self.yaw_loop_max!r} must be "
                              "> 1")
@@ -453,8 +460,9 @@ class ActuatorMonitor:
                 if key in self._reported:
                     continue
                 lmin, rmin = loss[ch], r2min[ch]
-                common = test == "slow" and not np.all(th[list(_PARTNERS[ch])]
-                                                       < c.slow_other_max[ch])
+                common = test == "slow" and not (np.all(th[list(_PARTNERS[ch])]
+                                                        < c.slow_other_max[ch])
+                                                 and th[ch] <= c.slow_max)
                 if not (lo[ch] > lmin and r2[ch] >= rmin) or common:
                     self._armed.pop((test, ch), None)
                     continue

@@ -307,3 +307,18 @@ def test_a_slow_signature_on_both_cyclics_is_common_mode_and_raises_nothing():
     assert found is not None and found[1].kind == "slow" and found[1].channel in (0, 1)
     with pytest.raises(ValueError, match="slow_other_max"):
         ActuatorConfig(slow_other_max=(0.25, 0.0, 1.0, 1.0))
+
+
+def test_a_slow_signature_four_times_too_large_is_not_a_slowed_servo():
+    """θ ≈ 4 on the slow hypothesis (measured for a stuck longitudinal servo in the flips)
+    is beyond ``slow_max``: not reported as slowed; with the bound lifted it is."""
+    u, d = synthetic(None, 1)
+    r = d + 4.0 * (synthetic("slow", 1)[1] - d)
+    only_slow = dict(channels=(), slow_channels=(1,))
+    found, hist, _ = run(u, r, ActuatorConfig(**only_slow))
+    assert found is None
+    assert hist[-1]["slow"][0][1] == pytest.approx(4.0, abs=0.6)
+    found, _, _ = run(u, r, ActuatorConfig(slow_max=1e9, **only_slow))
+    assert found is not None and found[1].kind == "slow" and found[1].channel == 1
+    with pytest.raises(ValueError, match="slow_max"):
+        ActuatorConfig(slow_max=1.0)
