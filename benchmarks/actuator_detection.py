@@ -55,6 +55,47 @@ def flight(spec, cond, seed, extra=(), supervisor=None):
     return r, found
 
 
+def add_corpus_arguments(ap: argparse.ArgumentParser, seeds: int) -> None:
+    """The options of the threshold benchmarks' recorded corpus (``seeds`` per cell)."""
+    ap.add_argument("--quick", action="store_true", help="2 conditions, 1 seed, 1 onset")
+    ap.add_argument("--seeds", type=int, default=seeds)
+    ap.add_argument("--first-seed", type=int, default=0)
+    ap.add_argument("--fault-seeds", type=int, default=2)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--prepared", default=str(ROOT / "out/campaign/prepared"))
+
+
+def corpus(a) -> tuple[tuple, range, list, list]:
+    """The recorded corpus of parsed options ``a`` (:func:`add_corpus_arguments`), its
+    controllers prepared once before the workers need them: (maneuvers, fault-free seeds,
+    fault-free tasks ``(("free", m, condition, seed), prepared, m, condition, seed,
+    None)``, ``[(maneuver, onset s, fault seed)]`` for the faulted flights, nominal
+    weather)."""
+    maneuvers = ("flips", "tictoc", "airshow")
+    for m in maneuvers:
+        _spec(Path(a.prepared), m)
+    conds = ["nominal", "wind 8 m/s, moderate"] if a.quick else list(_conditions())
+    seeds = range(a.first_seed, a.first_seed + (1 if a.quick else a.seeds))
+    free = [(("free", m, c, s), a.prepared, m, c, s, None)
+            for m in maneuvers for c in conds for s in seeds]
+    onsets = [(m, ts, s) for m in maneuvers for ts in (ONSETS[m][1:2] if a.quick else ONSETS[m])
+              for s in range(1 if a.quick else a.fault_seeds)]
+    return maneuvers, seeds, free, onsets
+
+
+def record_all(record, tasks: list, workers: int, t0: float) -> list:
+    """``record`` over ``tasks`` on ``workers`` spawned processes, in order, with progress
+    on stderr every 100 flights."""
+    recs = []
+    with mp.get_context("spawn").Pool(workers) as pool:
+        for rec in pool.imap(record, tasks, chunksize=4):
+            recs.append(rec)
+            if len(recs) % 100 == 0 or len(recs) == len(tasks):
+                print(f"{len(recs)}/{len(tasks)} flights, {time.perf_counter() - t0:.0f} s",
+                      file=sys.stderr, flush=True)
+    return recs
+
+
 def _fly_task(task):
     """One flight of the benchmark (in a worker): ``(prepared, maneuver, condition name,
     seed, fault)`` with fault None or (kind, channel, onset s) -> (key, (status, RMS

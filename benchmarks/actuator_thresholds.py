@@ -37,7 +37,6 @@ import collections
 import itertools
 import json
 import math
-import multiprocessing as mp
 import sys
 import time
 from pathlib import Path
@@ -58,12 +57,9 @@ WEAK = ("weakened servos", "weak collective servo")
 
 def _record(task):
     """Fly one task; (key, rows (n, 9): t, r (4), u (4); findings [(t, message)], end s)."""
-    from actuator_detection import _spec
+    from actuator_detection import _conditions, _spec, flight
 
     import aerobat.control.actuator_monitor as am
-    from aerobat.campaign.conditions import load_conditions
-    from aerobat.experiments.autonomous import FlightConfig, fly
-    from aerobat.geometry import rotate_inv
     from aerobat.sim.faults import SlowServo, StuckServo
 
     key, prepared, maneuver, cond_name, seed, fault = task
@@ -71,32 +67,23 @@ def _record(task):
     orig = am.ActuatorMonitor.update
 
     def update(self, x, pred, u_hist, t, *args, **kw):
-        r = np.empty(4)
-        r[0:3] = (x[10:13] - pred[10:13]) / self.dt
-        r[3] = rotate_inv(x[3:7], (x[7:10] - pred[7:10]) / self.dt)[2]
-        rows.append((t, *r, *(u_hist[0] if u_hist else np.full(4, np.nan))))
+        rows.append((t, *am.one_step_residual(x, pred, self.dt),
+                     *(u_hist[0] if u_hist else np.full(4, np.nan))))
         return orig(self, x, pred, u_hist, t, *args, **kw)
 
     am.ActuatorMonitor.update = update
     try:
-        cond = {c.name: c for c in load_conditions(ROOT / "aerobat/campaign/robustness.json")
-                }[cond_name]
         spec = _spec(Path(prepared), maneuver)
         extra = ()
         if fault is not None:
             kind, ch, ts = fault
             extra = (StuckServo(ch, ts) if kind == "stuck" else SlowServo(ch, ts),)
-        cfg = FlightConfig(wind=cond.wind(seed), disturbance_walk=spec.disturbance_walk,
-                           latency_compensation_s=cond.latency_compensation_s)
-        r = fly(spec.target, spec.model, spec.weights, config=cfg, seed=seed,
-                reference=spec.reference, hover_point=spec.hover_point, lag=spec.lag,
-                world_config=cond.world_config(),
-                faults=tuple(cond.fault_objects()) + extra)
+        r, found = flight(spec, _conditions()[cond_name], seed, extra)
     finally:
         am.ActuatorMonitor.update = orig
     gains = np.array([spec.model.C_1, spec.model.C_2, spec.model.C_3, spec.model.C_4])
-    found = [(e.t, e.message) for e in r.events if e.kind == "actuator_fault_suspected"]
-    return key, np.array(rows).reshape(-1, 9), gains, found, float(r.end_time_s)
+    return (key, np.array(rows).reshape(-1, 9), gains, [(e.t, e.message) for e in found],
+            float(r.end_time_s))
 
 
 def limit_rho(rows: np.ndarray, gains: np.ndarray, ch: int, window: float,
@@ -187,40 +174,19 @@ def _stopped_at(found):
 
 
 def main(argv=None) -> dict:
-    from actuator_detection import ONSETS, _spec
+    from actuator_detection import add_corpus_arguments, corpus, record_all
 
-    from aerobat.campaign.conditions import load_conditions
     from aerobat.control.actuator_monitor import ActuatorConfig
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="2 conditions, 1 seed, 1 onset")
-    ap.add_argument("--seeds", type=int, default=10)
-    ap.add_argument("--first-seed", type=int, default=0)
-    ap.add_argument("--fault-seeds", type=int, default=2)
-    ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--prepared", default=str(ROOT / "out/campaign/prepared"))
+    add_corpus_arguments(ap, seeds=10)
     a = ap.parse_args(argv)
     t_start = time.perf_counter()
-    maneuvers = ("flips", "tictoc", "airshow")
-    for m in maneuvers:  # prepare once, before the workers need them
-        _spec(Path(a.prepared), m)
-    conds = [c.name for c in load_conditions(ROOT / "aerobat/campaign/robustness.json")]
-    if a.quick:
-        conds = ["nominal", "wind 8 m/s, moderate"]
-    seeds = range(a.first_seed, a.first_seed + (1 if a.quick else a.seeds))
-    tasks = [(("free", m, c, s), a.prepared, m, c, s, None)
-             for m in maneuvers for c in conds for s in seeds]
-    for m, kind, ch in itertools.product(maneuvers, ("stuck", "slow"), (1, 3)):
-        for ts in (ONSETS[m][1:2] if a.quick else ONSETS[m]):
-            for s in range(1 if a.quick else a.fault_seeds):
-                tasks.append(((kind, m, ch, ts, s), a.prepared, m, "nominal", s, (kind, ch, ts)))
-    recs = []
-    with mp.get_context("spawn").Pool(a.workers) as pool:
-        for rec in pool.imap(_record, tasks, chunksize=4):
-            recs.append(rec)
-            if len(recs) % 100 == 0 or len(recs) == len(tasks):
-                print(f"{len(recs)}/{len(tasks)} flights, {time.perf_counter() - t_start:.0f} s",
-                      file=sys.stderr, flush=True)
+    maneuvers, seeds, tasks, onsets = corpus(a)
+    tasks += [((kind, m, ch, ts, s), a.prepared, m, "nominal", s, (kind, ch, ts))
+              for kind, ch in itertools.product(("stuck", "slow"), (1, 3))
+              for m, ts, s in onsets]
+    recs = record_all(_record, tasks, a.workers, t_start)
     cfg = ActuatorConfig()
     flights = []
     mismatches = []

@@ -30,7 +30,6 @@ import argparse
 import collections
 import itertools
 import json
-import multiprocessing as mp
 import sys
 import time
 from pathlib import Path
@@ -49,10 +48,9 @@ HOLDS = (0.5, 1.0, 2.0)
 
 def _record(task):
     """Fly one task; (key, rows (n, 3): t, r, c; in-flight yaw-loop finding time)."""
-    from actuator_detection import _spec, flight
+    from actuator_detection import _conditions, _spec, flight
 
     import aerobat.control.actuator_monitor as am
-    from aerobat.campaign.conditions import load_conditions
     from aerobat.sim.faults import StuckServo
 
     key, prepared, maneuver, cond_name, seed, onset = task
@@ -66,9 +64,8 @@ def _record(task):
 
     am.ActuatorMonitor.update = update
     try:
-        conds = {c.name: c for c in load_conditions(ROOT / "aerobat/campaign/robustness.json")}
         extra = (StuckServo(2, onset),) if onset is not None else ()
-        _, found = flight(_spec(Path(prepared), maneuver), conds[cond_name], seed, extra)
+        _, found = flight(_spec(Path(prepared), maneuver), _conditions()[cond_name], seed, extra)
     finally:
         am.ActuatorMonitor.update = orig
     t_found = next((e.t for e in found if "yaw loop" in e.message), None)
@@ -113,39 +110,17 @@ def replay(rows: np.ndarray, window: float, lower: float, r2min: float, hold: fl
 
 
 def main(argv=None) -> dict:
-    from actuator_detection import ONSETS, _spec
+    from actuator_detection import add_corpus_arguments, corpus, record_all
 
-    from aerobat.campaign.conditions import load_conditions
     from aerobat.control.actuator_monitor import ActuatorConfig
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="2 conditions, 1 seed, 1 onset")
-    ap.add_argument("--seeds", type=int, default=20)
-    ap.add_argument("--first-seed", type=int, default=0)
-    ap.add_argument("--fault-seeds", type=int, default=2)
-    ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--prepared", default=str(ROOT / "out/campaign/prepared"))
+    add_corpus_arguments(ap, seeds=20)
     a = ap.parse_args(argv)
     t_start = time.perf_counter()
-    maneuvers = ("flips", "tictoc", "airshow")
-    for m in maneuvers:  # prepare once, before the workers need them
-        _spec(Path(a.prepared), m)
-    conds = [c.name for c in load_conditions(ROOT / "aerobat/campaign/robustness.json")]
-    if a.quick:
-        conds = ["nominal", "wind 8 m/s, moderate"]
-    seeds = range(a.first_seed, a.first_seed + (1 if a.quick else a.seeds))
-    tasks = [(("free", m, c, s), a.prepared, m, c, s, None)
-             for m in maneuvers for c in conds for s in seeds]
-    for m in maneuvers:
-        for ts in (ONSETS[m][1:2] if a.quick else ONSETS[m]):
-            for s in range(1 if a.quick else a.fault_seeds):
-                tasks.append((("stuck", m, ts, s), a.prepared, m, "nominal", s, ts))
-    recs = []
-    with mp.get_context("spawn").Pool(a.workers) as pool:
-        for rec in pool.imap(_record, tasks, chunksize=4):
-            recs.append(rec)
-            if len(recs) % 100 == 0 or len(recs) == len(tasks):
-                print(f"{len(recs)}/{len(tasks)} flights", file=sys.stderr, flush=True)
+    _, seeds, tasks, onsets = corpus(a)
+    tasks += [(("stuck", m, ts, s), a.prepared, m, "nominal", s, ts) for m, ts, s in onsets]
+    recs = record_all(_record, tasks, a.workers, t_start)
     cfg = ActuatorConfig()
     default = (cfg.yaw_loop_window_s, cfg.yaw_loop_loss, cfg.yaw_loop_r2, cfg.yaw_loop_hold_s)
     mismatches = []

@@ -83,7 +83,7 @@ import numpy as np
 from aerobat.geometry import rotate_inv
 
 __all__ = ["ACTIONS", "ActuatorConfig", "ActuatorFinding", "ActuatorMonitor", "KINDS", "LAGS",
-           "slowed_stick_error"]
+           "one_step_residual", "slowed_stick_error"]
 
 LAGS = 3
 """Sticks regressed on: the last three sent (servo and rotor lags spread one stick's
@@ -237,6 +237,16 @@ class ActuatorFinding:
     kind: str
     action: str
     message: str
+
+
+def one_step_residual(x: np.ndarray, pred: np.ndarray, dt: float) -> np.ndarray:
+    """The residual r (4,) on each stick's axis of the state flown ``x`` against its
+    one-tick prediction ``pred`` over ``dt`` s: the body roll / pitch / yaw acceleration
+    error (rad/s², channels 0-2) and the body-z acceleration error (m/s², channel 3)."""
+    r = np.empty(4)
+    r[0:3] = (x[10:13] - pred[10:13]) / dt
+    r[3] = rotate_inv(x[3:7], (x[7:10] - pred[7:10]) / dt)[2]
+    return r
 
 
 def slowed_stick_error(u: float, s, tau: float, rate: float, dt: float, substeps: int = 10):
@@ -407,9 +417,7 @@ class ActuatorMonitor:
             self._e.clear()
             self._lim.clear()
             return None
-        r = np.empty(4)
-        r[0:3] = (x[10:13] - pred[10:13]) / self.dt
-        r[3] = rotate_inv(x[3:7], (x[7:10] - pred[7:10]) / self.dt)[2]
+        r = one_step_residual(x, pred, self.dt)
         self._e.insert(0, self._slow_errors(np.asarray(u_hist[0], float)))
         del self._e[LAGS:]
         ok = np.isfinite(r).all()
@@ -449,21 +457,24 @@ class ActuatorMonitor:
             return None
         tail = ((2,) if 2 in c.channels and self._n * self.dt >= c.yaw_loop_window_s - 1e-9
                 else ())  # (its own warm-up: a full window)
-        lo_gate = lo_y if thy <= c.yaw_loop_max else -np.inf  # (scalars, for channel 2)
-        for test, kind, chans, lo, r2, th, loss, r2min in (
-                ("stuck", "stuck", c.channels, lo_s, r2s, ths, c.stuck_loss, c.stuck_r2),
-                ("slow", "slow", c.slow_channels, lo_l, r2l, thl, c.slow_loss, c.slow_r2),
+        # the gates on θ itself: the slow test's bound and common-mode gate, the yaw loop's
+        # bound (a residual far larger than the hypothesis' whole term is another fault)
+        slow_gate = np.array([thl[ch] <= c.slow_max
+                              and np.all(thl[list(_PARTNERS[ch])] < c.slow_other_max[ch])
+                              for ch in range(4)])
+        for test, kind, chans, lo, r2, th, loss, r2min, gate in (
+                ("stuck", "stuck", c.channels, lo_s, r2s, ths, c.stuck_loss, c.stuck_r2,
+                 np.ones(4, bool)),
+                ("slow", "slow", c.slow_channels, lo_l, r2l, thl, c.slow_loss, c.slow_r2,
+                 slow_gate),
                 ("yaw loop", "stuck", tail, *(np.full(4, v) for v in (
-                    lo_gate, r2y, thy, c.yaw_loop_loss, c.yaw_loop_r2)))):
+                    lo_y, r2y, thy, c.yaw_loop_loss, c.yaw_loop_r2, thy <= c.yaw_loop_max)))):
             for ch in chans:
                 key = (kind, ch)
                 if key in self._reported:
                     continue
                 lmin, rmin = loss[ch], r2min[ch]
-                common = test == "slow" and not (np.all(th[list(_PARTNERS[ch])]
-                                                        < c.slow_other_max[ch])
-                                                 and th[ch] <= c.slow_max)
-                if not (lo[ch] > lmin and r2[ch] >= rmin) or common:
+                if not (lo[ch] > lmin and r2[ch] >= rmin and gate[ch]):
                     self._armed.pop((test, ch), None)
                     continue
                 t0 = self._armed.setdefault((test, ch), t)
