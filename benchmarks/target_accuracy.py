@@ -13,9 +13,11 @@ per-demonstration drift terms), ``walk 0.03`` (drift random walk 0.03 m/√s ins
 without their :class:`~aerobat.maneuvers.priors.Still` prior, as before 189d820; ``no
 still, no last hover``: also without the in-place prior of the hover after the maneuver;
 ``still 0.1`` / ``0.3``: the hovers' ``Still`` at that std, m/s, instead of 0.2),
-``in-place std 0.5`` / ``0.3``
-(the maneuver phase's in-place prior, 1 m by default, tightened; the hover phases keep
-theirs). The intent is what the learning side never sees: this is an evaluation, and a
+``in-place std 1`` / ``0.5`` / ``0.3``
+(the maneuver phase's in-place prior at that std, m; by default 0.3 on the flips and rolls
+since the spins are held in place like the hovers, 1 before, and 1 on the tic-toc; a
+variant equal to the default is left out; the hover phases keep theirs). The intent is
+what the learning side never sees: this is an evaluation, and a
 setting picked from it would be picked on the test data. Last, a JSON object
 ``{maneuver: {seed: {variant: {pos_m, att_rad, end_down_offset_m}}}}`` (the last: the
 target's mean vertical offset from the intent over its last 0.5 s, m, + = below).
@@ -41,18 +43,21 @@ OPTIONS = {"default": LearnOptions(), "no drift": LearnOptions(drift=False),
            "walk 0.03": LearnOptions(drift_walk_mps=0.03),
            "mean0 0.1": LearnOptions(drift_mean_std_m=0.1),
            "drift_std 0.1": LearnOptions(drift_std_m=0.1)}
-PRIOR_STDS = (0.5, 0.3)
+PRIOR_STDS = (1.0, 0.5, 0.3)
 STILL_STDS = (0.1, 0.3)
 
 
 def _tightened(priors, std: float):
-    """The annotations with the maneuver phase's in-place prior (std 1 m) at ``std``."""
-    out = []
+    """The annotations with the maneuver phase's in-place prior (not a hover's) at ``std``;
+    None if it is already at ``std`` (or there is none)."""
+    out, changed = [], False
     for a in priors:
-        if isinstance(a.prior, InPlace) and a.std == 1.0:
+        if isinstance(a.prior, InPlace) and a.label not in ("hover", "in place") \
+                and a.std != std:
             a = dataclasses.replace(a, std=std, prior=dataclasses.replace(a.prior, std=std))
+            changed = True
         out.append(a)
-    return out
+    return out if changed else None
 
 
 def main(argv=None) -> int:
@@ -81,7 +86,8 @@ def main(argv=None) -> int:
                     dataclasses.replace(a, std=sv, prior=Still(std=sv))
                     if isinstance(a.prior, Still) else a for a in base])
             for s in PRIOR_STDS:
-                runs[f"in-place std {s:g}"] = dict(priors=_tightened(base, s))
+                if (tight := _tightened(base, s)) is not None:
+                    runs[f"in-place std {s:g}"] = dict(priors=tight)
             cell = {}
             for k, kw in runs.items():
                 tgt, _ = learned_target(learn(demos, model, man, **kw), name=man)

@@ -113,7 +113,11 @@ def test_in_place_prior_violated_by_moving_and_default_stds():
     assert np.abs(p.residual(sk.x)).max() > 10.0
     flips = M.get("flips").priors
     stds = {a.label: a.std for a in flips if isinstance(a.prior, M.InPlace)}
-    assert stds["flips"] > stds["hover"]  # "impossible to flip perfectly in place"
+    # "the helicopter should stay at a fixed position while it is flipping" (§4.2): as
+    # tightly as the hovers around it; the tic-toc swings, and is held only loosely
+    assert stds["flips"] == stds["hover"] == 0.3
+    tictoc = {a.label: a.std for a in M.get("tictoc").priors if isinstance(a.prior, M.InPlace)}
+    assert tictoc["tictoc"] > tictoc["hover"]
 
 
 @pytest.mark.parametrize("make, field", [
