@@ -86,7 +86,11 @@ def learn(demos, model, maneuver: str, *, progress=None, **kwargs):
 
 
 def _priors_for(maneuver: str, demos) -> list:
-    """The maneuver's annotations (prior knowledge) placed at the demonstrations' start."""
+    """The maneuver's annotations (prior knowledge) placed at the demonstrations' start,
+    in the learner's hidden time: the sketch's windows stretched to the demonstrations'
+    mean duration (the pilot's tempo; the hidden trajectory is that long). Without the
+    stretch a pilot 13 % slower than the sketch has the flips' last hover prior end 1 s
+    before the trajectory does, and the learned flips drift off there."""
     m = M.get(maneuver)
     x0 = np.asarray(demos[0].x[0], float)
     yaw = float(np.arctan2(2 * (x0[3] * x0[6] + x0[4] * x0[5]),
@@ -95,7 +99,8 @@ def _priors_for(maneuver: str, demos) -> list:
         sk = m.sketch(rate_hz=20.0, start=(tuple(x0[0:3]), yaw))
     except (TypeError, ValueError):
         return []
-    return list(getattr(sk, "annotations", ()) or ())
+    return M.hidden_time(getattr(sk, "annotations", ()) or (), sk.duration,
+                       float(np.mean([d.duration for d in demos])))
 
 
 def hand_coded_target(maneuver: str, model: CrudeModelParams, rate_hz: float = 20.0,

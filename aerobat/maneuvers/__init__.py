@@ -54,6 +54,7 @@ from aerobat.maneuvers.priors import (
     Upright,
     VerticalPlane,
     annotate,
+    hidden_time,
 )
 
 __all__ = [
@@ -62,7 +63,8 @@ __all__ = [
     "Circle", "DEFAULT_START_POSITION", "FUNNEL", "FixedHeading", "HAND_CODED", "HOVER",
     "InPlace", "Inverted", "MANEUVERS", "Maneuver", "ManeuverParams", "PATH", "Phase", "Plan",
     "Prior", "Segment", "Sketch", "Still", "StickGuess", "TRANSITION", "Tolerance", "Upright",
-    "VerticalPlane", "airshow_parts", "annotate", "get", "hand_coded_target", "list_lines",
+    "VerticalPlane", "airshow_parts", "annotate", "get", "hand_coded_target", "hidden_time",
+    "list_lines",
     "nominal_sticks", "params_table", "sample_times", "sequence",
     "sequence_plan", "SequenceParams", "sketch_plan",
 ]

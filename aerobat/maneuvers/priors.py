@@ -24,6 +24,7 @@ zero inside the band).
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -407,11 +408,32 @@ class Annotation:
         """``prior.residual(x)`` (T, dim) (everywhere; combine with :meth:`active`)."""
         return self.prior.residual(x)
 
+    def stretched(self, factor: float) -> Annotation:
+        """The annotation on a time axis ``factor`` × as long (> 0): a sketch's window
+        placed on a pilot's slower (> 1) or faster (< 1) rendition of the maneuver."""
+        if not (math.isfinite(factor) and factor > 0):
+            raise ValueError(f"Annotation.stretched: factor {factor!r} must be > 0")
+        return dataclasses.replace(self, t_start=self.t_start * factor,
+                                   t_end=self.t_end * factor)
+
     def shifted(self, dt: float, yaw: float = 0.0, offset=(0.0, 0.0, 0.0),
                 label: str | None = None) -> Annotation:
         """The annotation of this maneuver flown ``dt`` s later, rotated and translated."""
         return Annotation(self.prior.transformed(yaw, offset), self.t_start + dt,
                           self.t_end + dt, self.std, self.label if label is None else label)
+
+
+def hidden_time(annotations, sketch_duration_s: float, duration_s: float) -> list[Annotation]:
+    """A sketch's ``annotations`` (sketch time, s) placed on a rendition of the maneuver
+    that lasts ``duration_s`` s, e.g. trajectory learning's hidden time (the
+    demonstrations' mean duration): every window stretched by the ratio (the pilot's
+    tempo, assumed uniform; the alignment takes up the rest)."""
+    if not (math.isfinite(sketch_duration_s) and sketch_duration_s > 0
+            and math.isfinite(duration_s) and duration_s > 0):
+        raise ValueError(f"hidden_time: durations {sketch_duration_s!r} / {duration_s!r} s "
+                         "must be > 0")
+    f = duration_s / sketch_duration_s
+    return [a.stretched(f) for a in annotations]
 
 
 def annotate(prior: Prior, t_start: float, t_end: float, std: float | None = None,

@@ -285,7 +285,9 @@ def priors_from_kinds(kinds: Sequence[str], demos: Sequence[Demo], duration_s: f
     the starting headings; ``altitude``: within ``altitude_margin_m`` of the mean starting
     altitude; all over ``[0, duration_s]``.
     ``maneuver``: the library's own annotations for ``maneuver`` (e.g. the logs' maneuver
-    name), placed at the mean start position and heading.  Default stds of the priors.
+    name), placed at the mean start position and heading, their windows stretched from
+    the sketch's duration to ``duration_s`` (the pilot's tempo).  Default stds of the
+    priors.
     """
     allp = np.concatenate([d.x[:, 0:3] for d in demos])
     allp = allp[np.all(np.isfinite(allp), axis=1)]
@@ -320,7 +322,7 @@ def priors_from_kinds(kinds: Sequence[str], demos: Sequence[Demo], duration_s: f
             if not maneuver:
                 raise ValueError("--prior maneuver: the demonstrations name no maneuver")
             sk = maneuvers.get(maneuver).sketch(rate_hz=10.0, start=(p0, yaw0))
-            out.extend(sk.annotations)
+            out.extend(maneuvers.hidden_time(sk.annotations, sk.duration, duration_s))
         else:
             raise ValueError(f"prior: unknown kind {k!r}; valid: {', '.join(PRIOR_KINDS)}")
     return out

@@ -133,3 +133,28 @@ def test_prior_validation_one_line(make, field):
     with pytest.raises(ValueError) as e:
         make()
     assert str(e.value).startswith(field) and "\n" not in str(e.value)
+
+
+def test_annotations_stretched_to_the_pilots_tempo():
+    sk = M.get("flips").sketch(20.0)
+    placed = M.hidden_time(sk.annotations, sk.duration, 1.25 * sk.duration)
+    for a, b in zip(sk.annotations, placed, strict=True):
+        assert (b.t_start, b.t_end) == pytest.approx((1.25 * a.t_start, 1.25 * a.t_end))
+        assert b.prior is a.prior and b.std == a.std and b.label == a.label
+    assert max(b.t_end for b in placed) == pytest.approx(1.25 * sk.duration)
+    # a window's mask follows the stretch: the last hover covers the rendition's end
+    last = max(placed, key=lambda a: a.t_start)
+    assert last.active([1.25 * sk.duration])[0] and not sk.annotations[-2].active(
+        [1.25 * sk.duration])[0]
+
+
+@pytest.mark.parametrize("call, msg", [
+    (lambda a: a.stretched(0.0), "factor"),
+    (lambda a: a.stretched(float("nan")), "factor"),
+    (lambda a: M.hidden_time([a], 0.0, 1.0), "durations"),
+    (lambda a: M.hidden_time([a], 1.0, -2.0), "durations"),
+])
+def test_stretch_validation(call, msg):
+    a = M.annotate(M.Still(), 0.0, 1.0)
+    with pytest.raises(ValueError, match=msg):
+        call(a)
