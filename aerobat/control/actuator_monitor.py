@@ -449,11 +449,16 @@ class ActuatorMonitor:
         self.last = {"stuck": (ths, lo_s, r2s), "slow": (thl, lo_l, r2l),
                      "yaw_loop": (thy, lo_y, r2y), "limit": lim}
         self._n += 1
-        found = self._limit_finding(lim)
+        # every test waits one window after a (re)start, the stick-limit test too: right
+        # after a re-anchored estimate the helicopter is off the trajectory, where f_t
+        # does not hold (measured: 50-140 rad/s^2 angular residuals in a tumbling snap
+        # roll, and a collective pinned there read as 1.10 of its response missing)
+        warm = self._n * self.dt >= c.window_s - 1e-9
+        found = self._limit_finding(lim) if warm else None
         if found is not None:
             self.findings.append(found)
             return found
-        if self.in_limit_hover or self._n * self.dt < c.window_s - 1e-9:
+        if self.in_limit_hover or not warm:
             return None
         tail = ((2,) if 2 in c.channels and self._n * self.dt >= c.yaw_loop_window_s - 1e-9
                 else ())  # (its own warm-up: a full window)

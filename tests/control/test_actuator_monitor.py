@@ -278,6 +278,31 @@ def test_a_healthy_pinned_collective_and_a_stick_off_the_limit_raise_nothing():
     assert np.all(np.isfinite(rho)) and abs(np.median(rho)) < 0.3
 
 
+def test_the_stick_limit_test_waits_one_window_after_a_restart():
+    """A re-anchored estimate restarts the monitor; a collective pinned at once then (off
+    the trajectory, where f_t does not hold) is not read as stuck until a window later."""
+    u, r = pinned_synthetic(stuck_at=-0.4, onset=2, n=60)
+    found, _, _ = run(u, r, ONLY_LIMIT)
+    assert found is not None
+    c = ONLY_LIMIT
+    assert c.window_s - 1e-9 <= found[0] <= c.window_s + DT + 1e-9  # not the 0.4 s window
+    # the same right after a restart mid-flight
+    mon = ActuatorMonitor(GAINS, DT, ONLY_LIMIT)
+    x = np.zeros(13)
+    x[3] = 1.0
+    for k in range(40):  # 2 s of quiet flight, then the restart
+        mon.update(x, x, [np.zeros(4)] * 3, k * DT)
+    mon.restart()
+    t_found = None
+    for k in range(1, 60):
+        xr = x.copy()
+        xr[9] = r[k, 3] * DT
+        if mon.update(xr, x, [u[k - j - 1] for j in range(min(3, k))], 2.0 + k * DT):
+            t_found = k * DT
+            break
+    assert t_found is not None and t_found >= c.window_s - 1e-9
+
+
 def test_the_stick_limit_finding_escalates_once_in_its_hover():
     u, r = pinned_synthetic(stuck_at=-0.4, n=200)
     _, _, mon = run(u, r, ActuatorConfig())  # (every test on: only the limit one goes on)
