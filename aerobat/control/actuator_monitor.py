@@ -16,8 +16,11 @@ weighted least-squares regression of r over ``window_s``:
   heading-hold gyro's damping, which the model has as a rate term, goes with the stuck
   tail servo): r ≈ a₁u_{k−1} + a₂u_{k−2} + a₃u_{k−3} [+ a_ω ω_{k−1}] + b. The *gain
   loss* θ = −(a₁ + a₂ + a₃)/C (C the model's stick gain C_1..C_4) is 0 when the axis
-  responds as the model says and 1 when the stick has no effect. Off on the tail by
-  default (``stuck_loss`` inf there): the yaw-loop test below replaces it.
+  responds as the model says and 1 when the stick has no effect; armed only while
+  θ ≤ ``stuck_max`` (well above 1 the residual reverses the model's response, which a
+  servo that lost it does not do: the model is wrong there, e.g. in a snap roll at
+  negative collective). Off on the tail by default (``stuck_loss`` inf there): the
+  yaw-loop test below replaces it.
 * **slow** -- the servo follows through an extra first-order lag ``slow_tau_s`` and a
   rate limit ``slow_rate`` (travel/s) (cf. a ×3 lag, ×0.3 rate servo): the monitor runs
   that slowed servo on the sticks sent, ũ, and the effective stick error e = ũ − u (tick
@@ -127,7 +130,10 @@ class ActuatorConfig:
     cyclic; the cyclics for the tail and collective) while it is armed (inf: no gate);
     ``slow_max``: the largest slow θ it is armed at (a residual several times the slowed
     servo's whole error is another fault: a stuck servo gives 3.8-4.7, a slowed one
-    0.8-1.9, measured);
+    0.8-1.9, measured); ``stuck_max``: the largest stuck θ it is armed at (a stuck servo
+    loses the whole response, θ = 1; well beyond, the response is reversed against the
+    model's, a model wrong there: θ 1.35-1.71 in the airshow's snap roll fault-free,
+    0.94-1.43 for stuck lateral servos, measured);
     ``yaw_loop_loss`` /
     ``yaw_loop_r2`` / ``yaw_loop_max`` / ``yaw_loop_window_s`` s / ``yaw_loop_hold_s`` s:
     the tail's yaw-loop test (loss inf: not tested; its own, longer window and hold: a
@@ -149,6 +155,7 @@ class ActuatorConfig:
     slow_r2: tuple = (0.85, 0.6, 0.9, 0.9)
     slow_other_max: tuple = (0.25, 0.25, math.inf, math.inf)
     slow_max: float = 3.0
+    stuck_max: float = 1.5
     window_s: float = 1.0
     hold_s: float = 0.5
     channels: tuple = (0, 1, 2, 3)
@@ -186,6 +193,8 @@ class ActuatorConfig:
                              f", expected one of {ACTIONS}")
         if not self.slow_max > 1:
             raise ValueError(f"ActuatorConfig.slow_max: {self.slow_max!r} must be > 1")
+        if not self.stuck_max > 1:
+            raise ValueError(f"ActuatorConfig.stuck_max: {self.stuck_max!r} must be > 1")
         if not self.yaw_loop_max > 1:
             raise ValueError(f"ActuatorConfig.yaw_loop_max: {self.yaw_loop_max!r} must be "
                              "> 1")
@@ -469,7 +478,7 @@ class ActuatorMonitor:
                               for ch in range(4)])
         for test, kind, chans, lo, r2, th, loss, r2min, gate in (
                 ("stuck", "stuck", c.channels, lo_s, r2s, ths, c.stuck_loss, c.stuck_r2,
-                 np.ones(4, bool)),
+                 ths <= c.stuck_max),
                 ("slow", "slow", c.slow_channels, lo_l, r2l, thl, c.slow_loss, c.slow_r2,
                  slow_gate),
                 ("yaw loop", "stuck", tail, *(np.full(4, v) for v in (

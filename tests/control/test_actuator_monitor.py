@@ -278,6 +278,18 @@ def test_a_healthy_pinned_collective_and_a_stick_off_the_limit_raise_nothing():
     assert np.all(np.isfinite(rho)) and abs(np.median(rho)) < 0.3
 
 
+def test_a_reversed_response_is_not_a_stuck_servo():
+    """θ well above 1 (the residual reverses the model's response) is a model wrong there,
+    not a servo that lost its response: not reported; with the bound lifted it is."""
+    u, r = synthetic("stuck", 0)
+    found, _, _ = run(u, 1.8 * r, ActuatorConfig(slow_channels=()))
+    assert found is None
+    found, _, _ = run(u, 1.8 * r, ActuatorConfig(slow_channels=(), stuck_max=3.0))
+    assert found is not None and found[1].kind == "stuck" and found[1].channel == 0
+    with pytest.raises(ValueError, match="stuck_max"):
+        ActuatorConfig(stuck_max=1.0)
+
+
 def test_the_stick_limit_test_waits_one_window_after_a_restart():
     """A re-anchored estimate restarts the monitor; a collective pinned at once then (off
     the trajectory, where f_t does not hold) is not read as stuck until a window later."""
