@@ -145,9 +145,9 @@ def _in_place_spins(name, axis, p) -> Plan:
     t2 = tl.add(name, prof.end_time - t1, AEROBATIC)
     D = tl.add("hover", p.hover_s, HOVER)
     # "the helicopter should stay at a fixed position while it is flipping" (§4.2): the
-    # spins are held in place as tightly as the hovers around them (0.3 m; 1 m before,
-    # which left the learned target 0.31 / 0.23 m from the intent on the flips / rolls of
-    # demonstration seed 0, 0.29 / 0.19 m now; benchmarks/target_accuracy.py, seeds 0-3)
+    # spins are held in place as tightly as the hovers around them (0.3 m; at 1 m the
+    # learned flips / rolls of demonstration seed 0 are 0.24 / 0.23 m from the intent,
+    # at 0.3 m 0.15 / 0.16 m; benchmarks/target_accuracy.py, seeds 0-3, docs/maneuvers.md)
     ann = (*_holding(0, t1), annotate(InPlace(std=0.3), t1, t2, label=name),
            *_holding(t2, D), annotate(FixedHeading(), 0, D))
     return Plan(name, D, chain((axis, prof)), hold_still(), tuple(tl.phases), ann)
