@@ -462,14 +462,15 @@ class ActuatorMonitor:
         # after a re-anchored estimate the helicopter is off the trajectory, where f_t
         # does not hold (measured: 50-140 rad/s^2 angular residuals in a tumbling snap
         # roll, and a collective pinned there read as 1.10 of its response missing)
-        warm = self._n * self.dt >= c.window_s - 1e-9
+        elapsed = self._n * self.dt  # s since the (re)start
+        warm = elapsed >= c.window_s - 1e-9
         found = self._limit_finding(lim) if warm else None
         if found is not None:
             self.findings.append(found)
             return found
         if self.in_limit_hover or not warm:
             return None
-        tail = ((2,) if 2 in c.channels and self._n * self.dt >= c.yaw_loop_window_s - 1e-9
+        tail = ((2,) if 2 in c.channels and elapsed >= c.yaw_loop_window_s - 1e-9
                 else ())  # (its own warm-up: a full window)
         # the gates on θ itself: the slow test's bound and common-mode gate, the yaw loop's
         # bound (a residual far larger than the hypothesis' whole term is another fault)
