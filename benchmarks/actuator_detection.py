@@ -60,7 +60,8 @@ def add_corpus_arguments(ap: argparse.ArgumentParser, seeds: int) -> None:
     ap.add_argument("--quick", action="store_true", help="2 conditions, 1 seed, 1 onset")
     ap.add_argument("--seeds", type=int, default=seeds)
     ap.add_argument("--first-seed", type=int, default=0)
-    ap.add_argument("--fault-seeds", type=int, default=2)
+    ap.add_argument("--fault-seeds", type=int, default=2,
+                    help="faulted flights' world seeds, from --first-seed on")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--prepared", default=str(ROOT / "out/campaign/prepared"))
 
@@ -69,8 +70,8 @@ def corpus(a) -> tuple[tuple, range, list, list]:
     """The recorded corpus of parsed options ``a`` (:func:`add_corpus_arguments`), its
     controllers prepared once before the workers need them: (maneuvers, fault-free seeds,
     fault-free tasks ``(("free", m, condition, seed), prepared, m, condition, seed,
-    None)``, ``[(maneuver, onset s, fault seed)]`` for the faulted flights, nominal
-    weather)."""
+    None)``, ``[(maneuver, onset s, fault seed)]`` for the faulted flights (nominal
+    weather, seeds from ``--first-seed`` on)."""
     maneuvers = ("flips", "tictoc", "airshow")
     for m in maneuvers:
         _spec(Path(a.prepared), m)
@@ -79,7 +80,7 @@ def corpus(a) -> tuple[tuple, range, list, list]:
     free = [(("free", m, c, s), a.prepared, m, c, s, None)
             for m in maneuvers for c in conds for s in seeds]
     onsets = [(m, ts, s) for m in maneuvers for ts in (ONSETS[m][1:2] if a.quick else ONSETS[m])
-              for s in range(1 if a.quick else a.fault_seeds)]
+              for s in range(a.first_seed, a.first_seed + (1 if a.quick else a.fault_seeds))]
     return maneuvers, seeds, free, onsets
 
 
@@ -142,7 +143,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--seeds", type=int, default=5, help="fault-free seeds per cell (0: none)")
     ap.add_argument("--first-seed", type=int, default=0,
                     help="the first fault-free seed (e.g. 20: held out from the thresholds)")
-    ap.add_argument("--fault-seeds", type=int, default=2)
+    ap.add_argument("--fault-seeds", type=int, default=2,
+                    help="faulted flights' world seeds, from --first-seed on")
     ap.add_argument("--prepared", default=str(ROOT / "out/campaign/prepared"))
     ap.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     a = ap.parse_args(argv)
