@@ -167,7 +167,7 @@ class ActuatorConfig:
     yaw_loop_loss: float = 0.0
     yaw_loop_r2: float = 0.2
     yaw_loop_max: float = 2.0
-    yaw_loop_window_s: float = 5.0
+    yaw_loop_window_s: float = 3.0
     yaw_loop_hold_s: float = 2.0
     limit_loss: tuple = (math.inf, math.inf, math.inf, 1.1)
     limit_stick: float = 0.98
