@@ -7,7 +7,7 @@ if missing, as ``benchmarks/actuator_detection.py`` does):
 * fault-free: every condition of ``aerobat/campaign/robustness.json`` x ``--seeds`` seeds
   from ``--first-seed``;
 * faulted, nominal condition: ``StuckServo`` and ``SlowServo`` (rate x0.3, lag x3) on the
-  longitudinal cyclic and the collective, 3 onsets per maneuver x ``--fault-seeds`` seeds;
+  cyclics and the collective, 3 onsets per maneuver x ``--fault-seeds`` seeds;
 
 records on every monitored tick (t, the residual r (4,), the stick sent before it (4,))
 and replays two tests for a grid of settings:
@@ -17,7 +17,10 @@ and replays two tests for a grid of settings:
   above the threshold;
 * the **slow** regression of a cyclic (exponentially weighted least squares of r on the
   slowed-servo stick error, SciPy ``lfilter`` for the weighted sums) with the R² gate,
-  the common-mode gate on the other cyclic's θ and θ ≤ ``slow_max``, held ``hold_s``.
+  the common-mode gate on the other cyclic's θ and θ ≤ ``slow_max``, held ``hold_s``
+  (the longitudinal cyclic: gate x R² grid; the lateral: its R² gate, at the default gate);
+* the **slow** regression of the collective (no common-mode gate, as the monitor), its R²
+  gate and lower-bound threshold.
 
 The replay is checked against the flight for the default settings: a replayed finding
 must come at the in-flight finding's time whenever the test was still running then
@@ -52,6 +55,9 @@ LIMIT_WINDOWS = (0.3, 0.4, 0.5)
 LIMIT_LOSSES = (1.0, 1.1, 1.2)
 SLOW_GATES = (math.inf, 0.4, 0.25)
 SLOW_R2 = (0.85, 0.7, 0.6)
+SLOW0_R2 = (0.85, 0.7, 0.6, 0.5)
+SLOW3_R2 = (0.9, 0.85, 0.8, 0.75)
+SLOW3_LOSS = (0.4, 0.6)
 WEAK = ("weakened servos", "weak collective servo")
 
 
@@ -149,9 +155,9 @@ def first_limit(t, rho, loss, t0=-np.inf):
 def first_slow(t, stats, ch, r2min, gate, loss=0.4, hold=0.5, warm=1.0, t0=-np.inf,
                thmax=3.0):
     th, lo, r2 = stats
-    other = 1 - ch  # (the cyclics: each other's partner)
+    others = [1 - ch] if ch < 2 else [0, 1]  # (the monitor's partner channels)
     n = np.cumsum(np.isfinite(lo[:, ch]))  # (the monitor counts ticks with a stick sent)
-    armed = ((lo[:, ch] > loss) & (r2[:, ch] >= r2min) & (th[:, other] < gate)
+    armed = ((lo[:, ch] > loss) & (r2[:, ch] >= r2min) & np.all(th[:, others] < gate, axis=1)
              & (th[:, ch] <= thmax) & (n * DT >= warm - 1e-9) & (t >= t0))
     start = None
     for ti, on in zip(t, armed, strict=True):
@@ -184,7 +190,7 @@ def main(argv=None) -> dict:
     t_start = time.perf_counter()
     maneuvers, seeds, tasks, onsets = corpus(a)
     tasks += [((kind, m, ch, ts, s), a.prepared, m, "nominal", s, (kind, ch, ts))
-              for kind, ch in itertools.product(("stuck", "slow"), (1, 3))
+              for kind, ch in itertools.product(("stuck", "slow"), (0, 1, 3))
               for m, ts, s in onsets]
     recs = record_all(_record, tasks, a.workers, t_start)
     cfg = ActuatorConfig()
@@ -202,7 +208,16 @@ def main(argv=None) -> dict:
                             thmax=cfg.slow_max)
         t_slow_in = next((tf for tf, msg in found
                           if "channel 1" in msg and "slowed" in msg), None)
-        for name, rep, inf in (("limit", t_lim, t_lim_in), ("slow 1", t_slow, t_slow_in)):
+        t_slow0 = first_slow(t, stats, 0, cfg.slow_r2[0], cfg.slow_other_max[0],
+                             loss=cfg.slow_loss[0], thmax=cfg.slow_max)
+        t_slow0_in = next((tf for tf, msg in found
+                           if "channel 0" in msg and "servo were slowed" in msg), None)
+        t_slow3 = first_slow(t, stats, 3, cfg.slow_r2[3], cfg.slow_other_max[3],
+                             loss=cfg.slow_loss[3], thmax=cfg.slow_max)
+        t_slow3_in = next((tf for tf, msg in found
+                           if "channel 3" in msg and "servo were slowed" in msg), None)
+        for name, rep, inf in (("limit", t_lim, t_lim_in), ("slow 1", t_slow, t_slow_in),
+                               ("slow 0", t_slow0, t_slow0_in), ("slow 3", t_slow3, t_slow3_in)):
             if inf is not None:
                 same = rep is not None and abs(rep - inf) < 1e-9
             else:
@@ -248,6 +263,27 @@ def main(argv=None) -> dict:
                       "latency_median_s": {f"{k[0]} {k[1]}": float(np.median(v))
                                            for k, v in lat.items()},
                       "fault_free_fires": dict(fires), "weak_servo_fires": dict(weak)})
+    for r2 in SLOW0_R2:
+        found, lat, fires, weak = score(lambda k, t, rho, st, t0, r2=r2:
+                                        first_slow(t, st, 0, r2, cfg.slow_other_max[0],
+                                                   loss=cfg.slow_loss[0], t0=t0,
+                                                   thmax=cfg.slow_max))
+        table.append({"test": "slow 0", "gate": cfg.slow_other_max[0], "r2": r2,
+                      "default": r2 == cfg.slow_r2[0],
+                      "found": {f"{k[0]} {k[1]} {k[2]}": v for k, v in found.items()},
+                      "latency_median_s": {f"{k[0]} {k[1]}": float(np.median(v))
+                                           for k, v in lat.items()},
+                      "fault_free_fires": dict(fires), "weak_servo_fires": dict(weak)})
+    for loss, r2 in itertools.product(SLOW3_LOSS, SLOW3_R2):
+        found, lat, fires, weak = score(lambda k, t, rho, st, t0, loss=loss, r2=r2:
+                                        first_slow(t, st, 3, r2, cfg.slow_other_max[3],
+                                                   loss=loss, t0=t0, thmax=cfg.slow_max))
+        table.append({"test": "slow 3", "loss": loss, "r2": r2,
+                      "default": (loss, r2) == (cfg.slow_loss[3], cfg.slow_r2[3]),
+                      "found": {f"{k[0]} {k[1]} {k[2]}": v for k, v in found.items()},
+                      "latency_median_s": {f"{k[0]} {k[1]}": float(np.median(v))
+                                           for k, v in lat.items()},
+                      "fault_free_fires": dict(fires), "weak_servo_fires": dict(weak)})
     n_free = sum(1 for k, *_ in flights if k[0] == "free")
     rho_max = {}  # the largest fault-free window mean ρ per window (weakened servos apart)
     for w in LIMIT_WINDOWS:
@@ -265,8 +301,11 @@ def main(argv=None) -> dict:
     for row in table:
         if row["test"] == "limit":
             setting, ch = f"window {row['window_s']:g} s, ρ > {row['loss']:g}", 3
+        elif row["test"] == "slow 3":
+            setting, ch = f"lower bound > {row['loss']:g}, R² ≥ {row['r2']:g}", 3
         else:
-            setting, ch = f"other cyclic θ < {row['gate']:g}, R² ≥ {row['r2']:g}", 1
+            setting = f"other cyclic θ < {row['gate']:g}, R² ≥ {row['r2']:g}"
+            ch = 0 if row["test"] == "slow 0" else 1
         f = row["found"]
         cells = " · ".join(
             f"{kind} " + " / ".join(f"{f.get(f'{kind} {ch} {m}', 0)}/{n_fault[(kind, ch, m)]}"
