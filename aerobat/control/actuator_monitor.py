@@ -152,7 +152,7 @@ class ActuatorConfig:
     stuck_loss: tuple = (0.55, 0.55, math.inf, 0.7)
     stuck_r2: tuple = (0.6, 0.6, 0.0, 0.9)
     slow_loss: tuple = (0.4, 0.4, 0.4, 0.4)
-    slow_r2: tuple = (0.85, 0.6, 0.9, 0.85)
+    slow_r2: tuple = (0.7, 0.6, 0.9, 0.85)
     slow_other_max: tuple = (0.25, 0.25, math.inf, math.inf)
     slow_max: float = 3.0
     stuck_max: float = 1.5
