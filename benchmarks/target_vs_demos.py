@@ -17,6 +17,8 @@ priors, and the learned target's error to the pilot's intent decomposed:
 * ``shared_m``: the demonstrations' *shared* deviation, the mean over the demonstrations of
   each one's position deviation from the intent at its true warp, placed on the hidden
   grid by the learner's alignment, RMS m: what averaging cannot remove;
+* ``warped_ned_m`` / ``shared_ned_m``: the same two per world axis (north, east, down; the
+  library's vertical planes are north-down, so east is across the plane);
 * ``demos_m``: each demonstration's RMS position error at its true warp (the experiments'
   ``rms_pos_demos_m``).
 
@@ -71,8 +73,11 @@ def decompose(name: str, model, n: int = 5, seed: int = 0) -> dict:
     span = float(it.t[-1] - it.t[0])
     at_h = interp_states(it, it.t[0] + np.clip(t_h, 0.0, span))
     at_w = interp_states(it, it.t[0] + np.clip(t_h + np.nan_to_num(e), 0.0, span))
+    w = lt.x[:, 0:3] - at_w[:, 0:3]
     return {"equal_time_m": _rms(lt.x[:, 0:3] - at_h[:, 0:3]), "timing_s": _rms(e),
-            "warped_m": _rms(lt.x[:, 0:3] - at_w[:, 0:3]), "shared_m": _rms(m),
+            "warped_m": _rms(w), "shared_m": _rms(m),
+            "warped_ned_m": [_rms(w[:, j]) for j in range(3)],
+            "shared_ned_m": [_rms(m[:, j]) for j in range(3)],
             "demos_m": [deviation(lg, it, alignment="true_warp").rms_position_m
                         for lg in demos]}
 
@@ -89,11 +94,17 @@ def main(argv=None) -> dict:
     model = crude_model()
     out = {m: decompose(m, model, a.n, a.seed) for m in a.maneuvers}
     print("| maneuver | target, equal time (m) | timing error (s, RMS) | target, timing removed "
-          "(m) | demonstrations' shared deviation (m) | demonstrations (m) |")
+          "(m; N / E / D) | demonstrations' shared deviation (m; N / E / D) | "
+          "demonstrations (m) |")
     print("|---|---|---|---|---|---|")
+
+    def ned(v):
+        return " / ".join(f"{a:.2f}" for a in v)
+
     for m, r in out.items():
-        print(f"| {m} | {r['equal_time_m']:.2f} | {r['timing_s']:.3f} | {r['warped_m']:.2f} | "
-              f"{r['shared_m']:.2f} | {min(r['demos_m']):.2f}–{max(r['demos_m']):.2f} |")
+        print(f"| {m} | {r['equal_time_m']:.2f} | {r['timing_s']:.3f} | {r['warped_m']:.2f} "
+              f"({ned(r['warped_ned_m'])}) | {r['shared_m']:.2f} ({ned(r['shared_ned_m'])}) | "
+              f"{min(r['demos_m']):.2f}–{max(r['demos_m']):.2f} |")
     print(json.dumps({"format": "aerobat.bench.target_vs_demos/1", "seed": a.seed, "n": a.n,
                       "maneuvers": out, "seconds": time.perf_counter() - t0}))
     return out
