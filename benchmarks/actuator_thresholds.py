@@ -244,46 +244,35 @@ def main(argv=None) -> dict:
 
     n_fault = collections.Counter((k[0], k[2], k[1]) for k, *_ in flights if k[0] != "free")
     table = []
+
+    def add(setting: dict, default: bool, fire) -> None:
+        """One row of the table: ``setting`` (its "test" and values), scored by ``fire``."""
+        found, lat, fires, weak = score(fire)
+        table.append({**setting, "default": default,
+                      "found": {f"{k[0]} {k[1]} {k[2]}": v for k, v in found.items()},
+                      "latency_median_s": {f"{k[0]} {k[1]}": float(np.median(v))
+                                           for k, v in lat.items()},
+                      "fault_free_fires": dict(fires), "weak_servo_fires": dict(weak)})
+
     for w, loss in itertools.product(LIMIT_WINDOWS, LIMIT_LOSSES):
-        found, lat, fires, weak = score(lambda k, t, rho, st, t0, w=w, loss=loss:
-                                        first_limit(t, rho[w], loss, t0))
-        table.append({"test": "limit", "window_s": w, "loss": loss,
-                      "default": (w, loss) == (cfg.limit_window_s, cfg.limit_loss[3]),
-                      "found": {f"{k[0]} {k[1]} {k[2]}": v for k, v in found.items()},
-                      "latency_median_s": {f"{k[0]} {k[1]}": float(np.median(v))
-                                           for k, v in lat.items()},
-                      "fault_free_fires": dict(fires), "weak_servo_fires": dict(weak)})
+        add({"test": "limit", "window_s": w, "loss": loss},
+            (w, loss) == (cfg.limit_window_s, cfg.limit_loss[3]),
+            lambda k, t, rho, st, t0, w=w, loss=loss: first_limit(t, rho[w], loss, t0))
     for gate, r2 in itertools.product(SLOW_GATES, SLOW_R2):
-        found, lat, fires, weak = score(lambda k, t, rho, st, t0, gate=gate, r2=r2:
-                                        first_slow(t, st, 1, r2, gate, t0=t0,
-                                                   thmax=cfg.slow_max))
-        table.append({"test": "slow 1", "gate": gate, "r2": r2,
-                      "default": (gate, r2) == (cfg.slow_other_max[1], cfg.slow_r2[1]),
-                      "found": {f"{k[0]} {k[1]} {k[2]}": v for k, v in found.items()},
-                      "latency_median_s": {f"{k[0]} {k[1]}": float(np.median(v))
-                                           for k, v in lat.items()},
-                      "fault_free_fires": dict(fires), "weak_servo_fires": dict(weak)})
+        add({"test": "slow 1", "gate": gate, "r2": r2},
+            (gate, r2) == (cfg.slow_other_max[1], cfg.slow_r2[1]),
+            lambda k, t, rho, st, t0, gate=gate, r2=r2: first_slow(
+                t, st, 1, r2, gate, t0=t0, thmax=cfg.slow_max))
     for r2 in SLOW0_R2:
-        found, lat, fires, weak = score(lambda k, t, rho, st, t0, r2=r2:
-                                        first_slow(t, st, 0, r2, cfg.slow_other_max[0],
-                                                   loss=cfg.slow_loss[0], t0=t0,
-                                                   thmax=cfg.slow_max))
-        table.append({"test": "slow 0", "gate": cfg.slow_other_max[0], "r2": r2,
-                      "default": r2 == cfg.slow_r2[0],
-                      "found": {f"{k[0]} {k[1]} {k[2]}": v for k, v in found.items()},
-                      "latency_median_s": {f"{k[0]} {k[1]}": float(np.median(v))
-                                           for k, v in lat.items()},
-                      "fault_free_fires": dict(fires), "weak_servo_fires": dict(weak)})
+        add({"test": "slow 0", "gate": cfg.slow_other_max[0], "r2": r2}, r2 == cfg.slow_r2[0],
+            lambda k, t, rho, st, t0, r2=r2: first_slow(
+                t, st, 0, r2, cfg.slow_other_max[0], loss=cfg.slow_loss[0], t0=t0,
+                thmax=cfg.slow_max))
     for loss, r2 in itertools.product(SLOW3_LOSS, SLOW3_R2):
-        found, lat, fires, weak = score(lambda k, t, rho, st, t0, loss=loss, r2=r2:
-                                        first_slow(t, st, 3, r2, cfg.slow_other_max[3],
-                                                   loss=loss, t0=t0, thmax=cfg.slow_max))
-        table.append({"test": "slow 3", "loss": loss, "r2": r2,
-                      "default": (loss, r2) == (cfg.slow_loss[3], cfg.slow_r2[3]),
-                      "found": {f"{k[0]} {k[1]} {k[2]}": v for k, v in found.items()},
-                      "latency_median_s": {f"{k[0]} {k[1]}": float(np.median(v))
-                                           for k, v in lat.items()},
-                      "fault_free_fires": dict(fires), "weak_servo_fires": dict(weak)})
+        add({"test": "slow 3", "loss": loss, "r2": r2},
+            (loss, r2) == (cfg.slow_loss[3], cfg.slow_r2[3]),
+            lambda k, t, rho, st, t0, loss=loss, r2=r2: first_slow(
+                t, st, 3, r2, cfg.slow_other_max[3], loss=loss, t0=t0, thmax=cfg.slow_max))
     n_free = sum(1 for k, *_ in flights if k[0] == "free")
     rho_max = {}  # the largest fault-free window mean ρ per window (weakened servos apart)
     for w in LIMIT_WINDOWS:
