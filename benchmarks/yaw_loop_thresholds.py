@@ -21,7 +21,7 @@ tails found per maneuver, the median latency, and the fault-free flights it fire
 condition. JSON last.
 
     python benchmarks/yaw_loop_thresholds.py [--quick] [--seeds 20] [--first-seed 0]
-                                              [--fault-seeds 2] [--workers 2]
+                                              [--fault-seeds 2] [--workers 2] [--save NPZ]
 """
 
 from __future__ import annotations
@@ -72,12 +72,10 @@ def _record(task):
     return key, np.array(rows).reshape(-1, 3), t_found
 
 
-def replay(rows: np.ndarray, window: float, lower: float, r2min: float, hold: float,
-           thmax: float, dt: float = 0.05, t0: float = -np.inf) -> float | None:
-    """The yaw-loop test on recorded (t, r, c): the first finding time (None: none); as
-    ActuatorMonitor (warm-up one window from the first tick, armed ticks held ``hold``)."""
-    if rows.shape[0] == 0:
-        return None
+def loop_stats(rows: np.ndarray, window: float, dt: float = 0.05):
+    """The yaw-loop regression per tick on recorded (t, r, c) (n, 3), as ActuatorMonitor
+    (exponentially weighted least squares of r on [c, 1] over ``window`` s): (t, θ, its
+    standard error, R²), each (n,)."""
     t, r, c = rows.T
     ok = np.isfinite(r) & np.isfinite(c)
     r0, c0, one = np.where(ok, r, 0.0), np.where(ok, c, 0.0), ok.astype(float)
@@ -92,11 +90,21 @@ def replay(rows: np.ndarray, window: float, lower: float, r2min: float, hold: fl
     i00, i01, i11 = d / det, -b / det, a / det
     k0, k1 = i00 * scr + i01 * sr, i01 * scr + i11 * sr
     sse = np.maximum(srr - (k0 * scr + k1 * sr), 0.0)
-    th = -k0
-    lo = th - 2.0 * np.sqrt(np.maximum(i00 * sse / np.maximum(s1 - 2.0, 1.0), 0.0))
+    se = np.sqrt(np.maximum(i00 * sse / np.maximum(s1 - 2.0, 1.0), 0.0))
     sst = np.maximum(srr - sr ** 2 / np.maximum(s1, 1e-9), 1e-12)
+    return t, -k0, se, 1.0 - sse / sst
+
+
+def replay(rows: np.ndarray, window: float, lower: float, r2min: float, hold: float,
+           thmax: float, dt: float = 0.05, t0: float = -np.inf) -> float | None:
+    """The yaw-loop test on recorded (t, r, c): the first finding time (None: none); as
+    ActuatorMonitor (warm-up one window from the first tick, armed ticks held ``hold``)."""
+    if rows.shape[0] == 0:
+        return None
+    t, th, se, r2 = loop_stats(rows, window, dt)
+    lo = th - 2.0 * se
     n = np.arange(1, len(t) + 1)
-    armed = ((lo > lower) & (1.0 - sse / sst >= r2min) & (th <= thmax)
+    armed = ((lo > lower) & (r2 >= r2min) & (th <= thmax)
              & (n * dt >= window - 1e-9) & (t >= t0))
     start = None
     for ti, on in zip(t, armed, strict=True):
@@ -116,11 +124,17 @@ def main(argv=None) -> dict:
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_corpus_arguments(ap, seeds=20)
+    ap.add_argument("--save", metavar="NPZ", help="also write the recorded flights there "
+                    "(per flight: its key as JSON, rows (n, 3) t, r, c; in-flight finding)")
     a = ap.parse_args(argv)
     t_start = time.perf_counter()
     _, seeds, tasks, onsets = corpus(a)
     tasks += [(("stuck", m, ts, s), a.prepared, m, "nominal", s, ts) for m, ts, s in onsets]
     recs = record_all(_record, tasks, a.workers, t_start)
+    if a.save:
+        np.savez_compressed(a.save, keys=np.array([json.dumps(list(k)) for k, _, _ in recs]),
+                            found=np.array([np.nan if f is None else f for _, _, f in recs]),
+                            **{f"rows_{i}": rows for i, (_, rows, _) in enumerate(recs)})
     cfg = ActuatorConfig()
     default = (cfg.yaw_loop_window_s, cfg.yaw_loop_loss, cfg.yaw_loop_r2, cfg.yaw_loop_hold_s)
     mismatches = []
