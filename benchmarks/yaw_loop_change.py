@@ -10,7 +10,7 @@ long window ``base_s`` as it was ``lag_s`` earlier; armed while the change's low
 (the short window's standard error) exceeds ``jump`` and the short fit explains R² ≥
 ``r2``, held ``hold_s`` (warm-up: ``short_s + lag_s``; the base window need not be
 full). The current test is scored beside it (its default setting,
-:func:`yaw_loop_thresholds.replay`).
+:func:`yaw_loop_thresholds.replay`), and the two together (a finding by either).
 
 Per setting: stuck tails found (a finding after the onset) per maneuver, fault-free fires
 inside the no-crash target's conditions (nominal, calm, 3 and 5 m/s wind, 3 m/s gusts) and
@@ -117,20 +117,27 @@ def main(argv=None) -> dict:
     a = ap.parse_args(argv)
     cfg = ActuatorConfig()
     sets = [load(p) for p in a.recordings]
-    stats = [[(k, flight_stats(rows)) for k, rows in recs] for recs in sets]
+    stats = [[(k, {**flight_stats(rows), "rows": rows}) for k, rows in recs] for recs in sets]
     rows_out = []
     current = (cfg.yaw_loop_window_s, cfg.yaw_loop_loss, cfg.yaw_loop_r2, cfg.yaw_loop_hold_s,
                cfg.yaw_loop_max)
     rows_out.append({"test": "current", "setting": dict(zip(
         ("window_s", "lower", "r2", "hold_s", "max"), current, strict=True)),
         "scores": [score(s, lambda rows, t0: replay(rows, *current, t0=t0)) for s in sets]})
-    for sh, ba, lag, j, g, h in itertools.product(SHORT, BASE, LAG, JUMP, R2, HOLD):
-        rows_out.append({"test": "change", "setting": {"short_s": sh, "base_s": ba,
-                                                       "lag_s": lag, "jump": j, "r2": g,
-                                                       "hold_s": h},
-                         "scores": [score(s, lambda st, t0, sh=sh, ba=ba, lag=lag, j=j,
-                                          g=g, h=h: change_test(st, sh, ba, lag, j, g, h,
-                                                                t0)) for s in stats]})
+    def either(*times):
+        times = [x for x in times if x is not None]
+        return min(times) if times else None
+
+    for both, (sh, ba, lag, j, g, h) in itertools.product(
+            (False, True), itertools.product(SHORT, BASE, LAG, JUMP, R2, HOLD)):
+        rows_out.append({"test": "current or change" if both else "change",
+                         "setting": {"short_s": sh, "base_s": ba, "lag_s": lag, "jump": j,
+                                     "r2": g, "hold_s": h},
+                         "scores": [score(s, lambda st, t0, sh=sh, ba=ba, lag=lag, j=j, g=g,
+                                          h=h, both=both: either(
+                                              change_test(st, sh, ba, lag, j, g, h, t0),
+                                              replay(st["rows"], *current, t0=t0) if both
+                                              else None)) for s in stats]})
     print("| test | setting | " + " | ".join(
         f"{Path(p).stem}: found (flips / tic-toc / airshow) | fires inside / beyond"
         for p in a.recordings) + " |")
