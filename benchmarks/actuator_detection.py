@@ -84,6 +84,18 @@ def corpus(a) -> tuple[tuple, range, list, list]:
     return maneuvers, seeds, free, onsets
 
 
+def first_held(t: np.ndarray, armed: np.ndarray, hold: float) -> float | None:
+    """The first tick time (s) at which ``armed`` (n,) has held without a break for
+    ``hold`` s, as ActuatorMonitor holds a hypothesis (None: never); ``t`` (n,) s."""
+    if len(t) == 0:
+        return None
+    idx = np.arange(len(t))
+    last_off = np.maximum.accumulate(np.where(~armed, idx, -1))
+    start = t[np.minimum(last_off + 1, len(t) - 1)]
+    hit = np.flatnonzero(armed & (t - start >= hold - 1e-9))
+    return float(t[hit[0]]) if hit.size else None
+
+
 def record_all(record, tasks: list, workers: int, t0: float) -> list:
     """``record`` over ``tasks`` on ``workers`` spawned processes, in order, with progress
     on stderr every 100 flights."""

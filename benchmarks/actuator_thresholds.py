@@ -154,20 +154,14 @@ def first_limit(t, rho, loss, t0=-np.inf):
 
 def first_slow(t, stats, ch, r2min, gate, loss=0.4, hold=0.5, warm=1.0, t0=-np.inf,
                thmax=3.0):
+    from actuator_detection import first_held
+
     th, lo, r2 = stats
     others = [1 - ch] if ch < 2 else [0, 1]  # (the monitor's partner channels)
     n = np.cumsum(np.isfinite(lo[:, ch]))  # (the monitor counts ticks with a stick sent)
     armed = ((lo[:, ch] > loss) & (r2[:, ch] >= r2min) & np.all(th[:, others] < gate, axis=1)
              & (th[:, ch] <= thmax) & (n * DT >= warm - 1e-9) & (t >= t0))
-    start = None
-    for ti, on in zip(t, armed, strict=True):
-        if not on:
-            start = None
-            continue
-        start = ti if start is None else start
-        if ti - start >= hold - 1e-9:
-            return float(ti)
-    return None
+    return first_held(t, armed, hold)
 
 
 def _stopped_at(found):

@@ -38,8 +38,9 @@ DEFAULT = ("split_s", "snap_roll", "stall_turn_pirouette", "loop", "flips")
 
 
 def _rms(v: np.ndarray) -> float:
-    return float(np.sqrt(np.nanmean(np.sum(v * v, axis=-1)))) if v.ndim > 1 else float(
-        np.sqrt(np.nanmean(v * v)))
+    """RMS over rows of ``v`` (n,) or of its rows' norms (n, k), NaN rows skipped."""
+    sq = v * v
+    return float(np.sqrt(np.nanmean(sq.sum(axis=-1) if v.ndim > 1 else sq)))
 
 
 def decompose(name: str, model, n: int = 5, seed: int = 0) -> dict:

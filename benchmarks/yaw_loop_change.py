@@ -51,15 +51,6 @@ def load(path: str) -> list:
     return [(k, z[f"rows_{i}"]) for i, k in enumerate(keys)]
 
 
-def first_held(t: np.ndarray, armed: np.ndarray, hold: float) -> float | None:
-    """The first tick time at which ``armed`` has held without a break for ``hold`` s."""
-    idx = np.arange(len(t))
-    last_off = np.maximum.accumulate(np.where(~armed, idx, -1))
-    start = t[np.minimum(last_off + 1, len(t) - 1)]
-    hit = np.flatnonzero(armed & (t - start >= hold - 1e-9))
-    return float(t[hit[0]]) if hit.size else None
-
-
 def flight_stats(rows: np.ndarray) -> dict:
     """The regressions every setting reads, once per flight: per short window (t, θ, se,
     R²) and per base window θ."""
@@ -77,6 +68,8 @@ def change_test(st: dict, short: float, base: float, lag: float, jump: float,
                 r2min: float, hold: float, t0: float = -np.inf) -> float | None:
     """The first finding time of the change test (module docstring) on a flight's
     :func:`flight_stats`."""
+    from actuator_detection import first_held
+
     t = st["t"]
     if t.size == 0:
         return None

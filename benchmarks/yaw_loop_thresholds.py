@@ -99,6 +99,8 @@ def replay(rows: np.ndarray, window: float, lower: float, r2min: float, hold: fl
            thmax: float, dt: float = 0.05, t0: float = -np.inf) -> float | None:
     """The yaw-loop test on recorded (t, r, c): the first finding time (None: none); as
     ActuatorMonitor (warm-up one window from the first tick, armed ticks held ``hold``)."""
+    from actuator_detection import first_held
+
     if rows.shape[0] == 0:
         return None
     t, th, se, r2 = loop_stats(rows, window, dt)
@@ -106,15 +108,7 @@ def replay(rows: np.ndarray, window: float, lower: float, r2min: float, hold: fl
     n = np.arange(1, len(t) + 1)
     armed = ((lo > lower) & (r2 >= r2min) & (th <= thmax)
              & (n * dt >= window - 1e-9) & (t >= t0))
-    start = None
-    for ti, on in zip(t, armed, strict=True):
-        if not on:
-            start = None
-            continue
-        start = ti if start is None else start
-        if ti - start >= hold - 1e-9:
-            return float(ti)
-    return None
+    return first_held(t, armed, hold)
 
 
 def main(argv=None) -> dict:
