@@ -84,6 +84,23 @@ def change_test(st: dict, short: float, base: float, lag: float, jump: float,
     return first_held(t, armed, hold)
 
 
+def replay_change(rows: np.ndarray, short: float, base: float, lag: float, jump: float,
+                  r2min: float, hold: float, t0: float = -np.inf) -> float | None:
+    """:func:`change_test` on recorded (t, r, c) rows (n, 3) for one setting."""
+    from yaw_loop_thresholds import loop_stats
+
+    st = {"t": rows[:, 0] if rows.shape[0] else np.zeros(0),
+          ("short", short): loop_stats(rows, short, DT)[1:],
+          ("base", base): loop_stats(rows, base, DT)[1]}
+    return change_test(st, short, base, lag, jump, r2min, hold, t0)
+
+
+def either(*times):
+    """The first of the finding times given (None: none)."""
+    times = [x for x in times if x is not None]
+    return min(times) if times else None
+
+
 def score(recs: list, fire) -> dict:
     """Found per maneuver (of the stuck-tail flights), fires inside / beyond the target;
     ``recs`` [(key, data)], ``fire(data, t0)`` the finding time or None."""
@@ -117,10 +134,6 @@ def main(argv=None) -> dict:
     rows_out.append({"test": "current", "setting": dict(zip(
         ("window_s", "lower", "r2", "hold_s", "max"), current, strict=True)),
         "scores": [score(s, lambda rows, t0: replay(rows, *current, t0=t0)) for s in sets]})
-    def either(*times):
-        times = [x for x in times if x is not None]
-        return min(times) if times else None
-
     for both, (sh, ba, lag, j, g, h) in itertools.product(
             (False, True), itertools.product(SHORT, BASE, LAG, JUMP, R2, HOLD)):
         rows_out.append({"test": "current or change" if both else "change",

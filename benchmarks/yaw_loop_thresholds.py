@@ -15,7 +15,9 @@ records (t, r, c) on every monitored tick, and replays the test for a grid of se
 (window, lower-bound threshold, R² gate, hold; θ ≤ ``yaw_loop_max``) with the same
 exponentially weighted least squares (SciPy ``lfilter`` for the weighted sums). The
 replay is checked against the flight: for the default setting, the replayed finding time
-must equal the in-flight one in every flight (``replay_mismatches`` in the JSON). The tail's
+(the first of this test and the yaw-loop change test at its default,
+``benchmarks/yaw_loop_change.py``) must equal the in-flight one in every flight
+(``replay_mismatches`` in the JSON); the grid's rows replay this test alone. The tail's
 finding is flown on, so the flights do not depend on the setting. Per setting: stuck
 tails found per maneuver, the median latency, and the fault-free flights it fires in, by
 condition. JSON last.
@@ -30,6 +32,7 @@ import argparse
 import collections
 import itertools
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -113,6 +116,7 @@ def replay(rows: np.ndarray, window: float, lower: float, r2min: float, hold: fl
 
 def main(argv=None) -> dict:
     from actuator_detection import add_corpus_arguments, corpus, record_all
+    from yaw_loop_change import either, replay_change
 
     from aerobat.control.actuator_monitor import ActuatorConfig
 
@@ -131,9 +135,14 @@ def main(argv=None) -> dict:
                             **{f"rows_{i}": rows for i, (_, rows, _) in enumerate(recs)})
     cfg = ActuatorConfig()
     default = (cfg.yaw_loop_window_s, cfg.yaw_loop_loss, cfg.yaw_loop_r2, cfg.yaw_loop_hold_s)
+    change = (cfg.yaw_change_short_s, cfg.yaw_change_base_s, cfg.yaw_change_lag_s,
+              cfg.yaw_change_jump, cfg.yaw_change_r2, cfg.yaw_change_hold_s)
     mismatches = []
     for key, rows, t_found in recs:
-        t_rep = replay(rows, *default, cfg.yaw_loop_max)
+        # in flight the tail's finding is the first of the yaw-loop test and its change test
+        t_rep = either(replay(rows, *default, cfg.yaw_loop_max),
+                       replay_change(rows, *change) if math.isfinite(cfg.yaw_change_jump)
+                       else None)
         if not (t_rep == t_found or (t_rep is not None and t_found is not None
                                      and abs(t_rep - t_found) < 1e-9)):
             mismatches.append({"flight": list(key), "replayed": t_rep, "in_flight": t_found})

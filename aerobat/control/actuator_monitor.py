@@ -45,6 +45,17 @@ weighted least-squares regression of r over ``window_s``:
   (a healthy tail at its travel limit in a gust opens the loop too, for moments), and θ
   at most ``yaw_loop_max`` (a residual far larger than the whole loop term is another
   mismatch, an estimate's latency, not a missing loop).
+* **yaw-loop change** (the tail's second stuck test) -- in aggressive flight the model's
+  loop term is itself off: a *healthy* tail's θ above sits at −0.9 in the tic-toc and
+  −0.4 in the flips (measured), so a stuck tail, which lifts θ by about 1 to 2 in the
+  second or two after the onset, seldom holds θ > 0 for ``yaw_loop_hold_s``. This test
+  asks for the *change* instead: θ over a short window ``yaw_change_short_s`` minus θ over
+  a long window ``yaw_change_base_s`` as it was ``yaw_change_lag_s`` earlier (the loop's
+  own recent past, before the fault). Armed while the change's lower 2σ bound (the short
+  window's standard error) exceeds ``yaw_change_jump`` and the short fit explains R² ≥
+  ``yaw_change_r2``, held ``yaw_change_hold_s``; it waits ``yaw_change_short_s +
+  yaw_change_lag_s`` after a (re)start. A finding of either test is the tail's one
+  ``("stuck", 2)`` finding.
 
 * **stick limit** (the collective's stuck test where the regressions go blind) -- a
   stuck collective drives the controller's stick to its travel limit within tenths of a
@@ -138,7 +149,10 @@ class ActuatorConfig:
     ``yaw_loop_r2`` / ``yaw_loop_max`` / ``yaw_loop_window_s`` s / ``yaw_loop_hold_s`` s:
     the tail's yaw-loop test (loss inf: not tested; its own, longer window and hold: a
     healthy tail at its travel limit in a gust or a fast turn opens the loop too, but
-    only for moments); ``channels`` / ``slow_channels``:
+    only for moments); ``yaw_change_jump`` / ``yaw_change_r2`` / ``yaw_change_short_s`` s /
+    ``yaw_change_base_s`` s / ``yaw_change_lag_s`` s / ``yaw_change_hold_s`` s: the tail's
+    yaw-loop change test (jump inf: not tested; chosen by replay, benchmarks/
+    yaw_loop_change.py); ``channels`` / ``slow_channels``:
     stick channels tested for a stuck / a slow servo; ``slow_tau_s`` s and ``slow_rate``
     travel/s: the slow hypothesis' extra lag and rate limit (on the tail:
     ``slow_tau_tail_s``, ``slow_rate_tail``); ``limit_loss`` (per channel, inf: not
@@ -169,6 +183,12 @@ class ActuatorConfig:
     yaw_loop_max: float = 2.0
     yaw_loop_window_s: float = 3.0
     yaw_loop_hold_s: float = 2.0
+    yaw_change_jump: float = 1.2
+    yaw_change_r2: float = 0.1
+    yaw_change_short_s: float = 1.0
+    yaw_change_base_s: float = 6.0
+    yaw_change_lag_s: float = 2.0
+    yaw_change_hold_s: float = 0.25
     limit_loss: tuple = (math.inf, math.inf, math.inf, 1.1)
     limit_stick: float = 0.98
     limit_window_s: float = 0.4
@@ -178,7 +198,8 @@ class ActuatorConfig:
     def __post_init__(self) -> None:
         for name in ("window_s", "hold_s", "slow_tau_s", "slow_rate", "slow_tau_tail_s",
                      "slow_rate_tail", "yaw_loop_window_s", "yaw_loop_hold_s",
-                     "limit_window_s"):
+                     "yaw_change_short_s", "yaw_change_base_s", "yaw_change_lag_s",
+                     "yaw_change_hold_s", "limit_window_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"ActuatorConfig.{name}: {v!r} must be > 0")
@@ -198,6 +219,12 @@ class ActuatorConfig:
         if not self.yaw_loop_max > 1:
             raise ValueError(f"ActuatorConfig.yaw_loop_max: {self.yaw_loop_max!r} must be "
                              "> 1")
+        if not self.yaw_change_jump > 0:
+            raise ValueError(f"ActuatorConfig.yaw_change_jump: {self.yaw_change_jump!r} "
+                             "must be > 0 (inf: not tested)")
+        if not 0 <= self.yaw_change_r2 < 1:
+            raise ValueError(f"ActuatorConfig.yaw_change_r2: {self.yaw_change_r2!r} must be "
+                             "in [0, 1)")
         if not 0 <= self.yaw_loop_r2 < 1:
             raise ValueError(f"ActuatorConfig.yaw_loop_r2: {self.yaw_loop_r2!r} must be in "
                              "[0, 1)")
@@ -286,14 +313,16 @@ class _EWReg:
         self.w = np.zeros(m)
         self.p = p
 
-    def update(self, lam: float, Z: np.ndarray | None, y: np.ndarray) -> None:
-        """Forget by ``lam``; add rows ``Z`` (m, p) with targets ``y`` (m,) (None: only
-        forget)."""
-        self.A *= lam
-        self.b *= lam
-        self.yy *= lam
-        self.sy *= lam
-        self.w *= lam
+    def update(self, lam, Z: np.ndarray | None, y: np.ndarray) -> None:
+        """Forget by ``lam`` (a float, or (m,): one per regression); add rows ``Z`` (m, p)
+        with targets ``y`` (m,) (None: only forget)."""
+        lam = np.asarray(lam, float)
+        lam_m = np.broadcast_to(lam, self.w.shape)
+        self.A *= lam_m[:, None, None]
+        self.b *= lam_m[:, None]
+        self.yy *= lam_m
+        self.sy *= lam_m
+        self.w *= lam_m
         if Z is None:
             return
         self.A += Z[:, :, None] * Z[:, None, :]
@@ -319,9 +348,11 @@ class ActuatorMonitor:
     stick gains C_1..C_4; ``dt`` the control period s. ``history`` per tested tick: (t,
     stuck lower bounds (4,), stuck R² (4,), slow lower bounds (4,), slow R² (4,), the
     yaw-loop test's lower bound, R² and θ, the stick-limit test's window mean ρ (4,), NaN
-    off the limit) flattened, the measurements the thresholds were chosen from; ``last``:
-    kind -> (θ, lower bound, R²), each (4,) (``"yaw_loop"``: scalars; ``"limit"``: ρ
-    (4,) alone), of the latest tick."""
+    off the limit, the yaw-loop change test's lower bound (NaN before its lag has passed)
+    and R²) flattened, the measurements the thresholds were chosen from; ``last``: kind ->
+    (θ, lower bound, R²), each (4,) (``"yaw_loop"`` and ``"yaw_change"``: scalars, the
+    change's θ the short window's minus the lagged long window's; ``"limit"``: ρ (4,)
+    alone), of the latest tick."""
 
     def __init__(self, gains, dt: float, config: ActuatorConfig | None = None):
         self.cfg = config or ActuatorConfig()
@@ -337,8 +368,14 @@ class ActuatorMonitor:
         self._Gs[:, :LAGS] = -1.0 / self.gains[:, None]
         self._Gl = np.zeros((4, 2))
         self._Gl[:, 0] = 1.0 / self.gains
-        self._loop = _EWReg(1, 2)  # the tail's r on [c, 1]
-        self._Gy = np.array([[-1.0, 0.0]])
+        # the tail's r on [c, 1] over the yaw-loop window, the change test's short and
+        # long windows
+        self._loop = _EWReg(3, 2)
+        self._Gy = np.tile([[-1.0, 0.0]], (3, 1))
+        self._lam_y = np.array([1.0 - min(1.0, self.dt / w) for w in (
+            self.cfg.yaw_loop_window_s, self.cfg.yaw_change_short_s,
+            self.cfg.yaw_change_base_s)])
+        self._n_lag = max(1, int(round(self.cfg.yaw_change_lag_s / self.dt)))
         self._reported: set = set()
         self.last: dict = {}
         self._n_lim = max(1, int(round(self.cfg.limit_window_s / self.dt)))
@@ -353,6 +390,7 @@ class ActuatorMonitor:
         self._e: list[np.ndarray] = []
         self._x_prev = None
         self._lim: list[tuple[np.ndarray, np.ndarray]] = []  # (side p (4,), ρ (4,)), newest first
+        self._base: list[float] = []  # the long window's θ, newest first (the lag's past)
 
     def _slow_errors(self, u: np.ndarray) -> np.ndarray:
         c = self.cfg
@@ -419,7 +457,6 @@ class ActuatorMonitor:
         once)."""
         c = self.cfg
         lam = 1.0 - min(1.0, self.dt / c.window_s)
-        lam_y = 1.0 - min(1.0, self.dt / c.yaw_loop_window_s)
         x_prev, self._x_prev = self._x_prev, np.array(x[:13], float)
         if not u_hist:
             self._servo = [None] * 4
@@ -445,18 +482,26 @@ class ActuatorMonitor:
         else:
             self._slow.update(lam, None, r)
         if yaw_loop is not None and ok and math.isfinite(yaw_loop):
-            self._loop.update(lam_y, np.array([[float(yaw_loop), 1.0]]), r[2:3])
+            self._loop.update(self._lam_y, np.tile([float(yaw_loop), 1.0], (3, 1)),
+                              np.full(3, r[2]))
         else:
-            self._loop.update(lam_y, None, r[2:3])
+            self._loop.update(self._lam_y, None, np.full(3, r[2]))
         lim = self._limit_statistic(np.asarray(u_hist[0], float), r, ok)
-        thy, sey, r2y = (a[0] for a in self._loop.contrast(self._Gy))
+        th3, se3, r23 = self._loop.contrast(self._Gy)
+        thy, sey, r2y = th3[0], se3[0], r23[0]
+        self._base.insert(0, float(th3[2]))
+        del self._base[self._n_lag + 1:]
+        past = self._base[-1] if len(self._base) > self._n_lag else math.nan
+        thc, r2c = th3[1] - past, r23[1]
+        lo_c = thc - 2.0 * se3[1]
         ths, ses, r2s = self._stuck.contrast(self._Gs)
         thl, sel, r2l = self._slow.contrast(self._Gl)
         lo_s, lo_l = ths - 2.0 * ses, thl - 2.0 * sel
         lo_y = thy - 2.0 * sey
-        self.history.append((t, *lo_s, *r2s, *lo_l, *r2l, lo_y, r2y, thy, *lim))
+        self.history.append((t, *lo_s, *r2s, *lo_l, *r2l, lo_y, r2y, thy, *lim, lo_c, r2c))
         self.last = {"stuck": (ths, lo_s, r2s), "slow": (thl, lo_l, r2l),
-                     "yaw_loop": (thy, lo_y, r2y), "limit": lim}
+                     "yaw_loop": (thy, lo_y, r2y), "yaw_change": (thc, lo_c, r2c),
+                     "limit": lim}
         self._n += 1
         # every test waits one window after a (re)start, the stick-limit test too: right
         # after a re-anchored estimate the helicopter is off the trajectory, where f_t
@@ -472,6 +517,8 @@ class ActuatorMonitor:
             return None
         tail = ((2,) if 2 in c.channels and elapsed >= c.yaw_loop_window_s - 1e-9
                 else ())  # (its own warm-up: a full window)
+        tail_c = ((2,) if 2 in c.channels and elapsed >= c.yaw_change_short_s
+                  + c.yaw_change_lag_s - 1e-9 else ())  # (a full short window, then the lag)
         # the gates on θ itself: the slow test's bound and common-mode gate, the yaw loop's
         # bound (a residual far larger than the hypothesis' whole term is another fault)
         slow_gate = np.array([thl[ch] <= c.slow_max
@@ -483,7 +530,9 @@ class ActuatorMonitor:
                 ("slow", "slow", c.slow_channels, lo_l, r2l, thl, c.slow_loss, c.slow_r2,
                  slow_gate),
                 ("yaw loop", "stuck", tail, *(np.full(4, v) for v in (
-                    lo_y, r2y, thy, c.yaw_loop_loss, c.yaw_loop_r2, thy <= c.yaw_loop_max)))):
+                    lo_y, r2y, thy, c.yaw_loop_loss, c.yaw_loop_r2, thy <= c.yaw_loop_max))),
+                ("yaw change", "stuck", tail_c, *(np.full(4, v) for v in (
+                    lo_c, r2c, thc, c.yaw_change_jump, c.yaw_change_r2, True)))):
             for ch in chans:
                 key = (kind, ch)
                 if key in self._reported:
@@ -493,12 +542,15 @@ class ActuatorMonitor:
                     self._armed.pop((test, ch), None)
                     continue
                 t0 = self._armed.setdefault((test, ch), t)
-                hold = c.yaw_loop_hold_s if test == "yaw loop" else c.hold_s
+                hold = {"yaw loop": c.yaw_loop_hold_s,
+                        "yaw change": c.yaw_change_hold_s}.get(test, c.hold_s)
                 if found is None and t - t0 >= hold - 1e-9:
                     self._reported.add(key)
                     what = ("responds as if its servo were stuck" if kind == "stuck" else
                             "responds as if its servo were slowed")
-                    how = " (the yaw loop's term)" if test == "yaw loop" else ""
+                    how = {"yaw loop": " (the yaw loop's term)",
+                           "yaw change": " (the yaw loop's term: θ is its change against "
+                                         f"{c.yaw_change_lag_s:g} s before)"}.get(test, "")
                     found = ActuatorFinding(ch, kind, c.action(kind, ch), (
                         f"channel {ch} {what}{how} (θ {th[ch]:.2f}, lower bound "
                         f"{lo[ch]:.2f} > {lmin:g}, R² {r2[ch]:.2f} >= {rmin:g}) for "

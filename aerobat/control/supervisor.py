@@ -151,7 +151,8 @@ class FlightSupervisor:
         filter v_3; the tail stick; the disturbance estimate, additive, cancels). None when
         no test needs it (the tail not tested, or the actuator test stopped)."""
         c, f = self.cfg.actuator, self.actuator_finding
-        if (2 not in c.channels or not math.isfinite(c.yaw_loop_loss)
+        if (2 not in c.channels
+                or not (math.isfinite(c.yaw_loop_loss) or math.isfinite(c.yaw_change_jump))
                 or (f is not None and f.action != "continue")):  # (the test has stopped)
             return None
         x0 = np.array(x, float)

@@ -230,6 +230,76 @@ def test_the_yaw_loop_test_can_be_switched_off():
         ActuatorConfig(yaw_loop_r2=1.0)
 
 
+def yaw_change_synthetic(stuck, n=300, onset=160, seed=3, healthy_theta=-0.9, step=None):
+    """:func:`yaw_loop_synthetic` where the model's loop term is off (aggressive flight):
+    a healthy tail's residual holds ``-healthy_theta`` of the term, r = −θ_h c + d (θ =
+    ``healthy_theta``); stuck from ``onset`` the whole real loop, (1 − θ_h) c, is gone:
+    r = −c + d (θ = 1). ``step``: a healthy model error moving from θ_h to θ_h + step at
+    the onset instead (a new flight regime, no fault)."""
+    u, r, c = yaw_loop_synthetic(stuck=False, n=n, onset=onset, seed=seed)
+    theta = np.full(n, healthy_theta)
+    if stuck:
+        theta[onset:] = 1.0
+    elif step is not None:
+        theta[onset:] += step
+    r[1:, 2] -= theta[:-1] * c[:-1]
+    return u, r, c
+
+
+def test_a_stuck_tail_under_an_off_loop_model_is_found_by_the_change_test_first():
+    u, r, c = yaw_change_synthetic(stuck=True)
+    found, _ = run_loop(u, r, c)
+    assert found is not None
+    t, f = found
+    assert f.kind == "stuck" and f.channel == 2 and "change" in f.message
+    # onset 8 s: the 1 s short window sees it, then the 0.25 s hold
+    assert 8.0 + 0.25 < t <= 8.0 + 1.5
+    off, _ = run_loop(u, r, c, ActuatorConfig(yaw_change_jump=math.inf))
+    assert off is None or (off[0] > t + 1.0 and "change" not in off[1].message)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 4])
+def test_a_healthy_off_loop_model_and_a_smaller_regime_change_raise_nothing(seed):
+    for step in (None, 0.8):  # the threshold: a change of θ by more than 1.2
+        u, r, c = yaw_change_synthetic(stuck=False, seed=seed, step=step)
+        found, _ = run_loop(u, r, c)
+        assert found is None, (step, found)
+
+
+def test_the_change_statistic_is_weighted_least_squares():
+    """θ_short − θ_long(lag ago) against NumPy's lstsq on exponentially weighted rows."""
+    u, r, c = yaw_change_synthetic(stuck=True)
+    cfg = ActuatorConfig()
+    mon = ActuatorMonitor(GAINS, DT, cfg)
+    got = []
+    for k in range(1, len(u)):
+        pred = np.zeros(13)
+        pred[3] = 1.0
+        x = pred.copy()
+        x[10:13] += r[k, :3] * DT
+        uh = [u[k - j - 1] for j in range(min(3, k))]
+        mon.update(x, pred, uh, k * DT, yaw_loop=c[k - 1])
+        got.append(mon.last["yaw_change"][0])
+
+    def theta(last, window):  # rows (c_{j-1}, r_j), j = 1..last, weights λ^(last − j)
+        lam = 1.0 - DT / window
+        j = np.arange(1, last + 1)
+        sw = np.sqrt(lam ** (last - j))
+        Z = np.column_stack([c[j - 1], np.ones(j.size)]) * sw[:, None]
+        coef = np.linalg.lstsq(Z, r[j, 2] * sw, rcond=None)[0]
+        return -coef[0]
+
+    lag = round(cfg.yaw_change_lag_s / DT)
+    for k in (lag + 1, 100, 170, 200, len(u) - 1):
+        want = theta(k, cfg.yaw_change_short_s) - theta(k - lag, cfg.yaw_change_base_s)
+        assert got[k - 1] == pytest.approx(want, abs=1e-4)
+    assert np.isnan(got[lag - 1])  # the lagged past is not there yet
+    with pytest.raises(ValueError, match="yaw_change_jump"):
+        ActuatorConfig(yaw_change_jump=0.0)
+    with pytest.raises(ValueError, match="yaw_change_r2"):
+        ActuatorConfig(yaw_change_r2=1.0)
+
+
 def pinned_synthetic(stuck_at, n=160, onset=60, seed=5, side=1.0, leave_every=None,
                      sd=1.0):
     """The collective (channel 3) stick pinned at ``side`` from ``onset`` (the controller
