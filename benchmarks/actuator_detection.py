@@ -13,8 +13,10 @@ actuator monitor (:mod:`aerobat.control.actuator_monitor`) on:
 * faulted flights in the nominal condition: ``StuckServo`` and ``SlowServo`` (rate x0.3,
   lag x3) on each channel at several onsets per maneuver, ``--fault-seeds`` seeds.
 
-Per fault kind x channel x maneuver: detected fraction (a finding of either kind after the
-onset), the latency median / max (s), the kinds found, and the outcomes (status counts,
+Per fault kind x channel x maneuver: detected fraction (a finding of any kind naming the
+faulted channel after the onset), the latency median / max (s), the kinds found, the
+flights whose only findings name another channel (by the channel named), and the
+outcomes (status counts,
 median RMS position error to the intent); per condition: false alarms. JSON last.
 
     python benchmarks/actuator_detection.py [--quick] [--seeds 5] [--first-seed 0]
@@ -128,6 +130,11 @@ def _conditions() -> dict:
     return {c.name: c for c in load_conditions(ROOT / "aerobat/campaign/robustness.json")}
 
 
+def _channel_of(message: str) -> int:
+    """The stick channel a finding's message names ("channel N ...")."""
+    return int(message.split("channel ", 1)[1].split(" ", 1)[0])
+
+
 def _found_as(message: str) -> str:
     """The test a finding's message names: stuck, slowed, limit or yaw loop."""
     if "stick limit" in message:
@@ -198,32 +205,39 @@ def main(argv=None) -> dict:
         for F in (StuckServo, SlowServo):
             for ch in range(4):
                 lat, kinds, status, rms = [], collections.Counter(), collections.Counter(), []
+                others = collections.Counter()  # channel named by a wrong first finding
                 n = 0
                 for ts in onsets:
                     for s in fseeds:
                         st, rm, found = done[(m, "nominal", s, (F.kind, ch, ts))]
                         n += 1
                         post = [f for f in found if f[0] >= ts]
-                        if post:
-                            lat.append(post[0][0] - ts)
-                            kinds[_found_as(post[0][1])] += 1
+                        right = [f for f in post if _channel_of(f[1]) == ch]
+                        if right:
+                            lat.append(right[0][0] - ts)
+                            kinds[_found_as(right[0][1])] += 1
+                        elif post:
+                            others[_channel_of(post[0][1])] += 1
                         status[st] += 1
                         rms.append(rm)
                 rows.append({"fault": F.kind, "channel": ch, "maneuver": m, "flights": n,
                              "detected": len(lat),
                              "latency_median_s": float(np.median(lat)) if lat else None,
                              "latency_max_s": float(np.max(lat)) if lat else None,
-                             "found_as": dict(kinds), "status": dict(status),
+                             "found_as": dict(kinds),
+                             "other_channel": {str(k): v for k, v in others.items()},
+                             "status": dict(status),
                              "rms_pos_median_m": float(np.median(rms))})
     print("| fault | channel | maneuver | detected | latency median / max s | found as | "
-          "outcome | RMS pos median m |")
-    print("|---|---|---|---|---|---|---|---|")
+          "other channel named | outcome | RMS pos median m |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         lat = (f"{r['latency_median_s']:.2f} / {r['latency_max_s']:.2f}"
                if r["detected"] else "—")
         print(f"| {r['fault']} | {r['channel']} {CHANNEL_NAMES[r['channel']]} | "
               f"{r['maneuver']} | {r['detected']}/{r['flights']} | {lat} | "
               f"{', '.join(f'{k} {v}' for k, v in r['found_as'].items()) or '—'} | "
+              f"{', '.join(f'{k}: {v}' for k, v in r['other_channel'].items()) or '—'} | "
               f"{', '.join(f'{k} {v}' for k, v in r['status'].items())} | "
               f"{r['rms_pos_median_m']:.2f} |")
     print()

@@ -20,7 +20,8 @@ and replays two tests for a grid of settings:
   the common-mode gate on the other cyclic's θ and θ ≤ ``slow_max``, held ``hold_s``
   (the longitudinal cyclic: gate x R² grid; the lateral: its R² gate, at the default gate);
 * the **slow** regression of the collective (no common-mode gate, as the monitor), its R²
-  gate and lower-bound threshold.
+  gate and lower-bound threshold; and the default with a second, *strong* band armed too
+  (a larger lower bound with a lower R² gate).
 
 The replay is checked against the flight for the default settings: a replayed finding
 must come at the in-flight finding's time whenever the test was still running then
@@ -58,6 +59,8 @@ SLOW_R2 = (0.85, 0.7, 0.6)
 SLOW0_R2 = (0.85, 0.7, 0.6, 0.5)
 SLOW3_R2 = (0.9, 0.85, 0.8, 0.75)
 SLOW3_LOSS = (0.4, 0.6)
+SLOW3_STRONG_LOSS = (0.6, 0.7, 0.8)
+SLOW3_STRONG_R2 = (0.75, 0.7, 0.65, 0.6)
 WEAK = ("weakened servos", "weak collective servo")
 
 
@@ -153,13 +156,19 @@ def first_limit(t, rho, loss, t0=-np.inf):
 
 
 def first_slow(t, stats, ch, r2min, gate, loss=0.4, hold=0.5, warm=1.0, t0=-np.inf,
-               thmax=3.0):
+               thmax=3.0, strong=None):
+    """The slow test's first finding time on channel ``ch`` (None: none), as the monitor;
+    ``strong`` (lower bound, R²): a second band armed too (a larger bound with a lower R²
+    gate)."""
     from actuator_detection import first_held
 
     th, lo, r2 = stats
     others = [1 - ch] if ch < 2 else [0, 1]  # (the monitor's partner channels)
     n = np.cumsum(np.isfinite(lo[:, ch]))  # (the monitor counts ticks with a stick sent)
-    armed = ((lo[:, ch] > loss) & (r2[:, ch] >= r2min) & np.all(th[:, others] < gate, axis=1)
+    band = (lo[:, ch] > loss) & (r2[:, ch] >= r2min)
+    if strong is not None:
+        band |= (lo[:, ch] > strong[0]) & (r2[:, ch] >= strong[1])
+    armed = (band & np.all(th[:, others] < gate, axis=1)
              & (th[:, ch] <= thmax) & (n * DT >= warm - 1e-9) & (t >= t0))
     return first_held(t, armed, hold)
 
@@ -267,6 +276,12 @@ def main(argv=None) -> dict:
             (loss, r2) == (cfg.slow_loss[3], cfg.slow_r2[3]),
             lambda k, t, rho, st, t0, loss=loss, r2=r2: first_slow(
                 t, st, 3, r2, cfg.slow_other_max[3], loss=loss, t0=t0, thmax=cfg.slow_max))
+    for loss2, r2b in itertools.product(SLOW3_STRONG_LOSS, SLOW3_STRONG_R2):
+        add({"test": "slow 3", "loss": cfg.slow_loss[3], "r2": cfg.slow_r2[3],
+             "strong": [loss2, r2b]}, False,
+            lambda k, t, rho, st, t0, loss2=loss2, r2b=r2b: first_slow(
+                t, st, 3, cfg.slow_r2[3], cfg.slow_other_max[3], loss=cfg.slow_loss[3],
+                t0=t0, thmax=cfg.slow_max, strong=(loss2, r2b)))
     n_free = sum(1 for k, *_ in flights if k[0] == "free")
     rho_max = {}  # the largest fault-free window mean ρ per window (weakened servos apart)
     for w in LIMIT_WINDOWS:
@@ -286,6 +301,9 @@ def main(argv=None) -> dict:
             setting, ch = f"window {row['window_s']:g} s, ρ > {row['loss']:g}", 3
         elif row["test"] == "slow 3":
             setting, ch = f"lower bound > {row['loss']:g}, R² ≥ {row['r2']:g}", 3
+            if "strong" in row:
+                setting += (f", or lower bound > {row['strong'][0]:g}, R² ≥ "
+                            f"{row['strong'][1]:g}")
         else:
             setting = f"other cyclic θ < {row['gate']:g}, R² ≥ {row['r2']:g}"
             ch = 0 if row["test"] == "slow 0" else 1

@@ -18,8 +18,9 @@ same wind, turbulence and sensor noise, records r on every monitored tick, and m
 * what the fault does to the **flight**: the RMS position error to the intent, faulted
   against fault-free, and the RMS distance between the two flights' true positions.
 
-Per fault kind x channel x maneuver: the flights, how many the monitor found, d (median,
-min-max) over the flights it missed and over all, the flights' RMS change. JSON last.
+Per fault kind x channel x maneuver: the flights, how many the monitor found (a finding
+naming the faulted channel), d (median, min-max) over the flights it missed and over all,
+the flights' RMS change. JSON last.
 
     python benchmarks/fault_signature.py [--quick] [--fault-seeds 2] [--first-seed 0]
                                          [--prepared DIR] [--workers 2]
@@ -47,7 +48,7 @@ def _record(task):
     """Fly one task in a worker; (key, rows (n, 5): t, r (4,); status, RMS position m,
     true positions at the control ticks (n+1, 3), first finding time after the onset s or
     None)."""
-    from actuator_detection import _conditions, _spec, flight
+    from actuator_detection import _channel_of, _conditions, _spec, flight
 
     import aerobat.control.actuator_monitor as am
     from aerobat.sim.faults import SlowServo, StuckServo
@@ -71,7 +72,8 @@ def _record(task):
         am.ActuatorMonitor.update = orig
     t_found = None
     if fault is not None:
-        t_found = next((e.t for e in found if e.t >= fault[2]), None)
+        t_found = next((e.t for e in found
+                        if e.t >= fault[2] and _channel_of(e.message) == fault[1]), None)
     return key, (np.array(rows).reshape(-1, 5), r.status, r.rms_pos_m,
                  np.asarray(r.x_true)[:, 0:3], t_found)
 
