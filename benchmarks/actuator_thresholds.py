@@ -14,7 +14,8 @@ and replays two tests for a grid of settings:
 
 * the **stick-limit** test (collective): the window mean of ρ = −r/(C·p) while the stick
   stayed at its limit p = ±1 (|u| ≥ ``limit_stick``) on one side; fires at the first tick
-  above the threshold;
+  above the threshold; and the same test on each cyclic (off in the monitor: a candidate,
+  after the monitor's 1 s wait);
 * the **slow** regression of a cyclic (exponentially weighted least squares of r on the
   slowed-servo stick error, SciPy ``lfilter`` for the weighted sums) with the R² gate,
   the common-mode gate on the other cyclic's θ and θ ≤ ``slow_max``, held ``hold_s``
@@ -54,6 +55,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 DT = 0.05
 LIMIT_WINDOWS = (0.3, 0.4, 0.5)
 LIMIT_LOSSES = (1.0, 1.1, 1.2)
+CYCLIC_LIMIT_LOSSES = (0.6, 0.8, 1.0, 1.2, 1.4)
 SLOW_GATES = (math.inf, 0.4, 0.25)
 SLOW_R2 = (0.85, 0.7, 0.6)
 SLOW0_R2 = (0.85, 0.7, 0.6, 0.5)
@@ -150,8 +152,11 @@ def slow_stats(rows: np.ndarray, gains: np.ndarray, window: float = 1.0):
     return th, th - 2.0 * se, 1.0 - sse / sst
 
 
-def first_limit(t, rho, loss, t0=-np.inf):
-    hit = np.flatnonzero((rho > loss) & (t >= t0))
+def first_limit(t, rho, loss, t0=-np.inf, warm=0.0):
+    """The stick-limit test's first finding time (None: none); ``warm`` s: the monitor's
+    wait after the start (the collective's replay leaves it at 0, as checked in flight)."""
+    n = np.arange(1, len(t) + 1)
+    hit = np.flatnonzero((rho > loss) & (t >= t0) & (n * DT >= warm - 1e-9))
     return float(t[hit[0]]) if hit.size else None
 
 
@@ -202,6 +207,8 @@ def main(argv=None) -> dict:
     for key, rows, gains, found, end in recs:
         t = rows[:, 0]
         rho = {w: limit_rho(rows, gains, 3, w, cfg.limit_stick) for w in LIMIT_WINDOWS}
+        rho.update({(ch, w): limit_rho(rows, gains, ch, w, cfg.limit_stick)
+                    for ch in (0, 1) for w in LIMIT_WINDOWS})
         stats = slow_stats(rows, gains, cfg.window_s)
         flights.append((key, t, rho, stats, end))
         stop = _stopped_at(found)
@@ -234,6 +241,7 @@ def main(argv=None) -> dict:
         latencies, fault-free fires by condition, weak-servo fires)."""
         found, lat = collections.Counter(), collections.defaultdict(list)
         fires, weak = collections.Counter(), collections.Counter()
+        hits = []
         for key, t, rho, stats, end in flights:
             if key[0] == "free":
                 if fire(key, t, rho, stats, -np.inf) is not None:
@@ -243,15 +251,17 @@ def main(argv=None) -> dict:
             if tf is not None and tf < end:
                 found[(key[0], key[2], key[1])] += 1
                 lat[(key[0], key[2])].append(tf - key[3])
-        return found, lat, fires, weak
+                hits.append([*key, tf])
+        return found, lat, fires, weak, hits
 
     n_fault = collections.Counter((k[0], k[2], k[1]) for k, *_ in flights if k[0] != "free")
     table = []
 
     def add(setting: dict, default: bool, fire) -> None:
         """One row of the table: ``setting`` (its "test" and values), scored by ``fire``."""
-        found, lat, fires, weak = score(fire)
-        table.append({**setting, "default": default,
+        found, lat, fires, weak, hits = score(fire)
+        extra = {"found_flights": hits} if setting["test"] in ("limit 0", "limit 1") else {}
+        table.append({**setting, "default": default, **extra,
                       "found": {f"{k[0]} {k[1]} {k[2]}": v for k, v in found.items()},
                       "latency_median_s": {f"{k[0]} {k[1]}": float(np.median(v))
                                            for k, v in lat.items()},
@@ -261,6 +271,10 @@ def main(argv=None) -> dict:
         add({"test": "limit", "window_s": w, "loss": loss},
             (w, loss) == (cfg.limit_window_s, cfg.limit_loss[3]),
             lambda k, t, rho, st, t0, w=w, loss=loss: first_limit(t, rho[w], loss, t0))
+    for ch, w, loss in itertools.product((0, 1), LIMIT_WINDOWS, CYCLIC_LIMIT_LOSSES):
+        add({"test": f"limit {ch}", "window_s": w, "loss": loss}, False,
+            lambda k, t, rho, st, t0, ch=ch, w=w, loss=loss: first_limit(
+                t, rho[(ch, w)], loss, t0, warm=cfg.window_s))
     for gate, r2 in itertools.product(SLOW_GATES, SLOW_R2):
         add({"test": "slow 1", "gate": gate, "r2": r2},
             (gate, r2) == (cfg.slow_other_max[1], cfg.slow_r2[1]),
@@ -297,8 +311,9 @@ def main(argv=None) -> dict:
           "airshow) | fault-free fires | weakened-servo fires |")
     print("|---|---|---|---|---|")
     for row in table:
-        if row["test"] == "limit":
-            setting, ch = f"window {row['window_s']:g} s, ρ > {row['loss']:g}", 3
+        if row["test"].startswith("limit"):
+            setting = f"window {row['window_s']:g} s, ρ > {row['loss']:g}"
+            ch = 3 if row["test"] == "limit" else int(row["test"].split()[1])
         elif row["test"] == "slow 3":
             setting, ch = f"lower bound > {row['loss']:g}, R² ≥ {row['r2']:g}", 3
             if "strong" in row:
@@ -320,6 +335,8 @@ def main(argv=None) -> dict:
            "seeds": [seeds.start, seeds.stop - 1], "fault_free_flights": n_free,
            "faulted_flights": {f"{k[0]} {k[1]} {k[2]}": v for k, v in n_fault.items()},
            "replay_mismatches": mismatches, "settings": table,
+           "in_flight_findings": [[*key, found] for key, _, _, found, _ in recs
+                                  if key[0] != "free"],
            "limit_rho_max_fault_free": {str(w): v for w, v in rho_max.items()},
            "seconds": time.perf_counter() - t_start}
     print(json.dumps(out))

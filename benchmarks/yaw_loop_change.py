@@ -8,8 +8,9 @@ at all. This benchmark replays, on flights recorded by ``benchmarks/yaw_loop_thr
 --save``, a test of the *change* instead: θ over a short window ``short_s`` minus θ over a
 long window ``base_s`` as it was ``lag_s`` earlier; armed while the change's lower 2σ bound
 (the short window's standard error) exceeds ``jump`` and the short fit explains R² ≥
-``r2``, held ``hold_s`` (warm-up: ``short_s + lag_s``; the base window need not be
-full). The current test is scored beside it (its default setting,
+``r2`` and the short window's θ is at most ``max`` (inf: no bound; the monitor's
+``yaw_loop_max``), held ``hold_s`` (warm-up: ``short_s + lag_s``; the base window need
+not be full). The current test is scored beside it (its default setting,
 :func:`yaw_loop_thresholds.replay`), and the two together (a finding by either).
 
 Per setting: stuck tails found (a finding after the onset) per maneuver, fault-free fires
@@ -42,6 +43,7 @@ LAG = (1.0, 2.0)
 JUMP = (0.6, 0.8, 1.0, 1.2)
 R2 = (0.1, 0.2, 0.3)
 HOLD = (0.25, 0.5, 1.0)
+THMAX = (np.inf, 2.0)
 
 
 def load(path: str) -> list:
@@ -65,9 +67,11 @@ def flight_stats(rows: np.ndarray) -> dict:
 
 
 def change_test(st: dict, short: float, base: float, lag: float, jump: float,
-                r2min: float, hold: float, t0: float = -np.inf) -> float | None:
+                r2min: float, hold: float, t0: float = -np.inf,
+                thmax: float = np.inf) -> float | None:
     """The first finding time of the change test (module docstring) on a flight's
-    :func:`flight_stats`."""
+    :func:`flight_stats`; ``thmax``: the largest short-window θ it is armed at (the
+    monitor's ``yaw_loop_max``)."""
     from actuator_detection import first_held
 
     t = st["t"]
@@ -79,20 +83,21 @@ def change_test(st: dict, short: float, base: float, lag: float, jump: float,
     past = np.full_like(th_b, np.nan)
     past[n_lag:] = th_b[:len(th_b) - n_lag]
     n = np.arange(1, len(t) + 1)
-    armed = ((th_s - 2.0 * se_s - past > jump) & (r2_s >= r2min)
+    armed = ((th_s - 2.0 * se_s - past > jump) & (r2_s >= r2min) & (th_s <= thmax)
              & (n * DT >= short + lag - 1e-9) & (t >= t0))
     return first_held(t, armed, hold)
 
 
 def replay_change(rows: np.ndarray, short: float, base: float, lag: float, jump: float,
-                  r2min: float, hold: float, t0: float = -np.inf) -> float | None:
+                  r2min: float, hold: float, t0: float = -np.inf,
+                  thmax: float = np.inf) -> float | None:
     """:func:`change_test` on recorded (t, r, c) rows (n, 3) for one setting."""
     from yaw_loop_thresholds import loop_stats
 
     st = {"t": rows[:, 0] if rows.shape[0] else np.zeros(0),
           ("short", short): loop_stats(rows, short, DT)[1:],
           ("base", base): loop_stats(rows, base, DT)[1]}
-    return change_test(st, short, base, lag, jump, r2min, hold, t0)
+    return change_test(st, short, base, lag, jump, r2min, hold, t0, thmax)
 
 
 def either(*times):
@@ -134,14 +139,14 @@ def main(argv=None) -> dict:
     rows_out.append({"test": "current", "setting": dict(zip(
         ("window_s", "lower", "r2", "hold_s", "max"), current, strict=True)),
         "scores": [score(s, lambda rows, t0: replay(rows, *current, t0=t0)) for s in sets]})
-    for both, (sh, ba, lag, j, g, h) in itertools.product(
-            (False, True), itertools.product(SHORT, BASE, LAG, JUMP, R2, HOLD)):
+    for both, (sh, ba, lag, j, g, h, mx) in itertools.product(
+            (False, True), itertools.product(SHORT, BASE, LAG, JUMP, R2, HOLD, THMAX)):
         rows_out.append({"test": "current or change" if both else "change",
                          "setting": {"short_s": sh, "base_s": ba, "lag_s": lag, "jump": j,
-                                     "r2": g, "hold_s": h},
+                                     "r2": g, "hold_s": h, "max": mx},
                          "scores": [score(s, lambda st, t0, sh=sh, ba=ba, lag=lag, j=j, g=g,
-                                          h=h, both=both: either(
-                                              change_test(st, sh, ba, lag, j, g, h, t0),
+                                          h=h, mx=mx, both=both: either(
+                                              change_test(st, sh, ba, lag, j, g, h, t0, mx),
                                               replay(st["rows"], *current, t0=t0) if both
                                               else None)) for s in stats]})
     print("| test | setting | " + " | ".join(

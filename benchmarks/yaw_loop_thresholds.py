@@ -141,7 +141,8 @@ def main(argv=None) -> dict:
     for key, rows, t_found in recs:
         # in flight the tail's finding is the first of the yaw-loop test and its change test
         t_rep = either(replay(rows, *default, cfg.yaw_loop_max),
-                       replay_change(rows, *change) if math.isfinite(cfg.yaw_change_jump)
+                       replay_change(rows, *change, thmax=cfg.yaw_loop_max)
+                       if math.isfinite(cfg.yaw_change_jump)
                        else None)
         if not (t_rep == t_found or (t_rep is not None and t_found is not None
                                      and abs(t_rep - t_found) < 1e-9)):

@@ -53,9 +53,11 @@ weighted least-squares regression of r over ``window_s``:
   a long window ``yaw_change_base_s`` as it was ``yaw_change_lag_s`` earlier (the loop's
   own recent past, before the fault). Armed while the change's lower 2σ bound (the short
   window's standard error) exceeds ``yaw_change_jump`` and the short fit explains R² ≥
-  ``yaw_change_r2``, held ``yaw_change_hold_s``; it waits ``yaw_change_short_s +
-  yaw_change_lag_s`` after a (re)start. A finding of either test is the tail's one
-  ``("stuck", 2)`` finding.
+  ``yaw_change_r2``, and the short window's θ itself is at most ``yaw_loop_max`` (as
+  above: a stuck tail loses the loop term once, θ ≈ 1; measured, stuck tails 0.4-1.1,
+  while an estimate's latency in the airshow's snap roll reads 3.1), held
+  ``yaw_change_hold_s``; it waits ``yaw_change_short_s + yaw_change_lag_s`` after a
+  (re)start. A finding of either test is the tail's one ``("stuck", 2)`` finding.
 
 * **stick limit** (the collective's stuck test where the regressions go blind) -- a
   stuck collective drives the controller's stick to its travel limit within tenths of a
@@ -532,7 +534,8 @@ class ActuatorMonitor:
                 ("yaw loop", "stuck", tail, *(np.full(4, v) for v in (
                     lo_y, r2y, thy, c.yaw_loop_loss, c.yaw_loop_r2, thy <= c.yaw_loop_max))),
                 ("yaw change", "stuck", tail_c, *(np.full(4, v) for v in (
-                    lo_c, r2c, thc, c.yaw_change_jump, c.yaw_change_r2, True)))):
+                    lo_c, r2c, thc, c.yaw_change_jump, c.yaw_change_r2,
+                    th3[1] <= c.yaw_loop_max)))):
             for ch in chans:
                 key = (kind, ch)
                 if key in self._reported:

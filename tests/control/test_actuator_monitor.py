@@ -266,6 +266,15 @@ def test_a_healthy_off_loop_model_and_a_smaller_regime_change_raise_nothing(seed
         assert found is None, (step, found)
 
 
+def test_a_residual_far_larger_than_the_loop_term_is_not_a_stuck_tail():
+    """θ jumping from −0.9 to 3 (three loop terms missing: an estimate's latency in a snap
+    roll, not a lost loop) stays unreported; the same jump with the bound lifted fires."""
+    u, r, c = yaw_change_synthetic(stuck=False, step=3.9)
+    assert run_loop(u, r, c)[0] is None
+    found, _ = run_loop(u, r, c, ActuatorConfig(yaw_loop_max=10.0))
+    assert found is not None and "change" in found[1].message
+
+
 def test_the_change_statistic_is_weighted_least_squares():
     """θ_short − θ_long(lag ago) against NumPy's lstsq on exponentially weighted rows."""
     u, r, c = yaw_change_synthetic(stuck=True)
