@@ -55,7 +55,7 @@ weighted least-squares regression of r over ``window_s``:
   window's standard error) exceeds ``yaw_change_jump`` and the short fit explains R² ≥
   ``yaw_change_r2``, and the short window's θ itself is at most ``yaw_loop_max`` (as
   above: a stuck tail loses the loop term once, θ ≈ 1; measured, stuck tails 0.4-1.1,
-  while an estimate's latency in the airshow's snap roll reads 3.1), held
+  while an estimate's latency at the airshow's snap-roll entry reads 3.1), held
   ``yaw_change_hold_s``; it waits ``yaw_change_short_s + yaw_change_lag_s`` after a
   (re)start. A finding of either test is the tail's one ``("stuck", 2)`` finding.
 
