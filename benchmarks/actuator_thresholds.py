@@ -212,7 +212,7 @@ def main(argv=None) -> dict:
         stats = slow_stats(rows, gains, cfg.window_s)
         flights.append((key, t, rho, stats, end))
         stop = _stopped_at(found)
-        t_lim = first_limit(t, rho[cfg.limit_window_s], cfg.limit_loss[3])
+        t_lim = first_limit(t, rho[cfg.limit_window_s[3]], cfg.limit_loss[3])
         t_lim_in = next((tf for tf, msg in found if "stick limit" in msg), None)
         t_slow = first_slow(t, stats, 1, cfg.slow_r2[1], cfg.slow_other_max[1],
                             thmax=cfg.slow_max)
@@ -269,7 +269,7 @@ def main(argv=None) -> dict:
 
     for w, loss in itertools.product(LIMIT_WINDOWS, LIMIT_LOSSES):
         add({"test": "limit", "window_s": w, "loss": loss},
-            (w, loss) == (cfg.limit_window_s, cfg.limit_loss[3]),
+            (w, loss) == (cfg.limit_window_s[3], cfg.limit_loss[3]),
             lambda k, t, rho, st, t0, w=w, loss=loss: first_limit(t, rho[w], loss, t0))
     for ch, w, loss in itertools.product((0, 1), LIMIT_WINDOWS, CYCLIC_LIMIT_LOSSES):
         add({"test": f"limit {ch}", "window_s": w, "loss": loss}, False,

@@ -158,7 +158,8 @@ class ActuatorConfig:
     stick channels tested for a stuck / a slow servo; ``slow_tau_s`` s and ``slow_rate``
     travel/s: the slow hypothesis' extra lag and rate limit (on the tail:
     ``slow_tau_tail_s``, ``slow_rate_tail``); ``limit_loss`` (per channel, inf: not
-    tested), ``limit_stick`` (stick units) and ``limit_window_s`` s: the stick-limit
+    tested), ``limit_stick`` (stick units) and ``limit_window_s`` s (one value, or one
+    per channel): the stick-limit
     test, ``limit_again_action`` its second finding's fallback; ``actions``: (kind,
     channel, action) triples, the fallback per finding. Defaults measured in
     docs/control.md ("Faults and fallbacks"): the largest fault-free value of each
@@ -193,7 +194,7 @@ class ActuatorConfig:
     yaw_change_hold_s: float = 0.25
     limit_loss: tuple = (math.inf, math.inf, math.inf, 1.1)
     limit_stick: float = 0.98
-    limit_window_s: float = 0.4
+    limit_window_s: tuple = (0.4, 0.4, 0.4, 0.4)
     limit_again_action: str = "abort"
     actions: tuple = _DEFAULT_ACTIONS
 
@@ -201,13 +202,22 @@ class ActuatorConfig:
         for name in ("window_s", "hold_s", "slow_tau_s", "slow_rate", "slow_tau_tail_s",
                      "slow_rate_tail", "yaw_loop_window_s", "yaw_loop_hold_s",
                      "yaw_change_short_s", "yaw_change_base_s", "yaw_change_lag_s",
-                     "yaw_change_hold_s", "limit_window_s"):
+                     "yaw_change_hold_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"ActuatorConfig.{name}: {v!r} must be > 0")
         if not self.yaw_loop_loss >= 0:
             raise ValueError(f"ActuatorConfig.yaw_loop_loss: {self.yaw_loop_loss!r} must be "
                              ">= 0 (inf: not tested)")
+        try:
+            lw = ((float(self.limit_window_s),) * 4 if np.ndim(self.limit_window_s) == 0
+                  else tuple(float(a) for a in self.limit_window_s))
+        except (TypeError, ValueError):
+            lw = ()
+        if len(lw) != 4 or not all(math.isfinite(a) and a > 0 for a in lw):
+            raise ValueError(f"ActuatorConfig.limit_window_s: {self.limit_window_s!r}, "
+                             "expected one value or 4 (one per channel), each > 0 s")
+        object.__setattr__(self, "limit_window_s", lw)
         if not 0.5 <= self.limit_stick <= 1.0:
             raise ValueError(f"ActuatorConfig.limit_stick: {self.limit_stick!r} must be in "
                              "[0.5, 1] (stick units)")
@@ -380,7 +390,8 @@ class ActuatorMonitor:
         self._n_lag = max(1, int(round(self.cfg.yaw_change_lag_s / self.dt)))
         self._reported: set = set()
         self.last: dict = {}
-        self._n_lim = max(1, int(round(self.cfg.limit_window_s / self.dt)))
+        self._n_lim = np.array([max(1, int(round(w / self.dt)))
+                                for w in self.cfg.limit_window_s])
         self.restart()
 
     def restart(self) -> None:
@@ -420,12 +431,14 @@ class ActuatorMonitor:
             self._lim.clear()
             return np.full(4, np.nan)
         self._lim.insert(0, (p, rho))
-        del self._lim[self._n_lim:]
-        if len(self._lim) < self._n_lim:
-            return np.full(4, np.nan)
-        P = np.array([a for a, _ in self._lim])
-        held = np.all(P == P[0], axis=0) & (P[0] != 0.0)
-        return np.where(held, np.mean([b for _, b in self._lim], axis=0), np.nan)
+        del self._lim[int(self._n_lim.max()):]
+        P = np.array([a for a, _ in self._lim])  # (ticks, 4), newest first
+        R = np.array([b for _, b in self._lim])
+        out = np.full(4, np.nan)
+        for ch, n in enumerate(self._n_lim):  # each channel over its own window
+            if len(self._lim) >= n and P[0, ch] != 0.0 and np.all(P[:n, ch] == P[0, ch]):
+                out[ch] = R[:n, ch].mean()
+        return out
 
     def _limit_finding(self, lim: np.ndarray) -> ActuatorFinding | None:
         """The stick-limit test's finding on this tick: the first per channel, then, in
@@ -445,7 +458,7 @@ class ActuatorMonitor:
                     "still does not respond at its stick limit in the recovery hover")
             return ActuatorFinding(ch, "limit", action, (
                 f"channel {ch} {what}: {lim[ch]:.2f} of the model's response missing "
-                f"(> {c.limit_loss[ch]:g}) over {c.limit_window_s:g} s at the limit "
+                f"(> {c.limit_loss[ch]:g}) over {c.limit_window_s[ch]:g} s at the limit "
                 "(servo stuck or slowed)"))
         return None
 

@@ -346,6 +346,22 @@ def test_a_collective_stuck_against_its_pinned_stick_is_found_at_the_limit(side)
     assert np.all(np.isnan(hist[-1]["limit"][:3]))  # (the other sticks are not at a limit)
 
 
+def test_each_channel_has_its_own_stick_limit_window():
+    """A 0.2 s window on the collective alone: found 0.2 s after the pin instead of 0.4 s,
+    the other channels' windows untouched; one value still sets all four."""
+    u, r = pinned_synthetic(stuck_at=-0.4)
+    cfg = ActuatorConfig(channels=(), slow_channels=(), limit_window_s=(0.4, 0.5, 0.4, 0.2))
+    found, hist, _ = run(u, r, cfg)
+    assert found is not None and found[1].channel == 3 and "over 0.2 s" in found[1].message
+    assert 3.0 + 0.2 <= found[0] <= 3.0 + 0.3
+    full, _, _ = run(u, r, ONLY_LIMIT)
+    assert full[0] >= found[0] + 0.2 - 1e-9
+    assert ActuatorConfig(limit_window_s=0.3).limit_window_s == (0.3,) * 4
+    for bad in ((0.4, 0.4, 0.4), (0.4, 0.4, -1.0, 0.4), "long"):
+        with pytest.raises(ValueError, match="limit_window_s"):
+            ActuatorConfig(limit_window_s=bad)
+
+
 def test_a_healthy_pinned_collective_and_a_stick_off_the_limit_raise_nothing():
     for u, r in (pinned_synthetic(stuck_at=None, sd=2.0),
                  pinned_synthetic(stuck_at=-0.4, leave_every=7)):
