@@ -187,7 +187,9 @@ def yaw_loop_synthetic(stuck, n=240, onset=100, seed=3, follow=0.9):
     return u, r, c
 
 
-def run_loop(u, r, c, config=None):
+def run_loop(u, r, c, config=None, record="yaw_loop"):
+    """Feed the monitor the tail's synthetic residuals: (first finding (t, finding) or
+    None, ``mon.last[record]`` per tick)."""
     mon = ActuatorMonitor(GAINS, DT, config)
     found, hist = None, []
     for k in range(1, len(u)):
@@ -198,7 +200,7 @@ def run_loop(u, r, c, config=None):
         x[9] = r[k, 3] * DT
         uh = [u[k - j - 1] for j in range(min(3, k))]
         f = mon.update(x, pred, uh, k * DT, yaw_loop=c[k - 1])
-        hist.append(mon.last["yaw_loop"])
+        hist.append(mon.last[record])
         if f is not None and found is None:
             found = (k * DT, f)
     return found, hist
@@ -279,16 +281,7 @@ def test_the_change_statistic_is_weighted_least_squares():
     """θ_short − θ_long(lag ago) against NumPy's lstsq on exponentially weighted rows."""
     u, r, c = yaw_change_synthetic(stuck=True)
     cfg = ActuatorConfig()
-    mon = ActuatorMonitor(GAINS, DT, cfg)
-    got = []
-    for k in range(1, len(u)):
-        pred = np.zeros(13)
-        pred[3] = 1.0
-        x = pred.copy()
-        x[10:13] += r[k, :3] * DT
-        uh = [u[k - j - 1] for j in range(min(3, k))]
-        mon.update(x, pred, uh, k * DT, yaw_loop=c[k - 1])
-        got.append(mon.last["yaw_change"][0])
+    got = [h[0] for h in run_loop(u, r, c, cfg, record="yaw_change")[1]]
 
     def theta(last, window):  # rows (c_{j-1}, r_j), j = 1..last, weights λ^(last − j)
         lam = 1.0 - DT / window
