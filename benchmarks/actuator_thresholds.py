@@ -178,6 +178,12 @@ def first_slow(t, stats, ch, r2min, gate, loss=0.4, hold=0.5, warm=1.0, t0=-np.i
     return first_held(t, armed, hold)
 
 
+def _first_limit_in(found, ch):
+    """The in-flight stick-limit test's first finding time on channel ``ch`` (None)."""
+    return next((tf for tf, msg in found
+                 if msg.startswith(f"channel {ch} does not respond at its stick limit")), None)
+
+
 def _stopped_at(found):
     """When the in-flight test stopped: its first finding whose fallback was not
     'continue' (a 'limit' finding's hover keeps only the limit test: its time too)."""
@@ -213,11 +219,14 @@ def main(argv=None) -> dict:
         flights.append((key, t, rho, stats, end))
         stop = _stopped_at(found)
         t_lim = first_limit(t, rho[cfg.limit_window_s[3]], cfg.limit_loss[3])
-        t_lim_in = next((tf for tf, msg in found if "stick limit" in msg), None)
+        t_lim_in = _first_limit_in(found, 3)
+        t_lim_cyc = [first_limit(t, rho[(ch, cfg.limit_window_s[ch])], cfg.limit_loss[ch],
+                                 warm=cfg.window_s) if np.isfinite(cfg.limit_loss[ch])
+                     else None for ch in (0, 1)]
         t_slow = first_slow(t, stats, 1, cfg.slow_r2[1], cfg.slow_other_max[1],
                             thmax=cfg.slow_max)
         t_slow_in = next((tf for tf, msg in found
-                          if "channel 1" in msg and "slowed" in msg), None)
+                          if "channel 1" in msg and "servo were slowed" in msg), None)
         t_slow0 = first_slow(t, stats, 0, cfg.slow_r2[0], cfg.slow_other_max[0],
                              loss=cfg.slow_loss[0], thmax=cfg.slow_max)
         t_slow0_in = next((tf for tf, msg in found
@@ -226,7 +235,10 @@ def main(argv=None) -> dict:
                              loss=cfg.slow_loss[3], thmax=cfg.slow_max)
         t_slow3_in = next((tf for tf, msg in found
                            if "channel 3" in msg and "servo were slowed" in msg), None)
-        for name, rep, inf in (("limit", t_lim, t_lim_in), ("slow 1", t_slow, t_slow_in),
+        for name, rep, inf in (("limit", t_lim, t_lim_in),
+                               ("limit 0", t_lim_cyc[0], _first_limit_in(found, 0)),
+                               ("limit 1", t_lim_cyc[1], _first_limit_in(found, 1)),
+                               ("slow 1", t_slow, t_slow_in),
                                ("slow 0", t_slow0, t_slow0_in), ("slow 3", t_slow3, t_slow3_in)):
             if inf is not None:
                 same = rep is not None and abs(rep - inf) < 1e-9
@@ -272,7 +284,8 @@ def main(argv=None) -> dict:
             (w, loss) == (cfg.limit_window_s[3], cfg.limit_loss[3]),
             lambda k, t, rho, st, t0, w=w, loss=loss: first_limit(t, rho[w], loss, t0))
     for ch, w, loss in itertools.product((0, 1), LIMIT_WINDOWS, CYCLIC_LIMIT_LOSSES):
-        add({"test": f"limit {ch}", "window_s": w, "loss": loss}, False,
+        add({"test": f"limit {ch}", "window_s": w, "loss": loss},
+            (w, loss) == (cfg.limit_window_s[ch], cfg.limit_loss[ch]),
             lambda k, t, rho, st, t0, ch=ch, w=w, loss=loss: first_limit(
                 t, rho[(ch, w)], loss, t0, warm=cfg.window_s))
     for gate, r2 in itertools.product(SLOW_GATES, SLOW_R2):

@@ -59,9 +59,11 @@ weighted least-squares regression of r over ``window_s``:
   ``yaw_change_hold_s``; it waits ``yaw_change_short_s + yaw_change_lag_s`` after a
   (re)start. A finding of either test is the tail's one ``("stuck", 2)`` finding.
 
-* **stick limit** (the collective's stuck test where the regressions go blind) -- a
-  stuck collective drives the controller's stick to its travel limit within tenths of a
-  second, and a stick held at its limit is a constant regressor: the stuck regression
+* **stick limit** (the stuck test where the regressions go blind; on the collective
+  and, with a longer window and a larger ρ, on both cyclics) -- a stuck collective drives
+  the controller's stick to its travel limit within tenths of a second (a stuck cyclic
+  often does too: the test finds those whose θ's lower bound stays under the stuck
+  test's threshold), and a stick held at its limit is a constant regressor: the stuck regression
   above can no longer tell a missing response from a disturbance. At the limit p = ±1
   the model's stick term is C·p, and a servo that does not follow leaves the residual
   r ≈ −C·(p − u_s): the missing fraction ρ = −r/(C·p) is ≈ 1 − u_s·p (0.8-2 measured)
@@ -70,8 +72,11 @@ weighted least-squares regression of r over ``window_s``:
   and the window's mean ρ exceeds ``limit_loss``. It cannot tell stuck from slowed (a
   slowed servo still travelling toward the limit misses part of the response too), so
   its finding is its own kind, ``"limit"``, with its own fallback; a second finding in
-  the fallback's hover (the collective still does not respond at its limit) is
-  ``"limit"`` again with ``limit_again_action``.
+  the fallback's hover (the channel still does not respond at its limit) is
+  ``"limit"`` again with ``limit_again_action`` (on the channels of
+  ``limit_again_channels``, the collective by default: a cyclic's hover is flown as a
+  stuck cyclic's, the monitor stopped). Only one channel's finding is flown: once its
+  hover is on, the other channels' stick-limit tests wait.
 
 A hypothesis is *armed* on a tick when θ's lower 2σ bound is above its threshold
 (``stuck_loss``, ``slow_loss``, ``yaw_loop_loss``) AND the regression explains at least
@@ -126,8 +131,11 @@ slowed cyclic is flown on too: with a slowed longitudinal servo all 18 flights c
 either way (median RMS flown on / hover: flips 0.37 / 0.28 m, tic-toc 1.42 / 1.80 m,
 airshow 2.49 / 2.47 m), and a false alarm then costs nothing in flight; the test goes on,
 so a stuck servo first taken for a slowed one is still found as stuck. A stick-limit
-finding (stuck or slowed collective) recovers to hover and aborts if the collective
-still does not answer there (``limit_again_action``)."""
+finding recovers to hover; on the collective (stuck or slowed) it aborts if the
+collective still does not answer there (``limit_again_action``). A cyclic's stick-limit
+hover is not escalated: like a stuck finding's it is left to the divergence abort (on
+the flips, 2 of 4 stuck longitudinal cyclics found at the limit then held the hover
+that the escalation had aborted)."""
 
 
 @dataclass(frozen=True)
@@ -160,7 +168,8 @@ class ActuatorConfig:
     ``slow_tau_tail_s``, ``slow_rate_tail``); ``limit_loss`` (per channel, inf: not
     tested), ``limit_stick`` (stick units) and ``limit_window_s`` s (one value, or one
     per channel): the stick-limit
-    test, ``limit_again_action`` its second finding's fallback; ``actions``: (kind,
+    test, ``limit_again_action`` its second finding's fallback on the channels of
+    ``limit_again_channels`` (the others' hover is not escalated); ``actions``: (kind,
     channel, action) triples, the fallback per finding. Defaults measured in
     docs/control.md ("Faults and fallbacks"): the largest fault-free value of each
     statistic on the robustness campaign's corpus, plus a margin.
@@ -192,10 +201,11 @@ class ActuatorConfig:
     yaw_change_base_s: float = 6.0
     yaw_change_lag_s: float = 2.0
     yaw_change_hold_s: float = 0.25
-    limit_loss: tuple = (math.inf, math.inf, math.inf, 1.1)
+    limit_loss: tuple = (1.2, 1.2, math.inf, 1.1)
     limit_stick: float = 0.98
-    limit_window_s: tuple = (0.4, 0.4, 0.4, 0.4)
+    limit_window_s: tuple = (0.5, 0.5, 0.4, 0.4)
     limit_again_action: str = "abort"
+    limit_again_channels: tuple = (3,)
     actions: tuple = _DEFAULT_ACTIONS
 
     def __post_init__(self) -> None:
@@ -255,7 +265,7 @@ class ActuatorConfig:
                 raise ValueError(f"ActuatorConfig.{name}: {v!r}, expected 4 values (one per "
                                  f"channel) {what}")
             object.__setattr__(self, name, vals)
-        for name in ("channels", "slow_channels"):
+        for name in ("channels", "slow_channels", "limit_again_channels"):
             chs = getattr(self, name)
             if not all(isinstance(c, int) and 0 <= c <= 3 for c in chs):
                 raise ValueError(f"ActuatorConfig.{name}: {chs!r}, expected stick "
@@ -419,7 +429,14 @@ class ActuatorMonitor:
     def in_limit_hover(self) -> bool:
         """A stick-limit finding's hover is being flown: only that test goes on (its
         second finding is the escalation)."""
-        return any(f.kind == "limit" and f.action == "hover" for f in self.findings)
+        return self._limit_hover_channel() is not None
+
+    def _limit_hover_channel(self) -> int | None:
+        """The channel whose stick-limit hover is being flown and watched for its
+        escalation (None: none)."""
+        return next((f.channel for f in self.findings if f.kind == "limit"
+                     and f.action == "hover" and f.channel in self.cfg.limit_again_channels),
+                    None)
 
     def _limit_statistic(self, u: np.ndarray, r: np.ndarray, ok: bool) -> np.ndarray:
         """The window's mean missing fraction ρ (4,) of the stick-limit test; NaN on a
@@ -444,8 +461,7 @@ class ActuatorMonitor:
         """The stick-limit test's finding on this tick: the first per channel, then, in
         the hover of a first finding, that channel's second (the escalation)."""
         c = self.cfg
-        hover = next((f.channel for f in self.findings
-                      if f.kind == "limit" and f.action == "hover"), None)
+        hover = self._limit_hover_channel()
         for ch in range(4):
             key = ("limit", ch) if hover is None else ("limit again", ch)
             if (not lim[ch] > c.limit_loss[ch] or key in self._reported

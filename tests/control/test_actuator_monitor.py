@@ -303,21 +303,22 @@ def test_the_change_statistic_is_weighted_least_squares():
 
 
 def pinned_synthetic(stuck_at, n=160, onset=60, seed=5, side=1.0, leave_every=None,
-                     sd=1.0):
-    """The collective (channel 3) stick pinned at ``side`` from ``onset`` (the controller
-    asking for all it has), the servo stuck at ``stuck_at`` there (None: healthy); residual
-    r_k = −C (u_{k−1} − s) + d_k with d AR(1) of ``sd`` m/s² innovations. ``leave_every``:
-    the stick leaves the limit for one tick that often."""
+                     sd=1.0, ch=3):
+    """Channel ``ch``'s stick (the collective by default) pinned at ``side`` from
+    ``onset`` (the controller asking for all it has), the servo stuck at ``stuck_at``
+    there (None: healthy); residual r_k = −C (u_{k−1} − s) + d_k with d AR(1) of ``sd``
+    innovations (m/s² or rad/s²). ``leave_every``: the stick leaves the limit for one
+    tick that often."""
     rng = np.random.default_rng(seed)
     u = np.zeros((n, 4))
-    u[:, 3] = np.clip(0.3 * np.sin(np.arange(n) * 0.2) + 0.05 * rng.normal(size=n), -1, 1)
-    u[onset:, 3] = side
+    u[:, ch] = np.clip(0.3 * np.sin(np.arange(n) * 0.2) + 0.05 * rng.normal(size=n), -1, 1)
+    u[onset:, ch] = side
     if leave_every:
-        u[onset::leave_every, 3] = 0.9 * side
+        u[onset::leave_every, ch] = 0.9 * side
     r = np.zeros((n, 4))
-    r[:, 3] = _ar(rng, n, 0.9, sd)
+    r[:, ch] = _ar(rng, n, 0.9, sd)
     if stuck_at is not None:
-        r[onset + 1:, 3] += -GAINS[3] * (u[onset:-1, 3] - stuck_at)
+        r[onset + 1:, ch] += -GAINS[ch] * (u[onset:-1, ch] - stuck_at)
     return u, r
 
 
@@ -337,6 +338,26 @@ def test_a_collective_stuck_against_its_pinned_stick_is_found_at_the_limit(side)
     rho = hist[-1]["limit"][3]
     assert rho == pytest.approx(1.4, abs=0.25)  # 1 − u_s·p, the stuck servo's deficit
     assert np.all(np.isnan(hist[-1]["limit"][:3]))  # (the other sticks are not at a limit)
+
+
+@pytest.mark.parametrize("ch", [0, 1])
+def test_a_cyclic_stuck_against_its_pinned_stick_is_found_by_its_longer_window(ch):
+    """The cyclics' stick-limit test (on by default): ρ > 1.2 over 0.5 s, so a servo stuck
+    at −0.4 against a stick pinned at +1 (ρ ≈ 1.4) is found 0.5 s after the pin, one
+    stuck at +0.3 (ρ ≈ 0.7, part of the response left) and a healthy one are not."""
+    u, r = pinned_synthetic(stuck_at=-0.4, ch=ch)
+    found, hist, _ = run(u, r, ONLY_LIMIT)
+    assert found is not None
+    t, f = found
+    assert (f.kind, f.channel, f.action) == ("limit", ch, "hover")
+    assert f"channel {ch} does not respond at its stick limit" in f.message
+    assert "over 0.5 s" in f.message
+    assert 3.0 + 0.5 <= t <= 3.0 + 0.6
+    assert hist[-1]["limit"][ch] == pytest.approx(1.4, abs=0.1)
+    for stuck_at in (0.3, None):
+        u, r = pinned_synthetic(stuck_at=stuck_at, ch=ch, sd=2.0)
+        found, _, mon = run(u, r, ONLY_LIMIT)
+        assert found is None and mon.findings == []
 
 
 def test_each_channel_has_its_own_stick_limit_window():
@@ -414,9 +435,25 @@ def test_the_stick_limit_finding_escalates_once_in_its_hover():
     assert mon.in_limit_hover
     assert ActuatorConfig(limit_again_action="continue").limit_again_action == "continue"
     for bad in ({"limit_stick": 0.2}, {"limit_again_action": "land"},
+                {"limit_again_channels": (4,)},
                 {"limit_loss": (1.0, 1.0)}, {"limit_window_s": 0.0}):
         with pytest.raises(ValueError, match=next(iter(bad))):
             ActuatorConfig(**bad)
+
+
+def test_a_cyclic_stick_limit_hover_is_not_escalated_unless_asked():
+    """A cyclic's stick-limit finding stops the monitor like a stuck one's (its hover is
+    left to the divergence abort); with the cyclic in ``limit_again_channels`` its hover
+    is watched and escalated as the collective's."""
+    u, r = pinned_synthetic(stuck_at=-0.4, n=200, ch=1)
+    _, _, mon = run(u, r, ONLY_LIMIT)
+    assert [(f.kind, f.channel, f.action) for f in mon.findings][:1] == [("limit", 1, "hover")]
+    assert not mon.in_limit_hover
+    cfg = ActuatorConfig(channels=(), slow_channels=(), limit_again_channels=(1, 3))
+    _, _, mon = run(u, r, cfg)
+    assert mon.in_limit_hover
+    assert [(f.kind, f.action) for f in mon.findings] == [("limit", "hover"),
+                                                          ("limit", "abort")]
 
 
 def test_a_slow_signature_on_both_cyclics_is_common_mode_and_raises_nothing():
