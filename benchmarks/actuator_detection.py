@@ -136,7 +136,10 @@ def _channel_of(message: str) -> int:
 
 
 def _found_as(message: str) -> str:
-    """The test a finding's message names: stuck, slowed, limit or yaw loop."""
+    """The test a finding's message names: stuck, slowed, limit, yaw loop or yaw
+    authority."""
+    if "does not hold the yaw rate" in message:
+        return "yaw authority"
     if "stick limit" in message:
         return "limit"
     if "yaw loop" in message:

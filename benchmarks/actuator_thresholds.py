@@ -188,7 +188,7 @@ def _stopped_at(found):
     """When the in-flight test stopped: its first finding whose fallback was not
     'continue' (a 'limit' finding's hover keeps only the limit test: its time too)."""
     for t, msg in found:
-        if "yaw loop" not in msg:
+        if "yaw loop" not in msg and "does not hold the yaw rate" not in msg:
             return t
     return math.inf
 

@@ -14,7 +14,8 @@ default monitor, the campaign's prepared flips, tic-toc and airshow
 records (t, r, c) on every monitored tick, and replays the test for a grid of settings
 (window, lower-bound threshold, R² gate, hold; θ ≤ ``yaw_loop_max``) with the same
 exponentially weighted least squares (SciPy ``lfilter`` for the weighted sums). The
-replay is checked against the flight: for the default setting, the replayed finding time
+replay is checked against the flight (flown with the tail's yaw-authority test off): for the
+default setting, the replayed finding time
 (the first of this test and the yaw-loop change test at its default,
 ``benchmarks/yaw_loop_change.py``) must equal the in-flight one in every flight
 (``replay_mismatches`` in the JSON); the grid's rows replay this test alone. The tail's
@@ -54,6 +55,7 @@ def _record(task):
     from actuator_detection import _conditions, _spec, flight
 
     import aerobat.control.actuator_monitor as am
+    from aerobat.control.supervisor import SupervisorConfig
     from aerobat.sim.faults import StuckServo
 
     key, prepared, maneuver, cond_name, seed, onset = task
@@ -66,9 +68,13 @@ def _record(task):
         return orig(self, x, pred, u_hist, t, yaw_loop)
 
     am.ActuatorMonitor.update = update
+    # (the tail's yaw-authority test off: the replay is of the two loop tests, and the
+    # tail's finding is flown on, so the flight is the same either way)
+    sup = SupervisorConfig(actuator=am.ActuatorConfig(yaw_authority_rate=math.inf))
     try:
         extra = (StuckServo(2, onset),) if onset is not None else ()
-        _, found = flight(_spec(Path(prepared), maneuver), _conditions()[cond_name], seed, extra)
+        _, found = flight(_spec(Path(prepared), maneuver), _conditions()[cond_name], seed, extra,
+                          supervisor=sup)
     finally:
         am.ActuatorMonitor.update = orig
     t_found = next((e.t for e in found if "yaw loop" in e.message), None)

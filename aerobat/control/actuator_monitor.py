@@ -57,7 +57,17 @@ weighted least-squares regression of r over ``window_s``:
   above: a stuck tail loses the loop term once, θ ≈ 1; measured, stuck tails 0.4-1.1,
   while an estimate's latency at the airshow's snap-roll entry reads 3.1), held
   ``yaw_change_hold_s``; it waits ``yaw_change_short_s + yaw_change_lag_s`` after a
-  (re)start. A finding of either test is the tail's one ``("stuck", 2)`` finding.
+  (re)start.
+* **yaw authority** (the tail's third stuck test; no model) -- once a stuck tail lets
+  the helicopter spin up (4.7-7 rad/s measured in the flips, far outside what the
+  model's linear yaw terms were fitted on, so neither regression above sees it), the
+  controller pins the tail stick at its travel limit against the spin, and a healthy
+  tail at full deflection closes a yaw-rate error within tenths of a second. Armed while
+  the tail stick sent is at ``limit_stick`` or beyond on the side that would close the
+  body yaw-rate error to the target's, |ω_z − ω_z,ref| > ``yaw_authority_rate``; held
+  ``yaw_authority_hold_s``. It needs the target's yaw rate
+  (``update(..., ref_yaw_rate=)``, from the controller's reference).
+A finding of any of the three is the tail's one ``("stuck", 2)`` finding.
 
 * **stick limit** (the stuck test where the regressions go blind; on the collective
   and, with a longer window and a larger ρ, on both cyclics) -- a stuck collective drives
@@ -162,7 +172,8 @@ class ActuatorConfig:
     only for moments); ``yaw_change_jump`` / ``yaw_change_r2`` / ``yaw_change_short_s`` s /
     ``yaw_change_base_s`` s / ``yaw_change_lag_s`` s / ``yaw_change_hold_s`` s: the tail's
     yaw-loop change test (jump inf: not tested; chosen by replay, benchmarks/
-    yaw_loop_change.py); ``channels`` / ``slow_channels``:
+    yaw_loop_change.py); ``yaw_authority_rate`` rad/s / ``yaw_authority_hold_s`` s: the
+    tail's yaw-authority test (rate inf: not tested); ``channels`` / ``slow_channels``:
     stick channels tested for a stuck / a slow servo; ``slow_tau_s`` s and ``slow_rate``
     travel/s: the slow hypothesis' extra lag and rate limit (on the tail:
     ``slow_tau_tail_s``, ``slow_rate_tail``); ``limit_loss`` (per channel, inf: not
@@ -201,6 +212,8 @@ class ActuatorConfig:
     yaw_change_base_s: float = 6.0
     yaw_change_lag_s: float = 2.0
     yaw_change_hold_s: float = 0.25
+    yaw_authority_rate: float = 2.0
+    yaw_authority_hold_s: float = 0.5
     limit_loss: tuple = (1.2, 1.2, math.inf, 1.1)
     limit_stick: float = 0.98
     limit_window_s: tuple = (0.5, 0.5, 0.4, 0.4)
@@ -212,7 +225,7 @@ class ActuatorConfig:
         for name in ("window_s", "hold_s", "slow_tau_s", "slow_rate", "slow_tau_tail_s",
                      "slow_rate_tail", "yaw_loop_window_s", "yaw_loop_hold_s",
                      "yaw_change_short_s", "yaw_change_base_s", "yaw_change_lag_s",
-                     "yaw_change_hold_s"):
+                     "yaw_change_hold_s", "yaw_authority_hold_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"ActuatorConfig.{name}: {v!r} must be > 0")
@@ -244,6 +257,10 @@ class ActuatorConfig:
         if not self.yaw_change_jump > 0:
             raise ValueError(f"ActuatorConfig.yaw_change_jump: {self.yaw_change_jump!r} "
                              "must be > 0 (inf: not tested)")
+        if not self.yaw_authority_rate > 0:
+            raise ValueError(f"ActuatorConfig.yaw_authority_rate: "
+                             f"{self.yaw_authority_rate!r} must be > 0 rad/s (inf: not "
+                             "tested)")
         if not 0 <= self.yaw_change_r2 < 1:
             raise ValueError(f"ActuatorConfig.yaw_change_r2: {self.yaw_change_r2!r} must be "
                              "in [0, 1)")
@@ -479,13 +496,15 @@ class ActuatorMonitor:
         return None
 
     def update(self, x: np.ndarray, pred: np.ndarray, u_hist: list, t: float,
-               yaw_loop: float | None = None) -> ActuatorFinding | None:
+               yaw_loop: float | None = None,
+               ref_yaw_rate: float | None = None) -> ActuatorFinding | None:
         """One regression update per channel and hypothesis from the state flown ``x``
         (nx,), its one-tick prediction ``pred`` (nx,) and the sticks sent before it
         (``u_hist``: newest first, consecutive valid ticks); ``yaw_loop`` rad/s²: the
         model's yaw-loop term c of that prediction (None: the yaw-loop test skips this
-        tick); a finding when a test fires (at most one per tick, each (kind, channel)
-        once)."""
+        tick); ``ref_yaw_rate`` rad/s: the target's body yaw rate at ``x``'s index (None:
+        the yaw-authority test skips this tick); a finding when a test fires (at most one
+        per tick, each (kind, channel) once)."""
         c = self.cfg
         lam = 1.0 - min(1.0, self.dt / c.window_s)
         x_prev, self._x_prev = self._x_prev, np.array(x[:13], float)
@@ -529,10 +548,12 @@ class ActuatorMonitor:
         thl, sel, r2l = self._slow.contrast(self._Gl)
         lo_s, lo_l = ths - 2.0 * ses, thl - 2.0 * sel
         lo_y = thy - 2.0 * sey
-        self.history.append((t, *lo_s, *r2s, *lo_l, *r2l, lo_y, r2y, thy, *lim, lo_c, r2c))
+        auth = self._yaw_authority_error(x, u_hist[0], ref_yaw_rate)
+        self.history.append((t, *lo_s, *r2s, *lo_l, *r2l, lo_y, r2y, thy, *lim, lo_c, r2c,
+                             auth))
         self.last = {"stuck": (ths, lo_s, r2s), "slow": (thl, lo_l, r2l),
                      "yaw_loop": (thy, lo_y, r2y), "yaw_change": (thc, lo_c, r2c),
-                     "limit": lim}
+                     "limit": lim, "yaw_authority": auth}
         self._n += 1
         # every test waits one window after a (re)start, the stick-limit test too: right
         # after a re-anchored estimate the helicopter is off the trajectory, where f_t
@@ -587,6 +608,36 @@ class ActuatorMonitor:
                         f"channel {ch} {what}{how} (θ {th[ch]:.2f}, lower bound "
                         f"{lo[ch]:.2f} > {lmin:g}, R² {r2[ch]:.2f} >= {rmin:g}) for "
                         f"{t - t0:.2f} s"))
+        if found is None and 2 in c.channels and ("stuck", 2) not in self._reported:
+            found = self._yaw_authority_finding(auth, u_hist[0], t)
         if found is not None:
             self.findings.append(found)
         return found
+
+    def _yaw_authority_error(self, x: np.ndarray, u: np.ndarray,
+                             ref_yaw_rate: float | None) -> float:
+        """The yaw-authority statistic: |ω_z − ω_z,ref| (rad/s) while the tail stick sent
+        is at its travel limit on the side that would close that error, else 0 (NaN: no
+        reference)."""
+        if ref_yaw_rate is None or not math.isfinite(ref_yaw_rate):
+            return math.nan
+        e, u3 = float(x[12]) - float(ref_yaw_rate), float(u[2])
+        pinned = abs(u3) >= self.cfg.limit_stick and u3 * e < 0.0
+        return abs(e) if pinned and math.isfinite(e) else 0.0
+
+    def _yaw_authority_finding(self, auth: float, u: np.ndarray,
+                               t: float) -> ActuatorFinding | None:
+        """The tail's yaw-authority test on this tick (armed while ``auth`` exceeds
+        ``yaw_authority_rate``, held ``yaw_authority_hold_s``): the tail's stuck finding."""
+        c = self.cfg
+        if not auth > c.yaw_authority_rate:
+            self._armed.pop(("yaw authority", 2), None)
+            return None
+        t0 = self._armed.setdefault(("yaw authority", 2), t)
+        if t - t0 < c.yaw_authority_hold_s - 1e-9:
+            return None
+        self._reported.add(("stuck", 2))
+        return ActuatorFinding(2, "stuck", c.action("stuck", 2), (
+            f"channel 2 does not hold the yaw rate at its stick limit (servo stuck): "
+            f"{auth:.2f} rad/s off the target's (> {c.yaw_authority_rate:g}) with the "
+            f"stick at {float(u[2]):+.2f} for {t - t0:.2f} s"))

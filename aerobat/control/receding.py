@@ -268,6 +268,11 @@ class RecedingHorizonController:
         self._tv[i:] = self._tv_base[i:]
         self.replan()
 
+    def reference_state(self, index: int) -> np.ndarray:
+        """The reference state (nx,) tracked at target row ``index`` (clipped to the
+        padded target; after :meth:`retarget`, the new one)."""
+        return self._xr[min(max(int(index), 0), self._xr.shape[0] - 1)].copy()
+
     def policy(self, x_est: np.ndarray, index: int | None = None) -> np.ndarray:
         """Sticks (nu,) for estimate ``x_est`` at target index ``index`` (default: current)."""
         xs, us, K, i0 = self._plan

@@ -267,10 +267,13 @@ class FlightSupervisor:
         return Assessment("hold", pred[:13].copy())
 
     def after_tick(self, x_used: np.ndarray, x_raw: np.ndarray | None, u: np.ndarray,
-                   index: int, t: float, valid: bool) -> ActuatorFinding | None:
+                   index: int, t: float, valid: bool,
+                   ref_yaw_rate: float | None = None) -> ActuatorFinding | None:
         """Record the controller state used (nx,) at ``index`` (time ``t``), the raw
         estimate in the controller's state (nx,; None or non-finite if there was none) and
-        the stick sent; ``valid``: the tick flew a valid estimate. Returns the actuator
+        the stick sent; ``valid``: the tick flew a valid estimate; ``ref_yaw_rate`` rad/s:
+        the target's body yaw rate at ``index`` (the tail's yaw-authority test; None:
+        skipped). Returns the actuator
         test's finding on the tick it fires (module docstring, step 2); the test goes on
         after a finding whose action is ``"continue"`` (logged only), only the stick-limit
         test goes on in the hover of a stick-limit finding (its escalation), and the test
@@ -282,7 +285,8 @@ class FlightSupervisor:
             f = self.actuator_finding
             if self._u_hist and (f is None or f.action == "continue"
                                  or self.actuator.in_limit_hover):
-                found = self.actuator.update(x_used, pred, self._u_hist, t, self._yaw_loop)
+                found = self.actuator.update(x_used, pred, self._u_hist, t, self._yaw_loop,
+                                             ref_yaw_rate)
                 if found is not None:
                     self.actuator_finding = found
                     self.events.append(Event(t, "actuator_fault_suspected", found.message))

@@ -544,7 +544,8 @@ def fly(target: Target, model: CrudeModelParams, weights: RewardWeights, *,
             vf += lag.alpha * (np.asarray(u)[:3] - vf)
         res = world.step(u, target.dt)
         ctrl.apply(u)
-        found = sup.after_tick(x_ctrl, x_raw_ctrl, u, i, t_k, valid=a.action == "solve")
+        found = sup.after_tick(x_ctrl, x_raw_ctrl, u, i, t_k, valid=a.action == "solve",
+                               ref_yaw_rate=float(ctrl.reference_state(i)[12]))
         if found is not None and found.action == "hover":
             hover_ref, msg = _recover_to_hover(ctrl, model, lag, x_est, i + 1)
             replan_now = True  # (the offline controller too: one solve for the hover)

@@ -101,7 +101,8 @@ def run(u, r, config=None):
         x[9] = r[k, 3] * DT  # level: body z = world z
         uh = [u[k - j - 1] for j in range(min(3, k))]
         f = mon.update(x, pred, uh, k * DT)
-        hist.append({kk: tuple(np.array(v) for v in vv) for kk, vv in mon.last.items()}
+        hist.append({kk: (np.array(vv) if np.ndim(vv) == 0 else
+                          tuple(np.array(v) for v in vv)) for kk, vv in mon.last.items()}
                     if mon.last else None)
         if f is not None and found is None:
             found = (k * DT, f)
@@ -454,6 +455,57 @@ def test_a_cyclic_stick_limit_hover_is_not_escalated_unless_asked():
     assert mon.in_limit_hover
     assert [(f.kind, f.action) for f in mon.findings] == [("limit", "hover"),
                                                           ("limit", "abort")]
+
+
+def run_authority(wz, ref, u3, config=None):
+    """Feed the monitor level states with body yaw rate ``wz`` (n,) rad/s, the target's
+    ``ref`` (n,), the tail stick ``u3`` (n,) sent before each, zero residuals: (first
+    finding (t, finding) or None, the yaw-authority statistic per tick)."""
+    mon = ActuatorMonitor(GAINS, DT, config)
+    found, stat = None, []
+    for k in range(1, len(wz)):
+        x = np.zeros(13)
+        x[3] = 1.0
+        x[12] = wz[k]
+        u = np.zeros((4, 4))
+        u[:, 2] = u3[k - 1]
+        f = mon.update(x, x, list(u[:3]), k * DT, ref_yaw_rate=ref[k])
+        stat.append(mon.last["yaw_authority"])
+        if f is not None and found is None:
+            found = (k * DT, f)
+    return found, np.array(stat)
+
+
+def test_a_tail_pinned_against_a_yaw_rate_it_does_not_close_is_stuck():
+    """The yaw-authority test: from 3 s the heli spins at 3 rad/s above the target's rate
+    with the tail stick pinned at −1 (asking for all it has against it): found 0.5 s
+    later as the tail's stuck finding, flown on. Not when the stick is pinned on the
+    other side (not closing the error), not below 2 rad/s, not for a 0.4 s episode, not
+    with the test off; the statistic is |error| only while pinned against it."""
+    n = 120
+    ref = 0.5 * np.sin(np.arange(n) * 0.1)
+    wz, u3 = ref + 0.2, np.full(n, 0.3)
+    wz[60:] += 3.0
+    u3[60:] = -1.0
+    cfg = ActuatorConfig(channels=(2,), slow_channels=())
+    found, stat = run_authority(wz, ref, u3, cfg)
+    assert found is not None
+    t, f = found
+    assert (f.kind, f.channel, f.action) == ("stuck", 2, "continue")
+    assert "does not hold the yaw rate at its stick limit" in f.message
+    assert 3.0 + 0.5 <= t <= 3.0 + 0.6 + 1e-9
+    assert stat[70] == pytest.approx(3.2) and stat[30] == 0.0
+    for w2, u2 in ((wz, -u3), (ref + 0.2 + np.where(np.arange(n) >= 60, 1.7, 0.0), u3)):
+        assert run_authority(w2, ref, u2, cfg)[0] is None
+    short = wz.copy()
+    short[68:] = ref[68:]
+    assert run_authority(short, ref, u3, cfg)[0] is None
+    off = ActuatorConfig(channels=(2,), slow_channels=(), yaw_authority_rate=math.inf)
+    assert run_authority(wz, ref, u3, off)[0] is None
+    assert np.isnan(run_authority(wz, np.full(n, np.nan), u3, cfg)[1]).all()
+    for bad in ({"yaw_authority_rate": 0.0}, {"yaw_authority_hold_s": -1.0}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            ActuatorConfig(**bad)
 
 
 def test_a_slow_signature_on_both_cyclics_is_common_mode_and_raises_nothing():

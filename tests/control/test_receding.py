@@ -99,3 +99,19 @@ def test_fallback_on_nonfinite_estimate_is_logged():
     u = ctl.policy(xr[0])
     assert np.all(np.isfinite(u)) and np.all(np.abs(u) <= 1.0)
     assert u0.shape == (4,)
+
+
+def test_reference_state_is_the_tracked_row_and_follows_a_retarget():
+    ctl, _ = _setup(duration=1.0)
+    target = ctl.target
+    N = target.horizon
+    np.testing.assert_array_equal(ctl.reference_state(3), target.x_ref[3])
+    np.testing.assert_array_equal(ctl.reference_state(N + 10 ** 6), target.x_ref[N])
+    np.testing.assert_array_equal(ctl.reference_state(-5), target.x_ref[0])
+    xh = np.zeros(target.x_ref.shape[1])
+    xh[3] = 1.0
+    ctl.retarget(5, xh, np.zeros(4))
+    np.testing.assert_array_equal(ctl.reference_state(4), target.x_ref[4])
+    np.testing.assert_array_equal(ctl.reference_state(7), xh)
+    ctl.reference_state(7)[0] = 99.0  # (a copy)
+    assert ctl.reference_state(7)[0] == 0.0

@@ -172,11 +172,19 @@ def test_stuck_cyclic_recovers_to_hover(model, weights):
 
 
 def test_a_stuck_tail_is_found_by_the_yaw_loop_test_and_flown_on(model, weights):
-    """The heading-hold loop is gone: found once the yaw-loop test's 3 s window has
-    filled and 2 s held, logged, and the flight goes on (no hover holds heading without
-    the tail)."""
+    """The heading-hold loop is gone: the helicopter spins up against the pinned tail
+    stick, found by the yaw-authority test within a second, logged, and the flight goes
+    on (no hover holds heading without the tail); without that test, found by the
+    yaw-loop test once its 3 s window has filled and 2 s held."""
     r = fly(hover_target(model, seconds=10.0), model, weights, seed=4,
             faults=(StuckServo(2, 1.0),))
+    sus = kinds(r, "actuator_fault_suspected")
+    assert len(sus) == 1 and 1.5 <= sus[0].t <= 2.5
+    assert sus[0].message.startswith("channel 2 does not hold the yaw rate")
+    assert kinds(r, "recover_to_hover") == [] and r.status == "completed"
+    loop_only = SupervisorConfig(actuator=ActuatorConfig(yaw_authority_rate=math.inf))
+    r = fly(hover_target(model, seconds=10.0), model, weights, seed=4,
+            faults=(StuckServo(2, 1.0),), supervisor=loop_only)
     sus = kinds(r, "actuator_fault_suspected")
     assert len(sus) == 1 and 5.0 <= sus[0].t <= 9.0
     assert "channel 2" in sus[0].message and "yaw loop" in sus[0].message
