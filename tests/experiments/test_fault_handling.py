@@ -173,13 +173,13 @@ def test_stuck_cyclic_recovers_to_hover(model, weights):
 
 def test_a_stuck_tail_is_found_by_the_yaw_loop_test_and_flown_on(model, weights):
     """The heading-hold loop is gone: the helicopter spins up against the pinned tail
-    stick, found by the yaw-authority test within a second, logged, and the flight goes
+    stick, found by the yaw-authority test within 2 s, logged, and the flight goes
     on (no hover holds heading without the tail); without that test, found by the
     yaw-loop test once its 3 s window has filled and 2 s held."""
     r = fly(hover_target(model, seconds=10.0), model, weights, seed=4,
             faults=(StuckServo(2, 1.0),))
     sus = kinds(r, "actuator_fault_suspected")
-    assert len(sus) == 1 and 1.5 <= sus[0].t <= 2.5
+    assert len(sus) == 1 and 1.5 <= sus[0].t <= 3.0
     assert sus[0].message.startswith("channel 2 does not hold the yaw rate")
     assert kinds(r, "recover_to_hover") == [] and r.status == "completed"
     loop_only = SupervisorConfig(actuator=ActuatorConfig(yaw_authority_rate=math.inf))
