@@ -127,8 +127,8 @@ ACTIONS = ("hover", "abort", "continue")
 
 _DEFAULT_ACTIONS = (("stuck", 0, "hover"), ("stuck", 1, "hover"), ("stuck", 2, "continue"),
                     ("stuck", 3, "abort"), ("slow", 0, "continue"), ("slow", 1, "continue"),
-                    ("slow", 2, "hover"), ("slow", 3, "hover"), ("limit", 0, "hover"),
-                    ("limit", 1, "hover"), ("limit", 2, "hover"), ("limit", 3, "hover"))
+                    ("slow", 2, "hover"), ("slow", 3, "hover"), ("limit", 0, "continue"),
+                    ("limit", 1, "continue"), ("limit", 2, "hover"), ("limit", 3, "hover"))
 """The fallbacks, measured on the campaign's prepared flips / tictoc / airshow (nominal
 condition, 3 onsets x 2 seeds each): a hover is held with a slowed collective (flips and
 airshow: all completed); with a stuck cyclic it is held in only 8 of 18 flights per
@@ -143,9 +143,14 @@ airshow 2.49 / 2.47 m), and a false alarm then costs nothing in flight; the test
 so a stuck servo first taken for a slowed one is still found as stuck. A stick-limit
 finding recovers to hover; on the collective (stuck or slowed) it aborts if the
 collective still does not answer there (``limit_again_action``). A cyclic's stick-limit
-hover is not escalated: like a stuck finding's it is left to the divergence abort (on
-the flips, 2 of 4 stuck longitudinal cyclics found at the limit then held the hover
-that the escalation had aborted)."""
+finding is flown on (logged; the other tests go on, so a stuck cyclic is still recovered
+to hover by its stuck finding): on the controllers prepared from demonstration seed 1
+it fired in 2 of 570 fault-free airshows, in calm and nominal weather (ρ 1.50-1.74 at
+the same point of the show), whose recovery hover ended the show, while its hover helped
+1 of the 18 stuck cyclics it finds first. Given a hover (``("limit", c, "hover")``), a
+cyclic's is not escalated: like a stuck finding's it is left to the divergence abort
+(escalated, 2 of 4 flips' stuck longitudinal cyclics found at the limit were aborted
+where the hover held)."""
 
 
 @dataclass(frozen=True)

@@ -159,6 +159,7 @@ def test_default_fallbacks_and_config_checks():
     assert c.action("stuck", 2) == "continue" and c.action("slow", 3) == "hover"
     assert c.action("slow", 0) == c.action("slow", 1) == "continue"
     assert c.action("limit", 3) == "hover" and c.limit_again_action == "abort"
+    assert c.action("limit", 0) == c.action("limit", 1) == "continue"
     assert ActuatorConfig(actions=(("slow", 3, "continue"),)).action("slow", 3) == "continue"
     assert ActuatorConfig(stuck_loss=[0.5, 0.5, 1, 2]).stuck_loss == (0.5, 0.5, 1.0, 2.0)
     with pytest.raises(ValueError, match="stuck_r2"):
@@ -350,7 +351,7 @@ def test_a_cyclic_stuck_against_its_pinned_stick_is_found_by_its_longer_window(c
     found, hist, _ = run(u, r, ONLY_LIMIT)
     assert found is not None
     t, f = found
-    assert (f.kind, f.channel, f.action) == ("limit", ch, "hover")
+    assert (f.kind, f.channel, f.action) == ("limit", ch, "continue")  # (flown on)
     assert f"channel {ch} does not respond at its stick limit" in f.message
     assert "over 0.5 s" in f.message
     assert 3.0 + 0.5 <= t <= 3.0 + 0.6
@@ -443,14 +444,18 @@ def test_the_stick_limit_finding_escalates_once_in_its_hover():
 
 
 def test_a_cyclic_stick_limit_hover_is_not_escalated_unless_asked():
-    """A cyclic's stick-limit finding stops the monitor like a stuck one's (its hover is
-    left to the divergence abort); with the cyclic in ``limit_again_channels`` its hover
-    is watched and escalated as the collective's."""
+    """Given a hover fallback (the default flies a cyclic's finding on), a cyclic's
+    stick-limit finding stops the monitor like a stuck one's (its hover is left to the
+    divergence abort); with the cyclic in ``limit_again_channels`` its hover is watched
+    and escalated as the collective's."""
     u, r = pinned_synthetic(stuck_at=-0.4, n=200, ch=1)
-    _, _, mon = run(u, r, ONLY_LIMIT)
+    hover = tuple(a for a in ActuatorConfig().actions if a[:2] != ("limit", 1)) + (
+        ("limit", 1, "hover"),)
+    _, _, mon = run(u, r, ActuatorConfig(channels=(), slow_channels=(), actions=hover))
     assert [(f.kind, f.channel, f.action) for f in mon.findings][:1] == [("limit", 1, "hover")]
     assert not mon.in_limit_hover
-    cfg = ActuatorConfig(channels=(), slow_channels=(), limit_again_channels=(1, 3))
+    cfg = ActuatorConfig(channels=(), slow_channels=(), limit_again_channels=(1, 3),
+                         actions=hover)
     _, _, mon = run(u, r, cfg)
     assert mon.in_limit_hover
     assert [(f.kind, f.action) for f in mon.findings] == [("limit", "hover"),
