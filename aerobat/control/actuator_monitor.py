@@ -217,7 +217,7 @@ class ActuatorConfig:
     yaw_change_base_s: float = 6.0
     yaw_change_lag_s: float = 2.0
     yaw_change_hold_s: float = 0.25
-    yaw_authority_rate: float = 2.0
+    yaw_authority_rate: float = 1.5
     yaw_authority_hold_s: float = 1.0
     limit_loss: tuple = (1.2, 1.2, math.inf, 1.1)
     limit_stick: float = 0.98

@@ -485,7 +485,7 @@ def test_a_tail_pinned_against_a_yaw_rate_it_does_not_close_is_stuck():
     """The yaw-authority test: from 3 s the heli spins at 3 rad/s above the target's rate
     with the tail stick pinned at −1 (asking for all it has against it): found 1 s
     later as the tail's stuck finding, flown on. Not when the stick is pinned on the
-    other side (not closing the error), not below 2 rad/s, not for a 0.4 s episode, not
+    other side (not closing the error), not below 1.5 rad/s, not for a 0.4 s episode, not
     with the test off; the statistic is |error| only while pinned against it."""
     n = 120
     ref = 0.5 * np.sin(np.arange(n) * 0.1)
@@ -500,7 +500,7 @@ def test_a_tail_pinned_against_a_yaw_rate_it_does_not_close_is_stuck():
     assert "does not hold the yaw rate at its stick limit" in f.message
     assert 3.0 + 1.0 <= t <= 3.0 + 1.1 + 1e-9
     assert stat[70] == pytest.approx(3.2) and stat[30] == 0.0
-    for w2, u2 in ((wz, -u3), (ref + 0.2 + np.where(np.arange(n) >= 60, 1.7, 0.0), u3)):
+    for w2, u2 in ((wz, -u3), (ref + 0.2 + np.where(np.arange(n) >= 60, 1.2, 0.0), u3)):
         assert run_authority(w2, ref, u2, cfg)[0] is None
     short = wz.copy()
     short[68:] = ref[68:]
