@@ -393,10 +393,11 @@ class ActuatorMonitor:
     stuck lower bounds (4,), stuck R² (4,), slow lower bounds (4,), slow R² (4,), the
     yaw-loop test's lower bound, R² and θ, the stick-limit test's window mean ρ (4,), NaN
     off the limit, the yaw-loop change test's lower bound (NaN before its lag has passed)
-    and R²) flattened, the measurements the thresholds were chosen from; ``last``: kind ->
-    (θ, lower bound, R²), each (4,) (``"yaw_loop"`` and ``"yaw_change"``: scalars, the
-    change's θ the short window's minus the lagged long window's; ``"limit"``: ρ (4,)
-    alone), of the latest tick."""
+    and R², the yaw-authority statistic rad/s) flattened, the measurements the thresholds
+    were chosen from; ``last``: kind -> (θ, lower bound, R²), each (4,) (``"yaw_loop"``
+    and ``"yaw_change"``: scalars, the change's θ the short window's minus the lagged
+    long window's; ``"limit"``: ρ (4,) alone; ``"yaw_authority"``: the statistic alone, a
+    float, NaN without a reference), of the latest tick."""
 
     def __init__(self, gains, dt: float, config: ActuatorConfig | None = None):
         self.cfg = config or ActuatorConfig()
