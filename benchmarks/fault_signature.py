@@ -57,9 +57,9 @@ def _record(task):
     rows = []
     orig = am.ActuatorMonitor.update
 
-    def update(self, x, pred, u_hist, t, yaw_loop=None):
+    def update(self, x, pred, u_hist, t, *args, **kw):
         rows.append((t, *am.one_step_residual(x, pred, self.dt)))
-        return orig(self, x, pred, u_hist, t, yaw_loop)
+        return orig(self, x, pred, u_hist, t, *args, **kw)
 
     am.ActuatorMonitor.update = update
     extra = ()

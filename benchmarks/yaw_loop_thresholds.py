@@ -62,10 +62,10 @@ def _record(task):
     rows = []
     orig = am.ActuatorMonitor.update
 
-    def update(self, x, pred, u_hist, t, yaw_loop=None):
+    def update(self, x, pred, u_hist, t, yaw_loop=None, *args, **kw):
         rows.append((t, (x[12] - pred[12]) / self.dt, np.nan if yaw_loop is None
                      else yaw_loop))
-        return orig(self, x, pred, u_hist, t, yaw_loop)
+        return orig(self, x, pred, u_hist, t, yaw_loop, *args, **kw)
 
     am.ActuatorMonitor.update = update
     # (the tail's yaw-authority test off: the replay is of the two loop tests, and the
