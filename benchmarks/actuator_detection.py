@@ -147,6 +147,16 @@ def _found_as(message: str) -> str:
     return message.split("servo were ")[-1].split(" ")[0]
 
 
+def flown_on(message: str, cfg) -> bool:
+    """Whether the finding ``message`` reports is flown on under the fallbacks of
+    ``cfg`` (an ActuatorConfig): the monitor goes on after it."""
+    if "in the recovery hover" in message:  # (the stick-limit escalation)
+        return cfg.limit_again_action == "continue"
+    test = _found_as(message)
+    kind = {"yaw loop": "stuck", "yaw authority": "stuck", "slowed": "slow"}.get(test, test)
+    return cfg.action(kind, _channel_of(message)) == "continue"
+
+
 @functools.cache
 def _spec(folder: Path, maneuver: str):
     """The prepared controller ``folder/<maneuver>.npz``, prepared here (as ``aerobat

@@ -14,8 +14,7 @@ and replays two tests for a grid of settings:
 
 * the **stick-limit** test (collective): the window mean of ρ = −r/(C·p) while the stick
   stayed at its limit p = ±1 (|u| ≥ ``limit_stick``) on one side; fires at the first tick
-  above the threshold; and the same test on each cyclic (off in the monitor: a candidate,
-  after the monitor's 1 s wait);
+  above the threshold; and the same test on each cyclic (after the monitor's 1 s wait);
 * the **slow** regression of a cyclic (exponentially weighted least squares of r on the
   slowed-servo stick error, SciPy ``lfilter`` for the weighted sums) with the R² gate,
   the common-mode gate on the other cyclic's θ and θ ≤ ``slow_max``, held ``hold_s``
@@ -184,13 +183,12 @@ def _first_limit_in(found, ch):
                  if msg.startswith(f"channel {ch} does not respond at its stick limit")), None)
 
 
-def _stopped_at(found):
+def _stopped_at(found, cfg):
     """When the in-flight test stopped: its first finding whose fallback was not
     'continue' (a 'limit' finding's hover keeps only the limit test: its time too)."""
-    for t, msg in found:
-        if "yaw loop" not in msg and "does not hold the yaw rate" not in msg:
-            return t
-    return math.inf
+    from actuator_detection import flown_on
+
+    return next((t for t, msg in found if not flown_on(msg, cfg)), math.inf)
 
 
 def main(argv=None) -> dict:
@@ -217,7 +215,7 @@ def main(argv=None) -> dict:
                     for ch in (0, 1) for w in LIMIT_WINDOWS})
         stats = slow_stats(rows, gains, cfg.window_s)
         flights.append((key, t, rho, stats, end))
-        stop = _stopped_at(found)
+        stop = _stopped_at(found, cfg)
         t_lim = first_limit(t, rho[cfg.limit_window_s[3]], cfg.limit_loss[3])
         t_lim_in = _first_limit_in(found, 3)
         t_lim_cyc = [first_limit(t, rho[(ch, cfg.limit_window_s[ch])], cfg.limit_loss[ch],

@@ -88,15 +88,13 @@ def replay(rows: np.ndarray, rate: float, hold: float, warm: float,
     return first_held(t, armed, hold)
 
 
-def _stop(found) -> float:
+def _stop(found, cfg) -> float:
     """When the in-flight test could no longer fire: the first finding other than its
-    own, except a slowed cyclic's (flown on, the monitor goes on)."""
-    for t, msg in found:
-        if AUTHORITY in msg or (msg.startswith(("channel 0 ", "channel 1 "))
-                                and "servo were slowed" in msg):
-            continue
-        return t
-    return math.inf
+    own that is the tail's (one per flight) or is not flown on (the monitor stops)."""
+    from actuator_detection import _channel_of, flown_on
+
+    return next((t for t, msg in found if AUTHORITY not in msg
+                 and (_channel_of(msg) == 2 or not flown_on(msg, cfg))), math.inf)
 
 
 def main(argv=None) -> dict:
@@ -120,7 +118,7 @@ def main(argv=None) -> dict:
         if inf is not None:
             same = rep is not None and abs(rep - inf) < 1e-9
         else:
-            same = rep is None or rep > _stop(found) - 1e-9
+            same = rep is None or rep > _stop(found, cfg) - 1e-9
         if not same:
             mismatches.append({"flight": list(key), "replayed": rep, "in_flight": inf})
     table = []

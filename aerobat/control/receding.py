@@ -256,7 +256,7 @@ class RecedingHorizonController:
         """From row ``index`` on, track the constant state ``x_ref`` (nx,) with sticks
         ``u_ref`` (nu,) (and time-varying data ``tv`` (ntv,), default zeros) for the rest
         of the target and its padding, then :meth:`replan` (e.g. a recovery hover)."""
-        i = min(max(int(index), 0), self._xr.shape[0] - 1)
+        i = self._row(index)
         x_ref = np.asarray(x_ref, float)
         u_ref = np.asarray(u_ref, float)
         if x_ref.shape != (self.dyn.nx,) or u_ref.shape != (self.dyn.nu,):
@@ -271,7 +271,11 @@ class RecedingHorizonController:
     def reference_state(self, index: int) -> np.ndarray:
         """The reference state (nx,) tracked at target row ``index`` (clipped to the
         padded target; after :meth:`retarget`, the new one)."""
-        return self._xr[min(max(int(index), 0), self._xr.shape[0] - 1)].copy()
+        return self._xr[self._row(index)].copy()
+
+    def _row(self, index: int) -> int:
+        """Target row ``index`` clipped to the padded target."""
+        return min(max(int(index), 0), self._xr.shape[0] - 1)
 
     def policy(self, x_est: np.ndarray, index: int | None = None) -> np.ndarray:
         """Sticks (nu,) for estimate ``x_est`` at target index ``index`` (default: current)."""
