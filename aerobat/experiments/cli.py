@@ -145,9 +145,13 @@ def _report(name: str, metrics: dict, figures: list[str], settings: dict,
         for k in ("autonomous", "handcoded"):
             if m.get(f"causes_{k}"):
                 lines.append(f"\n{k} flights ended early: " + "; ".join(m[f"causes_{k}"]))
-        if "rms_pos_by_round_m" in m:
-            lines.append("\nModel improvement, RMS position error per round: "
-                         + _fmt(m["rms_pos_by_round_m"], "m"))
+        for key, label in (("rms_pos_by_round_m", "to the intent"),
+                           ("rms_pos_to_target_by_round_m", "to its target"),
+                           ("rms_pos_to_target_by_round_no_observer_m",
+                            "to its target, without the disturbance observer")):
+            if key in m:
+                lines.append(f"\nModel improvement, RMS position error {label} per round: "
+                             + _fmt(m[key], "m"))
         lines.append("")
     for f in figures:
         lines += [f"![{f}]({f})", ""]
@@ -276,8 +280,17 @@ def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int
                       config=cfg, target_provider=target_provider, lag=lag, progress=say)
         metrics["maneuvers"][man].update(imp.metrics())
         metrics["maneuvers"][man]["improvement_mode"] = improve_mode
+        extra = {}
+        if name == "airshow" and walk_d > 0:
+            # §6.3's airshow flew a controller without online correction: the same rounds
+            # without the observer, which otherwise removes part of the same error first
+            extra = _rounds_without_observer(results[man], model, corpus, st, improve_mode,
+                                             cfg, target_provider, lag, say)
+            metrics["maneuvers"][man].update(extra)
         F.save(F.rounds_figure(imp.rms_pos_by_round_m, f"model improvement: {man}",
-                               to_target=imp.rms_pos_to_target_by_round_m),
+                               to_target=imp.rms_pos_to_target_by_round_m,
+                               to_target_no_observer=extra.get(
+                                   "rms_pos_to_target_by_round_no_observer_m")),
                outd / "rounds.png")
         figs.append("rounds.png")
     metrics["seconds"] = time.perf_counter() - t0
@@ -288,6 +301,26 @@ def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int
     atomic_write_json(outd / "metrics.json", metrics)
     atomic_write_text(outd / "report.md", _report(name, metrics, figs, st, notes))
     return metrics
+
+
+def _rounds_without_observer(first, model, corpus, st, mode, cfg, target_provider, lag,
+                             say) -> dict:
+    """The model-improvement rounds of ``first`` flown without the disturbance observer
+    (round 0 re-flown so; same target, weights and seeds): its metrics with keys
+    suffixed ``no_observer`` (``rms_pos_to_target_by_round_no_observer_m``, ...)."""
+    import dataclasses
+
+    from aerobat.experiments.improve import improve, refly_first, suffixed
+
+    cfg0 = dataclasses.replace(cfg, disturbance_walk=0.0)
+
+    def say0(s):
+        say(f"no observer: {s}")
+
+    first0 = refly_first(first, cfg0, lag, progress=say0)
+    imp0 = improve(first0, model, corpus, rounds=st["rounds"], mode=mode, config=cfg0,
+                   target_provider=target_provider, lag=lag, progress=say0)
+    return suffixed(imp0.metrics(), "no_observer")
 
 
 def _run_trajectory_learning(outd: Path, quick: bool, seed: int, model, say,

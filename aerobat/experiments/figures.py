@@ -53,20 +53,38 @@ def maneuver_figure(res, title: str = ""):
     return fig
 
 
-def rounds_figure(rms_by_round, title: str = "model improvement", to_target=None):
+def rounds_figure(rms_by_round, title: str = "model improvement", to_target=None,
+                  to_target_no_observer=None):
     """RMS position error per model-improvement round: to the intent (``rms_by_round``,
-    m) and, if given, to the round's own target (``to_target``, m)."""
-    fig, ax = plt.subplots(figsize=(4.5, 3.2))
-    ax.plot(range(len(rms_by_round)), rms_by_round, "ko-", label="to the intent")
-    if to_target is not None and len(to_target):
-        ax.plot(range(len(to_target)), to_target, "s--", color="tab:blue",
-                label="to its target")
-        ax.legend(fontsize=8)
-    ax.set_xticks(range(len(rms_by_round)))
-    ax.set_xlabel("round")
-    ax.set_ylabel("RMS position error (m)")
-    ax.set_title(title)
-    ax.set_ylim(bottom=0)
+    m) and, if given, to the round's own target (``to_target``, m; its own panel, on its
+    own scale) with the same for the rounds flown without the disturbance observer
+    (``to_target_no_observer``, m)."""
+    has_t = to_target is not None and len(to_target)
+    fig, axes = plt.subplots(1, 2 if has_t else 1, figsize=(7.5 if has_t else 4.5, 3.2),
+                             squeeze=False)
+    panels = [(axes[0, -1], "to the intent", [(rms_by_round, "o-", "black", None)])]
+    if has_t:
+        series = [(to_target, "s-", "tab:blue", "with the observer"
+                   if to_target_no_observer is not None else None)]
+        if to_target_no_observer is not None and len(to_target_no_observer):
+            series.append((to_target_no_observer, "^--", "tab:orange", "without the observer"))
+        panels.insert(0, (axes[0, 0], "to its target", series))
+    for ax, name, series in panels:
+        for r, style, color, label in series:
+            ax.plot(range(len(r)), r, style, color=color, label=label)
+            for k in (0, len(r) - 1):  # first and last: the highest series' label above
+                top = r[k] >= max(o[0][k] for o in series if len(o[0]) > k)
+                ax.annotate(f"{r[k]:.2f}", (k, r[k]), textcoords="offset points",
+                            xytext=(0, 6 if top else -12), ha="center", fontsize=7,
+                            color=color)
+        if any(lb for *_, lb in series):
+            ax.legend(fontsize=8)
+        ax.set_xticks(range(len(rms_by_round)))
+        ax.set_xlabel("round")
+        ax.set_ylabel("RMS position error (m)")
+        ax.set_title(name, fontsize=9)
+        ax.set_ylim(bottom=0, top=1.2 * max(max(r) for r, *_ in series))
+    fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     return fig
 

@@ -53,7 +53,7 @@ from aerobat.model.crude_dynamics import CrudeModelParams, crude_step
 from aerobat.model.fit import refit
 
 __all__ = ["ImprovementResult", "align_to_target", "attribute", "bias_residuals",
-           "improve"]
+           "improve", "refly_first", "suffixed"]
 
 
 MODES = ("biases", "refit", "refit+biases")
@@ -327,3 +327,27 @@ def improve(first: ManeuverResult, model, corpus: list | None = None, *, rounds:
     hov = tuple(float(np.mean([f.rms_hover_dev_m for f in fl])) for fl in flights)
     cr = tuple(any(f.failed for f in fl) for fl in flights)
     return ImprovementResult(tuple(flights), rms, hov, cr, tuple(models), to_tgt)
+
+
+def refly_first(first: ManeuverResult, config: FlightConfig, lag=None,
+                progress: Callable[[str], None] | None = None) -> ManeuverResult:
+    """``first`` with its learned arm's reported flights flown again under ``config``
+    (same target, model, weights, seeds and hover point): round 0 of an improvement series
+    with another controller setting, e.g. without the disturbance observer."""
+    if first.learned is None:
+        raise ValueError("refly_first: the first run has no learned arm")
+    say = progress or (lambda s: None)
+    arm, ref = first.learned, first.reference
+    out = []
+    for s in first.seeds:
+        say(f"{first.name}: round 0: flight, seed {s}")
+        out.append(fly(arm.target, arm.model, arm.weights, config=config, seed=int(s),
+                       reference=ref.x, hover_point=ref.x[0, 0:3], lag=lag))
+    return dataclasses.replace(first, learned=dataclasses.replace(arm, flights=tuple(out)))
+
+
+def suffixed(metrics: dict, suffix: str) -> dict:
+    """``metrics`` keys with ``suffix`` inserted before a unit ending ``_m``
+    (``rms_pos_by_round_m`` → ``rms_pos_by_round_<suffix>_m``), else appended."""
+    return {(k[:-2] + f"_{suffix}_m" if k.endswith("_m") else f"{k}_{suffix}"): v
+            for k, v in metrics.items()}

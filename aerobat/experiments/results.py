@@ -258,9 +258,19 @@ def _rounds(m: dict) -> tuple[str, float | None, float | None]:
 
 
 def _airshow_improve(M):
-    text, red_t, red_i = _rounds(_man(M, "airshow", "airshow"))
+    m = _man(M, "airshow", "airshow")
+    text, red_t, red_i = _rounds(m)
     # the paper's error is the controller's to the target it flew (its only reference)
     red = red_t if red_t is not None else red_i
+    r0 = [x for x in (m.get("rms_pos_to_target_by_round_no_observer_m") or [])
+          if x is not None]
+    if len(r0) >= 2 and r0[0] > 0:
+        # the paper's controller had no online correction (our observer removes part of
+        # the same error before any round): that series decides, both are shown
+        red = 1.0 - r0[-1] / r0[0]
+        text = ("without the disturbance observer (the paper's controller): to its target "
+                + " → ".join(f"{v:.2f}" for v in r0) + f" m ({-100 * red:+.0f} %); "
+                f"with it (our default): {text}")
     if red is None:
         return "–", "no", ["rounds.png"]
     v = "yes" if red >= 0.4 else ("partly" if red >= 0.05 else "no")

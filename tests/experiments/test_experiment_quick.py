@@ -157,6 +157,12 @@ def test_quick_airshow_flies_and_improves(tmp_path, model):
     # the intent as target: timing and place agree, so both measures start equal
     assert mm["rms_pos_to_target_by_round_m"][0] == pytest.approx(mm["rms_pos_autonomous_m"])
     assert mm["improvement_mode"] == "biases"
+    # the same rounds without the disturbance observer (§6.3's controller had none)
+    r0 = mm["rms_pos_to_target_by_round_no_observer_m"]
+    assert len(r0) == 2 and all(0 <= v < 1e3 for v in r0)
+    assert len(mm["rms_pos_by_round_no_observer_m"]) == 2
+    assert r0[0] != mm["rms_pos_to_target_by_round_m"][0]  # really flown otherwise
+    assert "without the disturbance observer" in (tmp_path / "report.md").read_text()
     assert (tmp_path / "rounds.png").exists() and (tmp_path / "airshow.png").exists()
 
 

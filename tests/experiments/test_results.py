@@ -170,3 +170,30 @@ def test_resume_keeps_only_runs_of_the_same_disturbance_observer(tmp_path):
          "settings": {"controller_model": "rotor-lag", "disturbance_walk": 0.25}}))
     assert _reusable(d, False, 0, "rotor-lag", 0.25)
     assert not _reusable(d, False, 0, "rotor-lag", 0.0)
+
+
+def test_airshow_improvement_verdict_reads_the_series_without_the_observer():
+    from aerobat.experiments.results import _airshow_improve
+
+    m = {"rms_pos_to_target_by_round_m": [0.30, 0.22], "rms_pos_by_round_m": [2.4, 2.4],
+         "improvement_mode": "biases"}
+    M = {"airshow": {"maneuvers": {"airshow": dict(m)}}}
+    text, v, _ = _airshow_improve(M)
+    assert v == "partly" and "0.30 → 0.22 m (-27 %)" in text  # with the observer only
+    M["airshow"]["maneuvers"]["airshow"]["rms_pos_to_target_by_round_no_observer_m"] = [
+        0.36, 0.30, 0.21]
+    text, v, _ = _airshow_improve(M)
+    assert v == "yes" and "0.36 → 0.30 → 0.21 m (-42 %)" in text
+    assert "with it (our default)" in text and "(-27 %)" in text  # both shown
+    M["airshow"]["maneuvers"]["airshow"]["rms_pos_to_target_by_round_no_observer_m"] = [
+        0.36, 0.30]
+    assert _airshow_improve(M)[1] == "partly"
+
+
+def test_suffixed_puts_the_suffix_before_the_unit():
+    from aerobat.experiments.improve import suffixed
+
+    assert suffixed({"rms_pos_by_round_m": 1, "crashed_by_round": 2,
+                     "improvement_fraction": 3}, "no_observer") == {
+        "rms_pos_by_round_no_observer_m": 1, "crashed_by_round_no_observer": 2,
+        "improvement_fraction_no_observer": 3}
