@@ -16,8 +16,18 @@ feasible).
 
 Reading the slope: 0 means the world has b_t (the residual does not follow it); −1 means
 the world has none of it (the controller is told of an acceleration that is not there,
-and the residual is −b_t). Prints one table row per maneuver and axis and, last, a JSON
-object ``{maneuver: {axis: {slope, corr, bias_rms, resid_rms}, "to_target_m": ...}}``.
+and the residual is −b_t).
+
+With ``--controller-model crude`` (whose b_t is trajectory learning's β_t itself) it also
+compares the flights' own model error, e = b_t + residual (what the world did beyond the
+crude model), with the demonstrations' mean observed error on the same grid (each
+demonstration's crude-model residual, ``LearnedTrajectory.demo_b``, placed at its
+aligned hidden step ``taus`` and averaged): ``demo_vs_beta`` (is β_t the demonstrations'
+error?) and ``flight_vs_demo`` (is the demonstrations' error the flights'?), as
+correlation and slope.
+
+Prints one table row per maneuver and axis and, last, a JSON object
+``{maneuver: {axis: {slope, corr, bias_rms, resid_rms, ...}, "to_target_m": ...}}``.
 Quoted in docs/experiments.md.
 """
 
@@ -32,6 +42,7 @@ from aerobat.experiments.autonomous import FlightConfig, controller_reference, f
 from aerobat.experiments.improve import DATA_SEED, bias_residuals
 from aerobat.experiments.maneuver import _rms_to, run_maneuver
 from aerobat.experiments.models import controller_lag, crude_model
+from aerobat.experiments.targets import learn, learned_target
 
 AXES = ("lin x", "lin y", "lin z", "ang x", "ang y", "ang z")
 
@@ -52,6 +63,31 @@ def consistency(res: np.ndarray, bias: np.ndarray) -> dict:
     return out
 
 
+def demo_bias(lt, t_grid: np.ndarray) -> np.ndarray:
+    """The demonstrations' mean observed crude-model error (N, 6) on ``t_grid`` (s, the
+    learned trajectory's clock): each included demonstration's per-sample bias placed at
+    its aligned hidden step, averaged per step, interpolated over steps none reached."""
+    H = np.asarray(lt.x).shape[0]
+    acc, cnt = np.zeros((H, 6)), np.zeros(H)
+    for tau, db, w in zip(lt.taus, lt.demo_b, lt.weights, strict=True):
+        if w == 0:
+            continue
+        tau, db = np.asarray(tau), np.asarray(db)
+        n = min(len(tau), db.shape[0])
+        ok = np.all(np.isfinite(db[:n]), axis=1)
+        np.add.at(acc, tau[:n][ok], db[:n][ok])
+        np.add.at(cnt, tau[:n][ok], 1)
+    th = np.asarray(lt.t, float)
+    k = cnt > 0
+    mean = acc[k] / cnt[k, None]
+    return np.stack([np.interp(t_grid, th[k], mean[:, j]) for j in range(6)], axis=1)
+
+
+def _pair(a: np.ndarray, c: np.ndarray) -> tuple[float, float]:
+    """Correlation of ``a`` with ``c`` and the slope of ``a`` on ``c`` (through 0)."""
+    return float(np.corrcoef(a, c)[0, 1]), float(a @ c / (c @ c))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--maneuvers", nargs="+", default=["flips", "rolls", "tictoc"])
@@ -65,11 +101,19 @@ def main(argv=None) -> int:
     out = {}
     print(f"controller model {args.controller_model}, observer W = {args.walk:g}; slope of "
           "the flights' residual on the planned bias (0: the world has it, -1: it has none)")
-    print("| maneuver | axis | bias RMS | residual RMS | slope | corr |")
-    print("|---|---|---|---|---|---|")
+    extra = ("" if lag is not None else " demos' error RMS | its corr with β_t | flights' "
+             "error RMS | flights' on demos': corr, slope |")
+    print("| maneuver | axis | bias RMS | residual RMS | slope | corr |" + extra)
+    print("|---|---|---|---|---|---|" + ("---|" * 4 if lag is None else ""))
+    store = {}
+
+    def provider(demos, m, name):
+        store["lt"] = lt = learn(demos, m, name)
+        return learned_target(lt, name=name)
+
     for man in args.maneuvers:
         r = run_maneuver(man, model, n_demos=5, seeds=[0], demo_seed=0, tuning_trials=10,
-                         handcoded=False, config=cfg, lag=lag)
+                         handcoded=False, config=cfg, lag=lag, target_provider=provider)
         arm, ref = r.learned, r.reference
         tg = arm.target
         flights = [fly(tg, arm.model, arm.weights, config=cfg, seed=DATA_SEED + s,
@@ -78,9 +122,25 @@ def main(argv=None) -> int:
                                    for f in flights]), axis=0)
         bias = controller_reference(tg, lag)[1][: res.shape[0]]
         c = consistency(res, bias)
+        if lag is None:  # b_t is β_t: compare the flights' own error with the demos'
+            lt = store["lt"]
+            ok = np.all(np.isfinite(res), axis=1)
+            t_grid = float(np.asarray(lt.t)[0]) + np.arange(res.shape[0]) * tg.dt
+            d = demo_bias(lt, t_grid)[ok]
+            e = (bias + res)[ok]
+            for j, name in enumerate(AXES):
+                c[name]["demo_vs_beta"] = _pair(d[:, j], bias[ok, j])
+                c[name]["flight_vs_demo"] = _pair(e[:, j], d[:, j])
+                c[name]["demo_rms"] = float(np.sqrt(np.mean(d[:, j] ** 2)))
+                c[name]["flight_error_rms"] = float(np.sqrt(np.mean(e[:, j] ** 2)))
         for name, v in c.items():
-            print(f"| {man} | {name} | {v['bias_rms']:.2f} | {v['resid_rms']:.2f} | "
-                  f"{v['slope']:+.2f} | {v['corr']:+.2f} |", flush=True)
+            line = (f"| {man} | {name} | {v['bias_rms']:.2f} | {v['resid_rms']:.2f} | "
+                    f"{v['slope']:+.2f} | {v['corr']:+.2f} |")
+            if "flight_vs_demo" in v:
+                line += (f" {v['demo_rms']:.2f} | {v['demo_vs_beta'][0]:+.2f} | "
+                         f"{v['flight_error_rms']:.2f} | {v['flight_vs_demo'][0]:+.2f}, "
+                         f"{v['flight_vs_demo'][1]:+.2f} |")
+            print(line, flush=True)
         c["to_target_m"] = float(np.mean([_rms_to(f.x_true, tg.x) for f in flights]))
         out[man] = c
     print(json.dumps(out))
