@@ -21,10 +21,10 @@ and the residual is −b_t).
 With ``--controller-model crude`` (whose b_t is trajectory learning's β_t itself) it also
 compares the flights' own model error, e = b_t + residual (what the world did beyond the
 crude model), with the demonstrations' mean observed error on the same grid (each
-demonstration's crude-model residual, ``LearnedTrajectory.demo_b``, placed at its
-aligned hidden step ``taus`` and averaged): ``demo_vs_beta`` (is β_t the demonstrations'
-error?) and ``flight_vs_demo`` (is the demonstrations' error the flights'?), as
-correlation and slope.
+demonstration's crude-model residual on the hidden grid,
+``LearnedTrajectory.aligned_biases``, averaged over them): ``demo_vs_beta`` (is β_t
+the demonstrations' error?) and ``flight_vs_demo`` (is the demonstrations' error the
+flights'?), as correlation and slope.
 
 Prints one table row per maneuver and axis and, last, a JSON object
 ``{maneuver: {axis: {slope, corr, bias_rms, resid_rms, ...}, "to_target_m": ...}}``.
@@ -65,22 +65,15 @@ def consistency(res: np.ndarray, bias: np.ndarray) -> dict:
 
 def demo_bias(lt, t_grid: np.ndarray) -> np.ndarray:
     """The demonstrations' mean observed crude-model error (N, 6) on ``t_grid`` (s, the
-    learned trajectory's clock): each included demonstration's per-sample bias placed at
-    its aligned hidden step, averaged per step, interpolated over steps none reached."""
-    H = np.asarray(lt.x).shape[0]
-    acc, cnt = np.zeros((H, 6)), np.zeros(H)
-    for tau, db, w in zip(lt.taus, lt.demo_b, lt.weights, strict=True):
-        if w == 0:
-            continue
-        tau, db = np.asarray(tau), np.asarray(db)
-        n = min(len(tau), db.shape[0])
-        ok = np.all(np.isfinite(db[:n]), axis=1)
-        np.add.at(acc, tau[:n][ok], db[:n][ok])
-        np.add.at(cnt, tau[:n][ok], 1)
-    th = np.asarray(lt.t, float)
-    k = cnt > 0
-    mean = acc[k] / cnt[k, None]
-    return np.stack([np.interp(t_grid, th[k], mean[:, j]) for j in range(6)], axis=1)
+    learned trajectory's clock): the included demonstrations' biases on the hidden grid
+    (``LearnedTrajectory.aligned_biases``) averaged per step, interpolated over steps none
+    reached."""
+    b = lt.aligned_biases()[np.asarray(lt.weights) > 0]
+    k = np.any(np.isfinite(b[:, :, 0]), axis=0)
+    with np.errstate(invalid="ignore"):
+        mean = np.nanmean(b[:, k], axis=0)
+    th = np.asarray(lt.t, float)[k]
+    return np.stack([np.interp(t_grid, th, mean[:, j]) for j in range(6)], axis=1)
 
 
 def _pair(a: np.ndarray, c: np.ndarray) -> tuple[float, float]:

@@ -96,14 +96,7 @@ def _bias_spreads(lt) -> tuple[float, float]:
     keep = [k for k in range(len(bz)) if lt.weights[k] > 0]
     n = min(len(bz[k]) for k in keep)
     own = np.array([bz[k][:n] for k in keep])
-    H = len(lt.t)
-    al = np.full((len(keep), H), np.nan)
-    for r, k in enumerate(keep):
-        ok = np.isfinite(bz[k])
-        tau = np.asarray(lt.taus[k], int)[ok]
-        s = np.bincount(tau, weights=bz[k][ok], minlength=H)[:H]
-        c = np.bincount(tau, minlength=H)[:H]
-        al[r, c > 0] = s[c > 0] / c[c > 0]
+    al = lt.aligned_biases()[keep, :, 2]
 
     def spread(a):
         good = np.sum(np.isfinite(a), axis=0) >= 2

@@ -168,6 +168,21 @@ class LearnedTrajectory:
             b[-1] = b[-2]
         return TimeVaryingModel(self.crude_params, 1.0 / rate_hz, b)
 
+    def aligned_biases(self) -> np.ndarray:
+        """Each demonstration's observed bias (:attr:`demo_b`) on the hidden grid: (M, H, 6),
+        per axis the mean of its finite samples aligned to each hidden step (:attr:`taus`;
+        body m/s², rad/s²), NaN where none is."""
+        H = self.t.size
+        out = np.full((len(self.taus), H, 6), np.nan)
+        for k, (tau, b) in enumerate(zip(self.taus, self.demo_b, strict=True)):
+            tau, b = np.asarray(tau, int), np.asarray(b, float)
+            for j in range(6):
+                ok = np.isfinite(b[:, j])
+                s = np.bincount(tau[ok], weights=b[ok, j], minlength=H)[:H]
+                c = np.bincount(tau[ok], minlength=H)[:H]
+                out[k, c > 0, j] = s[c > 0] / c[c > 0]
+        return out
+
     def aligned(self, k: int):
         """Demonstration k aligned to the hidden time: ``(t_hidden (N,), x (N, 13), u (N, 4))``
         with its drift removed from the positions (masked samples stay NaN)."""

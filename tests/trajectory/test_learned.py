@@ -186,3 +186,26 @@ def test_container_rejects_bad_fields():
     with pytest.raises(LearnedFileError, match="'std'"):
         LearnedTrajectory(**{**lt.__dict__, "std": np.ones((30, 21))})
     json.dumps(lt.options)
+
+
+def test_aligned_biases_average_each_demonstrations_samples_per_hidden_step():
+    import dataclasses
+
+    lt = _lt()
+    taus = lt.taus  # steps of 1-2: some hidden steps get no sample
+    db = [b.copy() for b in lt.demo_b]
+    db[1][2, 4] = np.nan  # a missing sample on one axis only
+    lt = dataclasses.replace(lt, demo_b=db)
+    got = lt.aligned_biases()
+    assert got.shape == (2, lt.t.size, 6)
+    for k in range(2):  # brute force: every (step, axis) from the samples that land there
+        for h in range(lt.t.size):
+            for j in range(6):
+                v = [db[k][i, j] for i in range(len(taus[k]))
+                     if taus[k][i] == h and np.isfinite(db[k][i, j])]
+                if v:
+                    assert got[k, h, j] == pytest.approx(np.mean(v))
+                else:
+                    assert np.isnan(got[k, h, j])
+    assert np.isnan(got[1, taus[1][2], 4]) and np.isfinite(got[1, taus[1][2], 3])
+    assert np.isnan(got[0, :, 0]).any()  # a skipped step
