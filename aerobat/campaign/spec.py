@@ -12,7 +12,8 @@ none), ``reference`` (M, 13) the pilot's intended trajectory at the control rate
 flights are judged against), ``hover_point`` (3,) m NED, ``lag_theta`` (3, 17) (absent:
 the crude controller model); ``meta`` a JSON string: ``format``, ``maneuver``, ``dt`` s,
 ``kind``, ``model`` (:class:`CrudeModelParams` fields), ``weights``
-(:class:`RewardWeights` dict), ``lag`` (``tau_s``, ``dt``, ``r2``) or null,
+(:class:`RewardWeights` dict), ``lag`` (``tau_s``, ``dt``, ``r2``, ``kappa``; absent:
+zeros) or null,
 ``disturbance_walk``, ``source`` (how it was prepared).
 """
 
@@ -67,7 +68,8 @@ class FlightSpec:
 
 def _meta(s: FlightSpec) -> dict:
     lag = None if s.lag is None else {"tau_s": s.lag.tau_s, "dt": s.lag.dt,
-                                      "r2": [float(r) for r in s.lag.r2]}
+                                      "r2": [float(r) for r in s.lag.r2],
+                                      "kappa": [float(k) for k in s.lag.kappa]}
     return {"format": FORMAT, "maneuver": s.maneuver, "dt": s.target.dt, "kind": s.target.kind,
             "model": dataclasses.asdict(s.model), "weights": s.weights.to_dict(), "lag": lag,
             "disturbance_walk": s.disturbance_walk, "source": s.source}
@@ -129,7 +131,7 @@ def load_spec(path: str | Path) -> FlightSpec:
 
             L = meta["lag"]
             lag = RotorLagModel(float(L["tau_s"]), float(L["dt"]), data["lag_theta"],
-                                tuple(L["r2"]))
+                                tuple(L["r2"]), tuple(L.get("kappa", (0.0, 0.0, 0.0))))
         ref = np.asarray(data["reference"], float)
         hp = np.asarray(data["hover_point"], float)
         if ref.ndim != 2 or ref.shape[1] != 13 or not np.all(np.isfinite(ref)):

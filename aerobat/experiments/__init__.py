@@ -10,10 +10,13 @@ import math
 __all__ = ["CONTROLLER_MODELS", "DEFAULT_CONTROLLER_MODEL", "DEFAULT_DISTURBANCE_WALK",
            "check_controller_model", "check_disturbance_walk"]
 
-CONTROLLER_MODELS = ("rotor-lag", "crude")
+CONTROLLER_MODELS = ("rotor-lag", "crude", "rotor-lag-thrust")
 """What the controller plans with (both arms alike): ``"rotor-lag"`` the crude model plus
 a first-order rotor state per axis (:mod:`aerobat.model.rotor_lag`, fitted on the same
-corpus), ``"crude"`` the paper's crude model alone; each with the target's β_t."""
+corpus), ``"crude"`` the paper's crude model alone, ``"rotor-lag-thrust"`` the rotor-lag
+model with each axis's rotor terms scaled by the collective (``1 + κ u_4``: the rotor's
+moment grows with its thrust; it predicts the demonstrations' angular accelerations far
+better but flies worse, docs/model.md); each with the target's β_t."""
 
 DEFAULT_CONTROLLER_MODEL = "rotor-lag"
 """The experiments' and the demo's default: on the corpus it explains the angular

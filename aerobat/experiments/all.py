@@ -118,9 +118,12 @@ def run_all(out: str | Path, *, quick: bool = False, seed: int = 0, names=ORDER,
            + (f" --disturbance-walk {disturbance_walk:g}"
               if disturbance_walk != DEFAULT_DISTURBANCE_WALK else "")
            + (f" --results {results}" if results is not None else ""))
-    cm = ("the crude model plus a first-order rotor state per axis (docs/model.md, "
-          "\"Rotor lag\")" if controller_model == "rotor-lag" else
-          "the paper's crude model alone")
+    cm = {"rotor-lag": "the crude model plus a first-order rotor state per axis "
+                       "(docs/model.md, \"Rotor lag\")",
+          "rotor-lag-thrust": "the crude model plus a first-order rotor state per axis, "
+                              "its rotor terms scaled by the collective (docs/model.md, "
+                              "\"Rotor lag\")"}.get(controller_model,
+                                                   "the paper's crude model alone")
     obs = ("no disturbance observer" if disturbance_walk == 0 else
            f"and a disturbance observer (W = {disturbance_walk:g}; docs/control.md)")
     header = [

@@ -89,10 +89,13 @@ def _model_note(settings: dict) -> str:
     if cm is None:
         return ""
     lag = settings.get("rotor_lag")
-    if cm == "rotor-lag" and lag:
+    if cm in ("rotor-lag", "rotor-lag-thrust") and lag:
         r2 = " / ".join(f"{r:.2f}" for r in lag["r2"])
+        k = lag.get("kappa") or (0.0, 0.0, 0.0)
+        scaled = (f", its rotor terms scaled by 1 + κ u4, κ {' / '.join(f'{v:.2f}' for v in k)}"
+                  if cm == "rotor-lag-thrust" else "")
         return (f"; both arms plan with the crude model plus a rotor state per axis "
-                f"(τ = {lag['tau_s']:g} s; its fit's R² roll / pitch / yaw {r2})")
+                f"(τ = {lag['tau_s']:g} s{scaled}; its fit's R² roll / pitch / yaw {r2})")
     return "; both arms plan with the paper's crude model"
 
 
@@ -230,7 +233,8 @@ def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int
     st = {**st, "controller_model": controller_model, "disturbance_walk": walk_d}
     cfg = FlightConfig(disturbance_walk=walk_d)
     if lag is not None:
-        st["rotor_lag"] = {"tau_s": lag.tau_s, "r2": list(lag.r2)}
+        st["rotor_lag"] = {"tau_s": lag.tau_s, "r2": list(lag.r2),
+                           "kappa": list(lag.kappa)}
     mans = EXPERIMENTS[name] or (maneuver,)
     results = {}
     metrics: dict = {"format": FORMAT, "experiment": name, "quick": bool(quick),

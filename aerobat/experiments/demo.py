@@ -77,7 +77,8 @@ def run_demo(out_dir: Path | str, seed: int = 0, quick: bool = False, console=No
                          config=FlightConfig(disturbance_walk=walk_d), progress=say)
     st = {**st, "controller_model": controller_model, "disturbance_walk": walk_d}
     if lag is not None:
-        st["rotor_lag"] = {"tau_s": lag.tau_s, "r2": list(lag.r2)}
+        st["rotor_lag"] = {"tau_s": lag.tau_s, "r2": list(lag.r2),
+                           "kappa": list(lag.kappa)}
     m = r.metrics()
     metrics = _finite({"format": "aerobat.demo/2", "experiment": "demo", "quick": quick,
                        "seed": seed, "settings": st, "maneuvers": {MANEUVER: m},

@@ -35,8 +35,8 @@ def controller_lag(kind: str, corpus: list | None = None, *, minutes: float = 6.
                    seed: int = 0, corpus_config: dict | None = None, progress=None):
     """The controller's rotor-lag model for ``kind``
     (:data:`aerobat.experiments.CONTROLLER_MODELS`): fitted on ``corpus`` (default
-    :func:`corpus_logs` of ``minutes``, ``seed``, ``corpus_config``) for ``"rotor-lag"``;
-    None for ``"crude"``."""
+    :func:`corpus_logs` of ``minutes``, ``seed``, ``corpus_config``) for ``"rotor-lag"``,
+    with the collective scaling κ for ``"rotor-lag-thrust"``; None for ``"crude"``."""
     if check_controller_model(kind) == "crude":
         return None
     from aerobat.model.rotor_lag import fit_rotor_lag
@@ -45,7 +45,7 @@ def controller_lag(kind: str, corpus: list | None = None, *, minutes: float = 6.
         minutes, seed, corpus_config=corpus_config, progress=progress)
     if progress:
         progress(f"fitting the rotor-lag model on {len(logs)} corpus flights")
-    return fit_rotor_lag(logs)
+    return fit_rotor_lag(logs, collective_scaling=kind == "rotor-lag-thrust")
 
 
 def cache_dir() -> Path:

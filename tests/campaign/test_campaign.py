@@ -31,6 +31,19 @@ def test_spec_round_trip_and_corruption(spec, tmp_path):
         load_spec(p)
 
 
+def test_spec_keeps_the_rotor_models_collective_scaling(spec, tmp_path):
+    import dataclasses
+
+    from aerobat.model.rotor_lag import N_LAG, RotorLagModel
+
+    th = np.zeros((3, N_LAG))
+    th[:, 1:4] = -3.0 * np.eye(3)
+    lag = RotorLagModel(0.03, spec.target.dt, th, (0.9, 0.9, 0.9), (0.5, 0.25, 0.0))
+    s = load_spec(save_spec(dataclasses.replace(spec, lag=lag), tmp_path / "lag.npz"))
+    assert s.lag.kappa == lag.kappa and s.lag.r2 == lag.r2
+    np.testing.assert_array_equal(s.lag.theta, th)
+
+
 def test_same_cell_same_metrics_other_seed_other_flight(spec, small_conditions):
     c = small_conditions[1]
     a, b = run_cell(spec, c, 3), run_cell(spec, c, 3)

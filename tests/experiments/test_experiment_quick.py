@@ -242,3 +242,20 @@ def test_bad_disturbance_walk_is_refused(tmp_path, capsys):
         from aerobat.experiments.autonomous import FlightConfig
 
         FlightConfig(disturbance_walk=-1.0)
+
+
+def test_quick_experiment_with_the_thrust_scaled_rotor_model(tmp_path, model):
+    """``--controller-model rotor-lag-thrust``: fitted with its collective scaling (κ
+    recorded, within the bound), flown by both arms, described in the report."""
+    from aerobat.pilot.demonstrate import demonstrations
+
+    m = run_experiment("flips-rolls", tmp_path, quick=True, seed=0, model=model,
+                       corpus=demonstrations("rolls", 2, seed=7),
+                       target_provider=intended_provider(model),
+                       controller_model="rotor-lag-thrust")
+    k = m["settings"]["rotor_lag"]["kappa"]
+    assert m["settings"]["controller_model"] == "rotor-lag-thrust"
+    assert len(k) == 3 and all(abs(v) <= 0.9 for v in k) and any(v != 0 for v in k)
+    for mm in m["maneuvers"].values():
+        assert 0 <= mm["rms_pos_autonomous_m"] < 1e3 and 0 <= mm["rms_pos_handcoded_m"] < 1e3
+    assert "scaled by 1 + κ u4" in (tmp_path / "report.md").read_text()

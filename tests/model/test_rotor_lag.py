@@ -1,6 +1,7 @@
 """The rotor-lag model: Jacobians against central finite differences through the
 manifold retraction, the step against a NumPy re-implementation, the fit recovering known
-coefficients, and the exactly-feasible target augmentation."""
+coefficients and collective scalings (SciPy's bounded search),
+and the exactly-feasible target augmentation."""
 
 import math
 from types import SimpleNamespace
@@ -17,7 +18,10 @@ from aerobat.model.rotor_lag import N_LAG, RotorLagModel, augment_target, fit_ro
 RNG = np.random.default_rng(4)
 
 
-def _lag(dt=0.05):
+KAPPA = (0.6, 0.45, -0.2)
+
+
+def _lag(dt=0.05, kappa=KAPPA):
     th = np.zeros((3, N_LAG))
     th[:, 0] = [0.3, -0.2, 0.1]
     th[:, 1:4] = np.diag([-4.0, -3.0, -2.0]) + 0.2 * RNG.standard_normal((3, 3))
@@ -26,7 +30,14 @@ def _lag(dt=0.05):
     th[:, 8:11] = np.diag([2.0, 1.5, 1.0])
     th[:, 11:14] = np.diag([30.0, 35.0, 10.0])
     th[:, 14:17] = np.diag([8.0, 10.0, 3.0]) + 0.5 * RNG.standard_normal((3, 3))
-    return RotorLagModel(0.03, dt, th)
+    return RotorLagModel(0.03, dt, th, kappa=kappa)
+
+
+def _wdot_numpy(lag, w, u, z, v):
+    """ω̇ of the module docstring, written out again in NumPy."""
+    th, s = lag.theta, 1.0 + np.asarray(lag.kappa) * u[3]
+    rot = th[:, 1:4] @ w + th[:, 4:7] @ u[:3] + th[:, 8:11] @ z + th[:, 11:14] @ v
+    return th[:, 0] + s * rot + th[:, 7] * u[3] + th[:, 14:17] @ (u[:3] * u[3])
 
 
 def _state():
@@ -93,9 +104,7 @@ def test_step_is_the_crude_kinematics_with_the_lag_rates():
     x, u = _state(), 0.5 * RNG.standard_normal(4)
     out = np.empty(19)
     builtin_step(x, u, 0, dyn.params, dyn.tv, out)
-    th = lag.theta
-    wdot = th[:, 0] + th[:, 1:4] @ x[10:13] + th[:, 4:8] @ u + th[:, 8:11] @ x[13:16] \
-        + th[:, 11:14] @ x[16:19] + th[:, 14:17] @ (u[:3] * u[3])
+    wdot = _wdot_numpy(lag, x[10:13], u, x[13:16], x[16:19])
     assert np.allclose(out[10:13], x[10:13] + 0.05 * wdot)
     # the crude model with the angular terms replaced by the same ω̇ (as its bias)
     zero = CrudeModelParams(**{**pc.__dict__, "B_x": 0.0, "B_y": 0.0, "B_z": 0.0,
@@ -121,19 +130,36 @@ def test_fit_recovers_known_coefficients_and_augmentation_is_feasible():
         v = np.zeros((n + 1, 3))
         v[0] = u[0, :3]  # the filters start at the first sample, as the fit's
         for t in range(n):
-            wd = lag.theta[:, 0] + lag.theta[:, 1:4] @ w[t] + lag.theta[:, 4:8] @ u[t] \
-                + lag.theta[:, 8:11] @ z[t] + lag.theta[:, 11:14] @ v[t] \
-                + lag.theta[:, 14:17] @ (u[t, :3] * u[t, 3])
-            w[t + 1] = w[t] + 0.05 * wd
+            w[t + 1] = w[t] + 0.05 * _wdot_numpy(lag, w[t], u[t], z[t], v[t])
             z[t + 1] = z[t] + lag.alpha * (w[t] - z[t])
             v[t + 1] = v[t] + lag.alpha * (u[t, :3] - v[t])
         x = np.zeros((n + 1, 13))
         x[:, 3] = 1.0
         x[:, 10:13] = w
         logs.append(SimpleNamespace(x=x, u=np.vstack([u, u[-1:]]), rate_hz=20.0))
-    fit = fit_rotor_lag(logs, tau_s=0.03, dt=0.05, skip=0)
-    assert np.allclose(fit.theta, lag.theta, atol=1e-6) and min(fit.r2) > 0.999999
-    X, b = augment_target(logs[0].x, logs[0].u[:-1], None, fit)
+    fit = fit_rotor_lag(logs, tau_s=0.03, dt=0.05, skip=0, collective_scaling=True)
+    assert np.allclose(fit.kappa, lag.kappa, atol=1e-4)
+    assert np.allclose(fit.theta, lag.theta, rtol=1e-3, atol=1e-3) and min(fit.r2) > 0.99999
+    # without the scaling the same data are explained worse on every axis
+    flat = fit_rotor_lag(logs, tau_s=0.03, dt=0.05, skip=0)
+    assert flat.kappa == (0.0, 0.0, 0.0)
+    assert all(a < b for a, b in zip(flat.r2, fit.r2, strict=True))
+    X, b = augment_target(logs[0].x, logs[0].u[:-1], None, lag)
     assert X.shape == (601, 19) and np.allclose(b[:, 3:6], 0.0, atol=1e-6)
     with pytest.raises(ValueError, match="theta"):
         RotorLagModel(0.03, 0.05, np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="kappa"):
+        RotorLagModel(0.03, 0.05, lag.theta, kappa=(0.0, 1.5, 0.0))
+
+
+def test_kappa_zero_is_the_unscaled_model():
+    """κ = 0 gives the model without the collective scaling, term for term."""
+    lag = _lag(kappa=(0.0, 0.0, 0.0))
+    x, u = _state(), 0.5 * RNG.standard_normal(4)
+    th = lag.theta
+    plain = th[:, 0] + th[:, 1:4] @ x[10:13] + th[:, 4:8] @ u + th[:, 8:11] @ x[13:16] \
+        + th[:, 11:14] @ x[16:19] + th[:, 14:17] @ (u[:3] * u[3])
+    out = np.empty(19)
+    dyn = lagged_helicopter(CrudeModelParams(), lag, 0.05)
+    builtin_step(x, u, 0, dyn.params, dyn.tv, out)
+    assert np.allclose(out[10:13], x[10:13] + 0.05 * plain)
