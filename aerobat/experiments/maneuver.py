@@ -47,7 +47,7 @@ from aerobat.model.crude_dynamics import CrudeModelParams
 from aerobat.pilot.demonstrate import deviation, dtw_path, resample
 
 __all__ = ["ArmResult", "ManeuverResult", "demo_features", "flight_features",
-           "learned_provider", "rms_pos_dtw", "run_maneuver", "weights_for"]
+           "learned_provider", "rms_dtw", "rms_pos_dtw", "run_maneuver", "weights_for"]
 
 TUNING_SEED = 10_000
 """World seed of the §5.2 tuning trials (never one of the reported seeds)."""
@@ -117,8 +117,9 @@ class ManeuverResult:
                 continue
             m[f"rms_pos_{key}_m"] = arm.mean("rms_pos_m")
             m[f"rms_pos_{key}_by_seed_m"] = [f.rms_pos_m for f in arm.flights]
-            m[f"rms_pos_{key}_dtw_m"] = float(np.mean(
-                [rms_pos_dtw(f.x_true, self.reference.x) for f in arm.flights]))
+            dtw = np.array([rms_dtw(f.x_true, self.reference.x) for f in arm.flights])
+            m[f"rms_pos_{key}_dtw_m"] = float(np.mean(dtw[:, 0]))
+            m[f"rms_att_{key}_dtw_rad"] = float(np.mean(dtw[:, 1]))
             m[f"rms_pos_to_target_{key}_m"] = float(np.mean(
                 [_rms_to(f.x_true, arm.target.x) for f in arm.flights]))
             m[f"rms_pos_target_to_intent_{key}_m"] = _rms_to(arm.target.x, self.reference.x)
@@ -166,14 +167,23 @@ def _rms_att_to(x: np.ndarray, ref: np.ndarray) -> float:
     return float(np.sqrt(np.mean(a * a)))
 
 
-def rms_pos_dtw(x: np.ndarray, ref: np.ndarray) -> float:
-    """RMS position distance (m) of states ``x`` (n, 13) to ``ref`` (M, 13), both at the
-    control rate, after DTW alignment (:func:`_align`: position and 3 m × quaternion):
-    the timing-free measure, applied alike to demonstrations and autonomous flights."""
+def rms_dtw(x: np.ndarray, ref: np.ndarray) -> tuple[float, float]:
+    """RMS position distance (m) and geodesic attitude distance (rad) of states ``x``
+    (n, 13) to ``ref`` (M, 13), both at the control rate, along one DTW alignment
+    (:func:`_align`: position and 3 m × quaternion): the timing-free measures, applied
+    alike to demonstrations and autonomous flights."""
+    from aerobat.experiments.autonomous import attitude_errors
+
     x, ref = np.asarray(x, float), np.asarray(ref, float)
     i, j = _align(x, ref)
     d = x[i, 0:3] - ref[j, 0:3]
-    return float(np.sqrt(np.mean(np.sum(d * d, axis=1))))
+    a = attitude_errors(x[i, 3:7], ref[j, 3:7])
+    return float(np.sqrt(np.mean(np.sum(d * d, axis=1)))), float(np.sqrt(np.mean(a * a)))
+
+
+def rms_pos_dtw(x: np.ndarray, ref: np.ndarray) -> float:
+    """The position part of :func:`rms_dtw` (m)."""
+    return rms_dtw(x, ref)[0]
 
 
 def _finite(o):
@@ -306,12 +316,14 @@ def run_maneuver(name: str, model, *, n_demos: int = 5, seeds=(0, 1, 2, 3, 4),
     else:
         demos = list(attempts[:n_demos])
         n_crashed = len(attempts) - len(idx)
-    d_rms, d_hov, d_col, d_att, d_dtw = [], [], [], [], []
+    d_rms, d_hov, d_col, d_att, d_dtw, d_att_dtw = [], [], [], [], [], []
     for lg in demos:
         dev = deviation(lg, intended, alignment="true_warp")
         d_rms.append(dev.rms_position_m)
         step = max(1, int(round(lg.rate_hz * ref.dt)))
-        d_dtw.append(rms_pos_dtw(np.asarray(lg.extras["x_true"])[::step], ref.x))
+        pos_dtw, att_dtw = rms_dtw(np.asarray(lg.extras["x_true"])[::step], ref.x)
+        d_dtw.append(pos_dtw)
+        d_att_dtw.append(att_dtw)
         d_att.append(dev.rms_attitude_rad)
         xt = np.asarray(lg.extras["x_true"])
         d_hov.append(float(np.sqrt(np.mean(np.sum((xt[:, 0:3] - hover_point) ** 2, axis=1)))))
@@ -352,5 +364,6 @@ def run_maneuver(name: str, model, *, n_demos: int = 5, seeds=(0, 1, 2, 3, 4),
     return ManeuverResult(name, ref, tuple(demos), tuple(d_rms), tuple(d_hov), tuple(d_col),
                           hc, le, tuple(int(s) for s in seeds),
                           extra={"rms_att_demos_rad": d_att, "rms_pos_demos_dtw_m": d_dtw,
+                                 "rms_att_demos_dtw_rad": d_att_dtw,
                                  "demos_completed": ok, "demos_learned_from": int(sum(ok)),
                                  "demo_attempts_crashed": int(n_crashed)})

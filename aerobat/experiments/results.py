@@ -204,6 +204,9 @@ def _beats_demos(exp: str, man: str):
         if m.get("rms_att_demos_rad"):  # position is the claim; attitude shown beside it
             ours += (f"; RMS attitude error to the intent {_f(m.get('rms_att_autonomous_rad'))}"
                      f" rad vs demonstrations {_rng(m['rms_att_demos_rad'], unit='rad')}")
+            if m.get("rms_att_demos_dtw_rad") and m.get("rms_att_autonomous_dtw_rad") is not None:
+                ours += (f" (both DTW-aligned: {_f(m['rms_att_autonomous_dtw_rad'])} rad vs "
+                         f"{_rng(m['rms_att_demos_dtw_rad'], unit='rad')})")
         if m.get("maneuver_not_flown_autonomous"):
             ours += "; maneuver not flown (attitude > 0.5 rad off)"
         v = "yes" if eq and dtw is not False else ("partly" if eq or dtw else "no")

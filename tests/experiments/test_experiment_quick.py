@@ -201,6 +201,26 @@ def test_rms_pos_dtw_removes_timing_only():
     assert rms_pos_dtw(up, x) == pytest.approx(1.0, abs=0.05)  # DTW may slide a little
 
 
+def test_rms_dtw_attitude_follows_the_same_alignment():
+    """A pitching path flown 0.5 s late: its attitude error is large at equal time and
+    small along the DTW path; a constant 0.2 rad pitch offset stays 0.2 rad."""
+    from aerobat.experiments.maneuver import _rms_att_to, rms_dtw
+
+    t = np.arange(0.0, 20.0, 0.05)
+    th = 0.6 * np.sin(0.8 * t)
+    x = np.zeros((t.size, 13))
+    x[:, 0] = 10.0 * np.sin(0.5 * t)
+    x[:, 3], x[:, 5] = np.cos(th / 2), np.sin(th / 2)
+    late = x.copy()
+    late[10:, [0, 3, 5]] = x[:-10, [0, 3, 5]]
+    pos, att = rms_dtw(late, x)
+    assert _rms_att_to(late, x) > 0.15 and att < 0.2 * _rms_att_to(late, x) and pos < 1.0
+    off = x.copy()
+    off[:, 3], off[:, 5] = np.cos((th + 0.2) / 2), np.sin((th + 0.2) / 2)
+    assert rms_dtw(off, x)[1] == pytest.approx(0.2, abs=0.03)
+    assert rms_dtw(x, x) == pytest.approx((0.0, 0.0), abs=1e-6)
+
+
 def test_quick_experiment_with_the_rotor_lag_model(tmp_path, model):
     from aerobat.model.fit import BodyAccelModel
     from aerobat.pilot.demonstrate import demonstrations
