@@ -11,6 +11,8 @@ Run: ``python benchmarks/collective_scaling.py [--minutes 6] [--maneuvers tictoc
 2. **The fit** on the experiments' corpus (:func:`aerobat.experiments.models.corpus_logs`,
    the logged estimate): :func:`aerobat.model.rotor_lag.fit_rotor_lag` without the
    collective scaling (κ = 0) and with it; κ and R² per axis.
+   The same step response of each fitted model (two 20 Hz steps from rest with the hover
+   sticks): what the planner believes the stick does at each collective.
 3. **Off the corpus**: both models' one-step angular-acceleration error (20 Hz, the same
    regression target as the fit) on the pilot's five demonstrations of each maneuver,
    which neither model was fitted on and no controller flew: RMS (rad/s²) and R² per
@@ -66,6 +68,30 @@ def world_authority() -> dict:
                      "moment_per_flap_Nm_rad": float(np.mean(moments)),
                      "roll_acc_per_stick": acc[0], "pitch_acc_per_stick": acc[1]})
     return {"rows": rows}
+
+
+def model_authority(lag, hover=(0.014, -0.002, 0.0)) -> list[dict]:
+    """Part 2's step response of ``lag``: roll and pitch acceleration (rad/s² per unit
+    stick) over the first 0.1 s after a 0.2 stick step, from rest, at each collective."""
+    rows = []
+    for u4 in (-1.0, -0.5, 0.0, 0.46, 1.0):
+        acc = []
+        for ax in (0, 1):
+            w_end = []
+            for step in (0.0, 0.2):
+                w, z, v = np.zeros(3), np.zeros(3), np.zeros(3)
+                u = np.array([*hover, u4])
+                u[ax] += step
+                for _ in range(int(round(0.1 / lag.dt))):
+                    wd = lag.predict(w[None], u[None], z[None], v[None])[0]
+                    z = z + lag.alpha * (w - z)
+                    v = v + lag.alpha * (u[:3] - v)
+                    w = w + lag.dt * wd
+                w_end.append(w[ax])
+            acc.append(float((w_end[1] - w_end[0]) / 0.1 / 0.2))
+        rows.append({"collective": u4, "roll_acc_per_stick": acc[0],
+                     "pitch_acc_per_stick": acc[1]})
+    return rows
 
 
 def one_step_errors(lag, logs) -> dict:
@@ -132,9 +158,17 @@ def main(argv=None) -> int:
     print("\n2. the fit on the corpus (roll, pitch, yaw)")
     print(f"   κ = 0:      R² {np.round(flat.r2, 3)}")
     print(f"   κ fitted:   R² {np.round(scaled.r2, 3)}, κ {np.round(scaled.kappa, 3)}")
+    auth = {"flat": model_authority(flat), "scaled": model_authority(scaled)}
+    print("   first 0.1 s of roll / pitch acceleration per unit stick (rad/s²), as part 1")
+    print(f"   {'collective':>10} {'world':>13} {'κ = 0':>13} {'κ fitted':>13}")
+    def pair(r):
+        return f"{r['roll_acc_per_stick']:6.1f}/{r['pitch_acc_per_stick']:<6.1f}"
+
+    for r, a, b in zip(world["rows"], auth["flat"], auth["scaled"], strict=True):
+        print(f"   {r['collective']:10.2f} {pair(r)} {pair(a)} {pair(b)}")
     out = {"world": world,
            "corpus": {"r2_flat": list(flat.r2), "r2_scaled": list(scaled.r2),
-                      "kappa": list(scaled.kappa),
+                      "kappa": list(scaled.kappa), "authority": auth,
                       "flat": one_step_errors(flat, corpus),
                       "scaled": one_step_errors(scaled, corpus)},
            "demonstrations": {}}
