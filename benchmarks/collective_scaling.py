@@ -63,7 +63,7 @@ def world_authority() -> dict:
                 U[10:, ax] += step
                 w.append(rollout(tr.x_full, U).x[:, 10 + ax])
             dw = w[1] - w[0]
-            acc.append(float((dw[25] - dw[15]) / 0.1 / 0.2))
+            acc.append(float((dw[20] - dw[10]) / 0.1 / 0.2))
         rows.append({"collective": u4, "thrust_N": float(d0.main_thrust),
                      "moment_per_flap_Nm_rad": float(np.mean(moments)),
                      "roll_acc_per_stick": acc[0], "pitch_acc_per_stick": acc[1]})
