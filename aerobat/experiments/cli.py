@@ -112,7 +112,9 @@ def _report(name: str, metrics: dict, figures: list[str], settings: dict,
         lines.append("")
     lines += ["Metrics (docs/experiments.md defines every key): RMS position error to the "
               "pilot's intended trajectory (true state; autonomous flights at equal time "
-              "index, demonstrations aligned with the pilot's own time warp); RMS distance "
+              "index, demonstrations aligned with the pilot's own time warp); the same with "
+              "flights and demonstrations both aligned to the intent by DTW (position and "
+              "attitude along one alignment: the timing-free measures); RMS distance "
               "from the hover point (the start position: for in-place maneuvers the measure "
               "that favours neither target); mean |collective stick|.", ""]
     rows = [("RMS position error to the intent", "rms_pos_autonomous_m", "rms_pos_handcoded_m",
@@ -120,7 +122,12 @@ def _report(name: str, metrics: dict, figures: list[str], settings: dict,
             ("RMS distance from the hover point", "rms_hover_dev_autonomous_m",
              "rms_hover_dev_handcoded_m", "rms_hover_dev_demos_m", "m"),
             ("RMS attitude error to the intent", "rms_att_autonomous_rad",
-             "rms_att_handcoded_rad", None, "rad"),
+             "rms_att_handcoded_rad", "rms_att_demos_rad", "rad"),
+            ("RMS position error to the intent, both DTW-aligned", "rms_pos_autonomous_dtw_m",
+             "rms_pos_handcoded_dtw_m", "rms_pos_demos_dtw_m", "m"),
+            ("RMS attitude error to the intent, both DTW-aligned",
+             "rms_att_autonomous_dtw_rad", "rms_att_handcoded_dtw_rad",
+             "rms_att_demos_dtw_rad", "rad"),
             ("mean abs collective", "mean_abs_collective_autonomous",
              "mean_abs_collective_handcoded", "mean_abs_collective_demos", ""),
             ("RMS attitude error to its own target", "rms_att_to_target_autonomous_rad",

@@ -14,7 +14,8 @@ from aerobat.experiments.targets import intended_target
 
 KEYS = ("rms_pos_autonomous_m", "rms_pos_demos_m", "rms_pos_handcoded_m", "handcoded_crashed",
         "mean_abs_collective_autonomous", "mean_abs_collective_handcoded", "crashed",
-        "rms_hover_dev_autonomous_m", "rms_hover_dev_handcoded_m", "rms_hover_dev_demos_m")
+        "rms_hover_dev_autonomous_m", "rms_hover_dev_handcoded_m", "rms_hover_dev_demos_m",
+        "rms_att_autonomous_dtw_rad", "rms_att_handcoded_dtw_rad", "rms_att_demos_dtw_rad")
 
 
 def intended_provider(model):
@@ -38,6 +39,7 @@ def test_quick_experiment_writes_sane_metrics(tmp_path, model, name, maneuvers):
     for man, mm in m["maneuvers"].items():
         for k in KEYS:
             assert k in mm, (man, k)
+        assert all(0 <= v < 3.2 for v in mm["rms_att_demos_dtw_rad"])
         assert len(mm["rms_pos_demos_m"]) == 2
         assert all(0 < v < 50 for v in mm["rms_pos_demos_m"])
         for k in ("rms_pos_autonomous_m", "rms_pos_handcoded_m"):
@@ -57,6 +59,7 @@ def test_quick_experiment_writes_sane_metrics(tmp_path, model, name, maneuvers):
             assert 0 <= mm[f"disturbance_rms_{arm}_radps2"] <= 10.0
     rep = (tmp_path / "report.md").read_text()
     assert "RMS position error to the intent" in rep and f"{maneuvers[0]}.png" in rep
+    assert "RMS attitude error to the intent, both DTW-aligned" in rep
 
 
 def test_learned_arm_without_trajectory_learning_fails_clearly(tmp_path, model, monkeypatch):
