@@ -4,19 +4,20 @@ Why: the crude model's body angular accelerations respond to the sticks at once,
 a flybarred rotor disc lags the swash plate (and the servos lag the sticks). On the
 experiments' corpus the crude form explains R² = 0.40 / 0.58 / 0.74 of the roll / pitch /
 yaw accelerations at the 20 Hz step; with first-order filters of the rates and sticks
-0.86 / 0.98 / 0.90 (``benchmarks/rotor_lag.py``). The time-varying biases β_t fix the
-nominal trajectory but not the feedback, which rings on the lag.
+0.86 / 0.98 / 0.90 (``benchmarks/rotor_lag.py``); with the cyclic and tail sticks also
+multiplied by the collective (the F terms) ``fit_rotor_lag`` gives 0.89 / 0.98 / 0.90.
+The time-varying biases β_t fix the nominal trajectory but not the feedback, which rings
+on the lag.
 
-The rotor's moment grows with its thrust. The hub moment per flap angle is the hub spring
-plus the tilted thrust's moment about the CG, ``K_β + h T``, and the disc's flapping
-answers both the cyclic and the body rate; so the stick, rate and rotor-state terms of an
-axis scale together by ``s = 1 + κ u_4``, with the collective u_4 standing for the thrust.
-In the world this moment falls from 105 N m/rad at full collective to 73 at hover and 2.5
-at full negative collective; the corpus flies within u_4 0.33–0.54 (5–95 %), and a
-collective-scaled stick term alone (F) barely moves the pitch authority there, since the
-same scaling of the damping keeps the steady rate per stick unchanged. One κ per axis is
-found by a bounded 1-D search (SciPy) around the linear least squares (measured on the
-corpus and along the tic-toc: docs/model.md, "Rotor lag").
+Optionally (``fit_rotor_lag(..., collective_scaling=True)``, the experiments'
+``--controller-model rotor-lag-thrust``) the rotor's moment grows with its thrust. The hub
+moment per flap angle is the hub spring plus the tilted thrust's moment about the CG,
+``K_β + h T``, and the disc's flapping answers both the cyclic and the body rate; so the
+stick, rate and rotor-state terms of an axis scale together by ``s = 1 + κ u_4``, with the
+collective u_4 standing for the thrust. One κ per axis is found by a bounded 1-D search
+(SciPy) around the linear least squares. It halves the angular-acceleration error on the
+pilot's aerobatic demonstrations, yet flies the library worse, so κ = 0 is the default
+(measurements: docs/model.md, "The rotor's moment scales with its thrust").
 
 State (19,): the 13-state ``[p, q, v, ω]`` of :mod:`aerobat.model.crude_dynamics`, then
 ``z`` (3,) a first-order filter of ω (rad/s) and ``v_u`` (3,) of the cyclic and tail
@@ -48,8 +49,7 @@ from numba import njit
 from aerobat.model.crude_dynamics import crude_jacobians_into, crude_step_into
 
 __all__ = ["N_LAG", "RotorLagModel", "filter_states", "fit_rotor_lag", "lag_step_into",
-           "rotor_series",
-           "lag_jacobians_into", "augment_states", "augment_target"]
+           "lag_jacobians_into", "augment_states", "augment_target", "rotor_series"]
 
 N_LAG = 17
 """Coefficients per axis: c, A (3), E (4), B (3), D (3), F (3) (module docstring); the
