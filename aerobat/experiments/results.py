@@ -217,9 +217,13 @@ def _beats_demos(exp: str, man: str):
 def _tictoc_hc(M):
     m = _man(M, "tic-toc", "tictoc")
     c, nf = m.get("handcoded_crashed"), m.get("maneuver_not_flown_handcoded")
+    dtw = m.get("rms_att_handcoded_dtw_rad")
+    aligned = ("" if dtw is None else
+               f"; DTW-aligned to the intent {_f(dtw)} rad, demonstrations "
+               f"{_rng(m.get('rms_att_demos_dtw_rad') or [], unit='rad')}")
     ours = (f"hand-coded: failed (crash/abort) {_f(c)}, maneuver not flown {_f(nf)} "
             f"(RMS attitude error to its target {_f(m.get('rms_att_to_target_handcoded_rad'))} "
-            f"rad, to the intent {_f(m.get('rms_att_handcoded_rad'))} rad); "
+            f"rad, to the intent {_f(m.get('rms_att_handcoded_rad'))} rad{aligned}); "
             f"{', '.join(m.get('status_handcoded') or [])}")
     return ours, "yes" if c else ("partly" if nf else "no"), ["tictoc.png"]
 

@@ -94,6 +94,9 @@ def test_claims_table_from_real_quick_metrics(runs, tmp_path):
     assert f"{tl['rms_pos_learned_m']:.2f} m" in text
     assert f"{tl['plane_learned_with_prior_m']:.2f} m with the plane prior" in text
     assert f"autonomous {tt['rms_pos_autonomous_m']:.2f} m" in text
+    # the timing-free attitude measures, of both arms, come from the same files
+    assert f"DTW-aligned to the intent {tt['rms_att_handcoded_dtw_rad']:.2f} rad" in text
+    assert f"(both DTW-aligned: {tt['rms_att_autonomous_dtw_rad']:.2f} rad vs" in text
     assert "3.29 → 1.75 m" in text and "| 6.2 |" in text
     # figures are linked where they are and exist
     assert "(trajectory-learning/loop_side.png)" in text
