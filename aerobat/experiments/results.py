@@ -416,6 +416,13 @@ def render(M: dict, fig_link: Callable[[str, str], str | None], *, header: list[
     counts = {v: sum(r["reproduced"] == v for r in rows)
               for v in ("yes", "partly", "no", "not run")}
     lines += ["", "Reproduced: " + ", ".join(f"{v} {n}" for v, n in counts.items()), ""]
+    if counts["partly"] or counts["no"]:
+        lines += ["Why the rows marked partly or no are so, as measured: docs/experiments.md, "
+                  "\"Missing / doubtful\" (the flips' learned target and this world's "
+                  "hand-coded flip; the hand-coded tic-toc, which flies) and \"Why 3 of 15 "
+                  "maneuvers stay above their best demonstration\"; Fig. 4c's β_z "
+                  "range is this world's misfit of the crude model (docs/experiments.md, "
+                  "\"Findings of the latest runs (3286f62)\").", ""]
     lines += ["## Runs", "", "| experiment | quick | seed | settings | seconds | code |",
               "|---|---|---|---|---|---|"]
     for n in ORDER:
