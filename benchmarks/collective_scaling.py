@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 
 import numpy as np
 
@@ -188,8 +187,7 @@ def main(argv=None) -> int:
             print(f"   {'':<12} open loop {h}: rate error rad/s κ = 0 "
                   f"{'/'.join(f'{c:.2f}' for c in a['rate_error_open_loop'][h])}   κ fitted "
                   f"{'/'.join(f'{c:.2f}' for c in b['rate_error_open_loop'][h])}")
-    print(json.dumps(out, default=lambda o: None if isinstance(o, float) and math.isnan(o)
-                     else o))
+    print(json.dumps(out))
     return 0
 
 

@@ -247,19 +247,24 @@ def _airshow_flown(M):
     return ours, "yes" if st and not m.get("crashed") else "no", ["airshow.png"]
 
 
+def _reduction(m: dict, key: str) -> tuple[list, float | None]:
+    """A per-round series of ``m`` (its values) and its relative reduction, first to last
+    (None with fewer than two rounds or a zero start)."""
+    r = [x for x in (m.get(key) or []) if x is not None]
+    return (r, 1.0 - r[-1] / r[0]) if len(r) >= 2 and r[0] > 0 else (r, None)
+
+
+def _series_text(name: str, r: list, x: float) -> str:
+    return f"{name} " + " → ".join(f"{v:.2f}" for v in r) + f" m ({-100 * x:+.0f} %)"
+
+
 def _rounds(m: dict) -> tuple[str, float | None, float | None]:
     """Text of both per-round series and their reductions (to the target, to the intent)."""
-    def red(key):
-        r = [x for x in (m.get(key) or []) if x is not None]
-        return (r, 1.0 - r[-1] / r[0]) if len(r) >= 2 and r[0] > 0 else (r, None)
-
-    rt, red_t = red("rms_pos_to_target_by_round_m")
-    ri, red_i = red("rms_pos_by_round_m")
-    parts = []
-    for name, r, x in (("to its target", rt, red_t), ("to the intent", ri, red_i)):
-        if x is not None:
-            parts.append(f"{name} " + " → ".join(f"{v:.2f}" for v in r)
-                         + f" m ({-100 * x:+.0f} %)")
+    rt, red_t = _reduction(m, "rms_pos_to_target_by_round_m")
+    ri, red_i = _reduction(m, "rms_pos_by_round_m")
+    parts = [_series_text(name, r, x)
+             for name, r, x in (("to its target", rt, red_t), ("to the intent", ri, red_i))
+             if x is not None]
     text = "; ".join(parts) + f" ({m.get('improvement_mode', '?')} mode)" if parts else "–"
     return text, red_t, red_i
 
@@ -269,15 +274,13 @@ def _airshow_improve(M):
     text, red_t, red_i = _rounds(m)
     # the paper's error is the controller's to the target it flew (its only reference)
     red = red_t if red_t is not None else red_i
-    r0 = [x for x in (m.get("rms_pos_to_target_by_round_no_observer_m") or [])
-          if x is not None]
-    if len(r0) >= 2 and r0[0] > 0:
+    r0, red0 = _reduction(m, "rms_pos_to_target_by_round_no_observer_m")
+    if red0 is not None:
         # the paper's controller had no online correction (our observer removes part of
         # the same error before any round): that series decides, both are shown
-        red = 1.0 - r0[-1] / r0[0]
-        text = ("without the disturbance observer (the paper's controller): to its target "
-                + " → ".join(f"{v:.2f}" for v in r0) + f" m ({-100 * red:+.0f} %); "
-                f"with it (our default): {text}")
+        red = red0
+        text = ("without the disturbance observer (the paper's controller): "
+                + _series_text("to its target", r0, red0) + f"; with it (our default): {text}")
     if red is None:
         return "–", "no", ["rounds.png"]
     v = "yes" if red >= 0.4 else ("partly" if red >= 0.05 else "no")
