@@ -7,8 +7,9 @@ hover sweeps, forward flight, aerobatics), fits the paper's crude model on the l
 the model as ``models/crude-<key>.json`` (:mod:`aerobat.model.io`) and the corpus as
 ``corpus/<key>/segment_*.npz`` (``t, x, u`` and the ``x_true`` extra only; the corpus is
 needed again by the model-improvement refits). ``<key>`` hashes the corpus length, seed,
-fit options, the package version and the world's sensors and airframe; delete the
-folder to force a rebuild after changing the world's dynamics code or the pilot.
+fit options, the package version, the world's sensors and airframe and the planner keys
+of the corpus's aerobatic plans; delete the folder to force a rebuild after changing the
+world's dynamics code or the pilot's flying.
 """
 
 from __future__ import annotations
@@ -70,7 +71,23 @@ def _key(minutes: float, seed: int, options: FitOptions | None,
          "world": hashlib.blake2b(world.encode(), digest_size=8).hexdigest()}
     if corpus_config:
         d["corpus"] = dict(sorted(corpus_config.items()))
+    d["plans"] = _plan_keys(corpus_config)
     return hashlib.blake2b(json.dumps(d, sort_keys=True).encode(), digest_size=8).hexdigest()
+
+
+def _plan_keys(corpus_config: dict | None) -> list[str] | None:
+    """The planner's cache keys of the intended trajectories the corpus's aerobatic
+    segments fly (their plans change with the planner's options), None without the
+    planner."""
+    from aerobat.pilot.corpus import CorpusConfig
+    from aerobat.pilot.demonstrate import planner_available
+
+    cc = CorpusConfig(**(corpus_config or {}))
+    if not (cc.use_planner and planner_available()):
+        return None
+    from aerobat.pilot.planner import cache_key
+
+    return [cache_key(name) for name in cc.aerobatic_maneuvers]
 
 
 def strip(log: FlightLog) -> FlightLog:

@@ -19,6 +19,27 @@ in trimmed flight), sticks boxed in [−1, 1]. The sketch weights are used as th
 are (``1/tolerance²`` per phase): attitude and rates dominate during a flip,
 position counts weakly there and strongly in the hovers around it.
 
+Stick rate. A human pilot does not shake the sticks in trimmed flight. With
+``stick_rate_weight`` 2e-3 s² (w_Δu = 5 per stick² at 50 Hz, against attitude weights of
+order 100 rad⁻²) the plans did: the snap roll's collective swung between 0 and 1 at
+about 8 Hz through its first second of level flight, the tic-toc's through its entry
+hover (RMS second difference of the worst stick over the first and last second 0.133 and
+0.040 per step), and 42–48 % of the flips' and the snap roll's stick power lay above
+4 Hz. At 2e-2 s² every library maneuver's trimmed first and last second is smooth (at
+most 0.005 per step) and the share above 4 Hz is at most 5 %, but for the tic-toc's
+bang-bang collective (16 %); the plans' attitude tracking of the sketch changes by −23 %
+(knife edge) to +20 % (flips, 0.073 → 0.088 rad), by under 10 % on the others. Heavier
+weights buy little more smoothness for more tracking error (×2.5 more: stall turn with
+pirouette +16 %; ×5: stall turn +17 %, tic-toc +15 %, knife edge +42 %). Measured with
+``python benchmarks/stick_rate.py --factors 1 10 20 50`` (log: out/bench/stick_rate.log).
+
+The plan's feedback gains (the pilot's corrections) are not the solver's: with the
+heavier weight those lean on the previous stick and their rigid-state part shrinks to
+0.4–0.5 of what it was, and a pilot flying them drifts metres further (the stall turn
+6–15 m from the intent). :func:`feedback_gains` recomputes them along the final plan
+with ``feedback_stick_rate_weight`` (2e-3 s², the former weight), so only the sticks are
+smoothed.
+
 Rate. Default 50 Hz: sticks held for 20 ms (two 100 Hz world steps), the frame
 rate of an RC transmitter's servo signal. The finite-difference Jacobians cost
 about the same per second of flight at 50 Hz (2 substeps) and 100 Hz (1 substep),
@@ -88,7 +109,7 @@ from aerobat.sim.state import NX
 from aerobat.sim.trim import trim_state
 
 __all__ = ["PlannerOptions", "plan", "plan_cached", "cache_key", "track", "TrackResult",
-           "start_state", "intent_cost", "WORLD_RATE_HZ", "PLANNER_VERSION"]
+           "start_state", "intent_cost", "feedback_gains", "WORLD_RATE_HZ", "PLANNER_VERSION"]
 
 FEASIBLE_OVERRIDES = {
     "flips": {"rate": 5.0},
@@ -113,7 +134,12 @@ class PlannerOptions:
     ``hidden_weights`` (9,) weights on the hidden states' deviation from trim
     (a1, b1 rad⁻², rotor speed (rad/s)⁻², 4 servos, gyro and governor integrators);
     ``stick_weight`` on ``u − u_guess`` (per stick²); ``stick_rate_weight`` s² on the
-    stick rate (``w_Δu = stick_rate_weight · rate_hz²``); ``terminal_factor`` multiplies
+    stick rate (``w_Δu = stick_rate_weight · rate_hz²``; the default is the smallest of
+    2e-3 s² · {1, 10, 20, 50} whose plans do not shake the sticks in trimmed
+    flight, module docstring "Stick rate"); ``feedback_stick_rate_weight`` s² the
+    stick-rate weight of the plan's feedback gains (the pilot's corrections), computed
+    along the final plan by :func:`feedback_gains` (None: the solver's own gains, of
+    ``stick_rate_weight``); ``terminal_factor`` multiplies
     the last sample's weights; ``warm_s``/``extend_s`` s the time-continuation
     schedule (``warm_s <= 0``: one direct solve); ``max_iter`` iLQR iterations per
     stage (``final_iter`` for the last full solve); ``fd_step`` finite-difference step;
@@ -130,7 +156,8 @@ class PlannerOptions:
     rate_hz: float = 50.0
     hidden_weights: tuple = (1.0, 1.0, 1e-3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     stick_weight: float = 0.05
-    stick_rate_weight: float = 2e-3
+    stick_rate_weight: float = 2e-2
+    feedback_stick_rate_weight: float | None = 2e-3
     terminal_factor: float = 10.0
     warm_s: float = 1.5
     extend_s: float = 1.0
@@ -155,6 +182,9 @@ class PlannerOptions:
         for name in ("stick_weight", "stick_rate_weight", "terminal_factor", "fd_step"):
             if not getattr(self, name) >= 0 or (name == "fd_step" and self.fd_step <= 0):
                 raise ValueError(f"{name}: must be non-negative (fd_step positive)")
+        fb = self.feedback_stick_rate_weight
+        if fb is not None and not (np.isfinite(fb) and fb >= 0):
+            raise ValueError("feedback_stick_rate_weight: must be None or non-negative")
         if self.max_iter < 1 or self.final_iter < 1:
             raise ValueError("max_iter/final_iter: must be >= 1")
         if self.extend_s <= 0:
@@ -252,6 +282,57 @@ def _lqr_gains(dyn: Dynamics, x_ref: np.ndarray, u_ref: np.ndarray, q: np.ndarra
         Acl = A + B @ G
         Pm = np.diag(q[t]) + Acl.T @ Pm @ Acl + G.T @ R @ G
         Pm = 0.5 * (Pm + Pm.T)
+    return K
+
+
+def feedback_gains(dyn: Dynamics, cost: TrackingCost, xs: np.ndarray,
+                   us: np.ndarray) -> np.ndarray:
+    """Feedback gains (T, 4, NDX + 4) of ``cost`` along the trajectory ``xs`` (T+1, NX),
+    ``us`` (T, 4): the backward pass of the Δu-augmented LQR problem the iLQR solver
+    linearises there (Gauss–Newton state Hessian Jᵀ W J, unregularised), with the
+    solver's feedback convention ``u = us[k] + K[k] @ [x ⊟ xs[k]; u_prev − us[k−1]]``.
+
+    Written here rather than taken from :func:`aerobat.control.ilqr.solve` because the
+    plan's gains are wanted for a cost other than the one the plan was optimised for
+    (the pilot corrects with the stick-rate weight ``feedback_stick_rate_weight``, the
+    plan's sticks are shaped by ``stick_rate_weight``); with the plan's own cost they
+    match the solver's gains at convergence (tests/pilot/test_planner_feedback.py)."""
+    T = us.shape[0]
+    nd = W.NDX
+    nz = nd + 4
+    A = np.empty((nd, nd))
+    B = np.empty((nd, 4))
+    J = np.empty((nd, nd))
+    Fz = np.zeros((nz, nz))
+    Fu = np.zeros((nz, 4))
+    Fu[nd:, :] = np.eye(4)
+    u_c = np.clip(us, -1.0, 1.0)
+
+    def state_hessian(t):
+        W.world_ddiff(cost.x_ref[t], xs[t], dyn.params, J)
+        return J.T @ (cost.w_state[t][:, None] * J)
+
+    V = np.zeros((nz, nz))
+    V[:nd, :nd] = state_hessian(T)
+    K = np.zeros((T, 4, nz))
+    for t in range(T - 1, -1, -1):
+        W.world_jac(xs[t], u_c[t], t, dyn.params, dyn.tv, A, B)
+        Fz[:nd, :nd] = A
+        Fu[:nd, :] = B
+        wr = np.diag(cost.w_rate[t])
+        lzz = np.zeros((nz, nz))
+        lzz[:nd, :nd] = state_hessian(t)
+        lzz[nd:, nd:] = wr
+        luz = np.zeros((4, nz))
+        luz[:, nd:] = -wr
+        VFz, VFu = V @ Fz, V @ Fu
+        Qzz = lzz + Fz.T @ VFz
+        Quu = np.diag(cost.w_input[t]) + wr + Fu.T @ VFu
+        Quz = luz + Fu.T @ VFz
+        G = -np.linalg.solve(Quu, Quz)
+        K[t] = G
+        V = Qzz + G.T @ Quu @ G + G.T @ Quz + Quz.T @ G
+        V = 0.5 * (V + V.T)
     return K
 
 
@@ -426,6 +507,10 @@ def plan(maneuver, rate_hz: float | None = None, start=None,
     long = options.window_s > 0 and sk.duration > options.long_s
     run = _plan_receding if long else _plan_continuation
     xs, us, K, stages = run(cost, dyn, x0, K_guess, options)
+    if options.feedback_stick_rate_weight is not None:
+        fb_cost = dataclasses.replace(cost, w_rate=np.full_like(
+            cost.w_rate, options.feedback_stick_rate_weight * options.rate_hz ** 2))
+        K = feedback_gains(dyn, fb_cost, xs, us)
     K, n_repaired = _repair_gains(K, dyn, xs, us, q_init, options)
     total = _total_cost(cost, xs, us)
     n_bad = sum(not s["reason"].startswith("converged") for s in stages)
