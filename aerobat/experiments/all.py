@@ -143,15 +143,17 @@ def run_all(out: str | Path, *, quick: bool = False, seed: int = 0, names=ORDER,
         "when the experiment started (work of others in the shared checkout, uncommitted "
         f"then). The experiments' own time: {own:.0f} s.", ""]
     if controller_model == DEFAULT_CONTROLLER_MODEL:
-        header += ["Sensitivity: the flips' and rolls' comparison with the hand-coded baseline "
-                   "hardly depends on the §5.2 stick-change factor both arms share (hand-coded "
-                   "flips 0.27-0.28 m at x1, x3, x10; `python benchmarks/du_sensitivity.py`). "
-                   "The disturbance observer both arms share helps both (without it: flips "
-                   "0.58 m learned / 0.43 m hand-coded, rolls 0.43 / 0.68 m; "
-                   "`python benchmarks/disturbance_observer.py`). Before 17b9ce9 the hand-coded "
-                   "arm planned with angular biases computed from its own infeasible target, "
-                   "which made it fail (docs/experiments.md, \"Findings of the latest runs "
-                   "(17b9ce9)\").", ""]
+        header += ["Sensitivity (measured 2026-12-18 with the pilot's smooth sticks): the "
+                   "flips' and rolls' comparison with the hand-coded baseline hardly depends "
+                   "on the §5.2 stick-change factor both arms share (flips learned / "
+                   "hand-coded 0.17 / 0.30 m at x1, 0.16 / 0.30 m at x3, 0.16 / 0.30 m at "
+                   "x10; `python benchmarks/du_sensitivity.py --factors 1 3`). The "
+                   "disturbance observer both arms share helps both (without it: flips "
+                   "0.27 m learned / 0.46 m hand-coded, rolls 0.39 / 0.62 m; `python "
+                   "benchmarks/disturbance_observer.py --walks 0`). Before 17b9ce9 the "
+                   "hand-coded arm planned with angular biases computed from its own "
+                   "infeasible target, which made it fail (docs/experiments.md, \"Findings "
+                   "of the latest runs (17b9ce9)\").", ""]
         header += ["The same claims with the paper's crude model as the controller's model "
                    "(`--controller-model crude`): [results-crude.md](results-crude.md).", ""]
     else:
