@@ -265,24 +265,13 @@ def _lqr_gains(dyn: Dynamics, x_ref: np.ndarray, u_ref: np.ndarray, q: np.ndarra
     """Time-varying LQR gains (T, 4, 21 + n_aug) along ``x_ref`` (T+1, NX), ``u_ref`` (T, 4)
     with state weights ``q`` (T+1, 21) and stick weight ``r``: ``u = u_ref + K (x ⊟ x_ref)``
     (Δu columns zero). The reference need not be consistent with the dynamics; the gains
-    only stabilise the initial rollout."""
+    only stabilise the initial rollout or stand in for a stalled solve's. It is
+    :func:`feedback_gains` of the cost with no stick-rate term (whose Δu columns are
+    then zero) along the reference itself."""
     T = u_ref.shape[0]
-    nd = W.NDX
-    A = np.empty((nd, nd))
-    B = np.empty((nd, 4))
-    Pm = np.diag(q[T])
-    K = np.zeros((T, 4, nd + n_aug))
-    R = r * np.eye(4)
-    u_c = np.clip(u_ref, -1.0, 1.0)
-    for t in range(T - 1, -1, -1):
-        W.world_jac(x_ref[t], u_c[t], t, dyn.params, dyn.tv, A, B)
-        BtP = B.T @ Pm
-        G = -np.linalg.solve(R + BtP @ B, BtP @ A)
-        K[t, :, :nd] = G
-        Acl = A + B @ G
-        Pm = np.diag(q[t]) + Acl.T @ Pm @ Acl + G.T @ R @ G
-        Pm = 0.5 * (Pm + Pm.T)
-    return K
+    cost = TrackingCost(x_ref, u_ref, q, np.full((T, 4), float(r)), np.zeros((T, 4)),
+                        np.asarray(u_ref[0], float))
+    return np.ascontiguousarray(feedback_gains(dyn, cost, x_ref, u_ref)[:, :, :W.NDX + n_aug])
 
 
 def feedback_gains(dyn: Dynamics, cost: TrackingCost, xs: np.ndarray,
