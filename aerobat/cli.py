@@ -16,6 +16,7 @@ from aerobat.experiments import (
     DEFAULT_CONTROLLER_MODEL,
     DEFAULT_DISTURBANCE_WALK,
 )
+from aerobat.experiments.parallel import add_workers_argument
 
 
 class UserError(Exception):
@@ -60,8 +61,10 @@ def _cmd_sim_trim(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
+    from aerobat.experiments import parallel
     from aerobat.experiments.demo import run_demo
 
+    parallel.set_workers(args.workers, "--workers")
     return run_demo(out_dir=Path(args.out), seed=args.seed, quick=args.quick,
                     controller_model=args.controller_model,
                     disturbance_walk=args.disturbance_walk)
@@ -114,6 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--disturbance-walk", type=float, default=DEFAULT_DISTURBANCE_WALK,
                    metavar="W", help="random-walk intensity of both arms' disturbance observer "
                    f"(default {DEFAULT_DISTURBANCE_WALK:g}; 0: none)")
+    add_workers_argument(p)
     p.set_defaults(func=_cmd_demo)
 
     p = sub.add_parser("maneuvers", help="list the maneuver library, one line each",
@@ -188,6 +192,11 @@ def main(argv: list[str] | None = None) -> int:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         print(f"aerobat: error: {msg}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # e.g. `aerobat maneuvers | head`: the reader left
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

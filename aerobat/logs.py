@@ -169,6 +169,10 @@ def state_range_problem(x: np.ndarray) -> str | None:
     return None
 
 
+def _rebuild_log(fields: tuple) -> FlightLog:
+    return FlightLog(*fields)
+
+
 @dataclass(frozen=True, eq=False)
 class FlightLog:
     """One flight: time, states, sticks, metadata and extra streams (module docstring).
@@ -262,6 +266,13 @@ class FlightLog:
         object.__setattr__(self, "seed", seed)
         object.__setattr__(self, "extras", extras)
         object.__setattr__(self, "info", info)
+
+    def __reduce__(self):
+        """Pickled (for worker processes) as its fields, rebuilt through the constructor:
+        the read-only extras mapping itself cannot be pickled."""
+        return (_rebuild_log, ((self.t, self.x, self.u, self.rate_hz, self.source,
+                                self.maneuver, self.seed, dict(self.extras), self.info,
+                                self.format),))
 
     def _validated_extras(self, T: int) -> Mapping[str, np.ndarray]:
         ex = self.extras

@@ -93,6 +93,18 @@ def test_npz_round_trip_property(tmp_path, T, seed, rate, s):
     assert_same_log(log, back)
 
 
+def test_pickle_round_trip_exact():
+    """Logs travel to and from worker processes (aerobat.experiments.parallel)."""
+    import pickle
+
+    a = make_log()
+    b = pickle.loads(pickle.dumps(a))
+    assert_same_log(a, b)
+    assert not b.x.flags.writeable and not b.extras["x_true"].flags.writeable
+    with pytest.raises(TypeError):
+        b.extras["new"] = np.zeros(3)
+
+
 def test_minimal_log_and_helpers():
     t, x, u = make_arrays(1)
     log = FlightLog(t=t, x=x, u=u, rate_hz=50, source="real")

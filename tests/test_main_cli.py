@@ -25,6 +25,23 @@ def test_console_script_help():
     assert res.returncode == 0 and "sim" in res.stdout
 
 
+def test_python_dash_m_and_a_closed_pipe():
+    res = subprocess.run([sys.executable, "-m", "aerobat", "--help"], capture_output=True,
+                         text=True)
+    assert res.returncode == 0 and "experiment" in res.stdout
+    # the reader of the output leaves early (`aerobat maneuvers | head -1`): no traceback
+    # (a listing longer than the pipe's buffer, so that the write does fail)
+    code = ("import sys\nfrom aerobat import cli\n"
+            "def big(args):\n    for _ in range(10**5):\n        print('x' * 100)\n"
+            "cli._cmd_maneuvers = big\nsys.exit(cli.main(['maneuvers']))")
+    proc = subprocess.Popen([sys.executable, "-c", code],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.read(10)
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait() == 0 and "Traceback" not in err
+
+
 def test_sim_hover_log_plot_and_log_commands(tmp_path, capsys):
     log, png, csv = tmp_path / "h.npz", tmp_path / "h.png", tmp_path / "h.csv"
     rc = main(["sim", "hover", "--seconds", "2", "--turbulence", "0.5",

@@ -44,6 +44,7 @@ from aerobat.experiments import (
     check_controller_model,
     check_disturbance_walk,
 )
+from aerobat.experiments.parallel import add_workers_argument
 from aerobat.io_utils import atomic_write_json, atomic_write_text
 
 __all__ = ["EXPERIMENTS", "add_commands", "run_experiment"]
@@ -206,6 +207,7 @@ def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int
     disturbance observer (``FlightConfig.disturbance_walk``; 0 none).
     """
     from aerobat.experiments import figures as F
+    from aerobat.experiments import parallel
     from aerobat.experiments.autonomous import FlightConfig
     from aerobat.experiments.maneuver import run_maneuver
     from aerobat.experiments.models import controller_lag, corpus_logs, crude_model
@@ -251,14 +253,28 @@ def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int
     if baseline_only:
         notes.append("**Baseline only**: the learned arm was not run (`--baseline-only`); "
                      "no autonomous results are reported.")
-    for man in mans:
-        from aerobat.maneuvers import HAND_CODED
+    from aerobat.maneuvers import HAND_CODED
 
-        r = run_maneuver(man, model, n_demos=st["n_demos"], seeds=st["seeds"],
-                         demo_seed=seed, tuning_trials=st["tuning_trials"],
-                         handcoded=man in HAND_CODED and name != "vs-expert",
-                         learned=not baseline_only, target_provider=target_provider,
-                         config=cfg, lag=lag, progress=say)
+    def maneuver_kwargs(man: str) -> dict:
+        return dict(n_demos=st["n_demos"], seeds=st["seeds"], demo_seed=seed,
+                    tuning_trials=st["tuning_trials"],
+                    handcoded=man in HAND_CODED and name != "vs-expert",
+                    learned=not baseline_only, target_provider=target_provider,
+                    config=cfg, lag=lag)
+
+    # several maneuvers: one per worker (each runs serially there; a test's target
+    # provider, a closure, cannot travel); one: its arms and seeds on the workers
+    futures = {}
+    if len(mans) > 1 and parallel.workers() > 1 and target_provider is None:
+        say(f"{name}: {len(mans)} maneuvers on {parallel.workers()} processes")
+        futures = {man: parallel.submit(run_maneuver, man, model, **maneuver_kwargs(man))
+                   for man in mans}
+    for k, man in enumerate(mans):
+        if man in futures:
+            r = futures[man].result()
+            say(f"{man}: done ({k + 1} of {len(mans)})")
+        else:
+            r = run_maneuver(man, model, **maneuver_kwargs(man), progress=say)
         results[man] = r
         metrics["maneuvers"][man] = r.metrics()
         fn = f"{man}.png"
@@ -381,9 +397,11 @@ def _summary_table(metrics: dict):
 
 
 def _cmd_experiment(args: argparse.Namespace) -> int:
+    from aerobat.experiments import parallel
     from aerobat.experiments.targets import TrajectoryLearningUnavailable
     from aerobat.sim.showcase import make_console
 
+    parallel.set_workers(args.workers, "--workers")
     if args.name == "all":
         from aerobat.experiments.all import cmd_all
 
@@ -443,4 +461,5 @@ def add_commands(subparsers) -> None:
     p.add_argument("--results", default=None,
                    help="all: where to write the claims table (default: docs/results.md of "
                    "this checkout for a full run with --out inside it, else DIR/results.md)")
+    add_workers_argument(p)
     p.set_defaults(func=_cmd_experiment)

@@ -39,7 +39,6 @@ from aerobat.experiments.autonomous import (
     FlightResult,
     Target,
     controller_reference,
-    fly,
 )
 from aerobat.experiments.maneuver import (
     ManeuverResult,
@@ -48,6 +47,7 @@ from aerobat.experiments.maneuver import (
     learned_provider,
 )
 from aerobat.experiments.models import strip
+from aerobat.experiments.parallel import fly_seeds
 from aerobat.geometry import quat_to_rotmat
 from aerobat.model.crude_dynamics import CrudeModelParams, crude_step
 from aerobat.model.fit import refit
@@ -277,8 +277,8 @@ def improve(first: ManeuverResult, model, corpus: list | None = None, *, rounds:
                 tgt = dataclasses.replace(tgt, biases=old_b, lag_correction=old_c)
         if mode in ("biases", "refit+biases") and not safeguard:
             # data flights on their own seeds (never the reported ones): the wind differs
-            data = [fly(tgt, p, arm.weights, config=cfg, seed=DATA_SEED + 100 * r + int(s),
-                        reference=ref.x, lag=lag) for s in seeds]
+            data = fly_seeds(tgt, p, arm.weights, [DATA_SEED + 100 * r + int(s) for s in seeds],
+                             config=cfg, reference=ref.x, lag=lag)
             say(f"{first.name}: improvement round {r}: biases from {len(data)} data flights")
             tgt = _refine_biases(tgt, data, p, gain, smooth_s, attribution, max_shift_s, lag)
             models.append(tgt.biases if mode == "biases" else (cur, tgt.biases))
@@ -287,14 +287,14 @@ def improve(first: ManeuverResult, model, corpus: list | None = None, *, rounds:
             # their own estimated tracking error to the target fell, else a half step
             if r == 1 or mode == "refit+biases":
                 acc = tgt
-                acc_data = [fly(acc, p, arm.weights, config=cfg,
-                                seed=DATA_SEED + 100 * r + 50 + int(s), reference=ref.x, lag=lag)
-                            for s in seeds]
+                acc_data = fly_seeds(acc, p, arm.weights,
+                                     [DATA_SEED + 100 * r + 50 + int(s) for s in seeds],
+                                     config=cfg, reference=ref.x, lag=lag)
                 acc_err = _track_error(acc_data, acc)
             cand = _refine_biases(acc, acc_data, p, g, smooth_s, attribution, max_shift_s,
                                   lag)
-            data = [fly(cand, p, arm.weights, config=cfg, seed=DATA_SEED + 100 * r + int(s),
-                        reference=ref.x, lag=lag) for s in seeds]
+            data = fly_seeds(cand, p, arm.weights, [DATA_SEED + 100 * r + int(s) for s in seeds],
+                             config=cfg, reference=ref.x, lag=lag)
             err = _track_error(data, cand)
             say(f"{first.name}: improvement round {r}: data flights' tracking "
                 f"{acc_err:.3f} → {err:.3f} m (gain {g:g})")
@@ -314,11 +314,10 @@ def improve(first: ManeuverResult, model, corpus: list | None = None, *, rounds:
             used = [lg for lg, o in zip(first.demos, first.extra.get(
                 "demos_completed", [True] * len(first.demos)), strict=True) if o]
             tgt, p = prov(used, cur, first.name)
-        out = []
-        for s in seeds:
-            say(f"{first.name}: improvement round {r}: flight, seed {s}")
-            out.append(fly(tgt, p, arm.weights, config=cfg, seed=int(s), reference=ref.x,
-                           hover_point=ref.x[0, 0:3], lag=lag))
+        say(f"{first.name}: improvement round {r}: flights, seeds "
+            f"{', '.join(map(str, seeds))}")
+        out = fly_seeds(tgt, p, arm.weights, seeds, config=cfg, reference=ref.x,
+                        hover_point=ref.x[0, 0:3], lag=lag)
         flights.append(tuple(out))
         targets.append(tgt)
     rms = tuple(float(np.mean([f.rms_pos_m for f in fl])) for fl in flights)
@@ -338,11 +337,9 @@ def refly_first(first: ManeuverResult, config: FlightConfig, lag=None,
         raise ValueError("refly_first: the first run has no learned arm")
     say = progress or (lambda s: None)
     arm, ref = first.learned, first.reference
-    out = []
-    for s in first.seeds:
-        say(f"{first.name}: round 0: flight, seed {s}")
-        out.append(fly(arm.target, arm.model, arm.weights, config=config, seed=int(s),
-                       reference=ref.x, hover_point=ref.x[0, 0:3], lag=lag))
+    say(f"{first.name}: round 0: flights, seeds {', '.join(map(str, first.seeds))}")
+    out = fly_seeds(arm.target, arm.model, arm.weights, first.seeds, config=config,
+                    reference=ref.x, hover_point=ref.x[0, 0:3], lag=lag)
     return dataclasses.replace(first, learned=dataclasses.replace(arm, flights=tuple(out)))
 
 

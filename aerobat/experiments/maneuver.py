@@ -41,12 +41,13 @@ from aerobat.control.reward import (
     initial_weights,
     tune_weights,
 )
+from aerobat.experiments import parallel
 from aerobat.experiments.autonomous import FlightConfig, FlightResult, Target, fly
 from aerobat.experiments.targets import hand_coded_target, intended_target
 from aerobat.model.crude_dynamics import CrudeModelParams
 from aerobat.pilot.demonstrate import deviation, dtw_path, resample
 
-__all__ = ["ArmResult", "ManeuverResult", "demo_features", "flight_features",
+__all__ = ["ArmResult", "ManeuverResult", "demo_features", "flight_features", "fly_arm",
            "learned_provider", "rms_dtw", "rms_pos_dtw", "run_maneuver", "weights_for"]
 
 TUNING_SEED = 10_000
@@ -282,6 +283,26 @@ def learned_provider(demos, model, name: str) -> tuple[Target, CrudeModelParams]
     return learned_target(lt, name=name)
 
 
+def fly_arm(name: str, kind: str, target: Target, p: CrudeModelParams, demos,
+            tuning_trials: int, config: FlightConfig, reference: np.ndarray, hover_point,
+            seeds: tuple[int, ...], lag=None,
+            progress: Callable[[str], None] | None = None) -> ArmResult:
+    """One arm of maneuver ``name``: §5.2 weights for ``target`` from the ``demos``
+    (:func:`weights_for`), then flights on the world ``seeds`` judged against
+    ``reference`` (M, 13) (:func:`~aerobat.experiments.parallel.fly_seeds`). A
+    module-level function, so that it can run in a worker."""
+    say = progress or (lambda s: None)
+    say(f"{name}: {kind}: §5.2 weights ({tuning_trials} trials)")
+    w, tun = weights_for(target, p, demos, trials=tuning_trials, config=config,
+                         reference=reference, lag=lag)
+    n = parallel.workers()
+    say(f"{name}: {kind}: flights, seeds {', '.join(map(str, seeds))}"
+        + (f" ({min(n, len(seeds))} processes)" if n > 1 and len(seeds) > 1 else ""))
+    flights = parallel.fly_seeds(target, p, w, seeds, config=config, reference=reference,
+                                 hover_point=hover_point, lag=lag)
+    return ArmResult(kind, target, p, w, tun, tuple(flights))
+
+
 def run_maneuver(name: str, model, *, n_demos: int = 5, seeds=(0, 1, 2, 3, 4),
                  demo_seed: int = 0, tuning_trials: int = 6,
                  config: FlightConfig | None = None, handcoded: bool = True,
@@ -338,29 +359,29 @@ def run_maneuver(name: str, model, *, n_demos: int = 5, seeds=(0, 1, 2, 3, 4),
     if not good:
         good = list(demos)
 
-    def arm(kind: str, target: Target, p: CrudeModelParams) -> ArmResult:
-        say(f"{name}: {kind}: §5.2 weights ({tuning_trials} trials)")
-        w, tun = weights_for(target, p, good, trials=tuning_trials, config=cfg,
-                             reference=ref.x, lag=lag)
-        flights = []
-        for s in seeds:
-            say(f"{name}: {kind}: flight, seed {s}")
-            flights.append(fly(target, p, w, config=cfg, seed=int(s), reference=ref.x,
-                               hover_point=hover_point, lag=lag))
-        return ArmResult(kind, target, p, w, tun, tuple(flights))
+    def arm_args(kind: str, target: Target, p: CrudeModelParams) -> tuple:
+        return (name, kind, target, p, good, tuning_trials, cfg, ref.x, hover_point,
+                tuple(int(s) for s in seeds), lag)
 
-    hc = None
+    hc_future = None
     if handcoded:
         ov = intended.meta.get("param_overrides", {}) or {}
         start = (tuple(float(v) for v in ref.x[0, 0:3]), 0.0)
-        hc = arm("hand-coded", hand_coded_target(name, params, params=ov, start=start),
-                 params)
+        args = arm_args("hand-coded", hand_coded_target(name, params, params=ov, start=start),
+                        params)
+        if parallel.workers() > 1:  # beside the learned arm, in a worker
+            say(f"{name}: hand-coded: §5.2 weights ({tuning_trials} trials) and flights, "
+                "in a worker")
+            hc_future = parallel.submit(fly_arm, *args)
+        else:
+            hc_future = parallel.submit(fly_arm, *args, progress=say)
     le = None
     if learned:
         say(f"{name}: learning the target trajectory")
         prov = target_provider or learned_provider
         tgt, p = prov(good, model, name)
-        le = arm("learned", tgt, p)
+        le = fly_arm(*arm_args("learned", tgt, p), progress=say)
+    hc = hc_future.result() if hc_future is not None else None
     return ManeuverResult(name, ref, tuple(demos), tuple(d_rms), tuple(d_hov), tuple(d_col),
                           hc, le, tuple(int(s) for s in seeds),
                           extra={"rms_att_demos_rad": d_att, "rms_pos_demos_dtw_m": d_dtw,

@@ -1,0 +1,87 @@
+"""Flights on worker processes give the same bits as flights here, in the same order."""
+
+import numpy as np
+import pytest
+
+from aerobat.experiments import parallel
+from aerobat.experiments.autonomous import Target, fly
+from aerobat.geometry import hover_state
+
+
+def hover_target(model, seconds: float, dt: float = 0.05) -> Target:
+    N = int(round(seconds / dt))
+    x = np.tile(hover_state((0.0, 0.0, -25.0)), (N + 1, 1))
+    return Target(x, np.tile(model.hover_controls(), (N, 1)), dt, name="hover", kind="test")
+
+
+@pytest.fixture
+def two_workers():
+    parallel.set_workers(2)
+    yield
+    parallel.set_workers(None)
+    parallel.shutdown()
+
+
+def _same_flight(a, b) -> None:
+    assert a.status == b.status and a.cause == b.cause
+    np.testing.assert_array_equal(a.x_true, b.x_true)
+    np.testing.assert_array_equal(a.u, b.u)
+    np.testing.assert_array_equal(a.log.x, b.log.x)
+    np.testing.assert_array_equal(a.disturbance, b.disturbance)
+    sa, sb = a.summary(), b.summary()
+    sa.pop("tick_ms_median"), sb.pop("tick_ms_median")  # wall-clock: the one difference
+    assert sa == sb
+
+
+def test_fly_seeds_on_workers_equals_serial_flights(model, weights, two_workers):
+    tgt = hover_target(model, seconds=1.0)
+    seeds = [3, 1, 4]
+    here = [fly(tgt, model, weights, seed=s) for s in seeds]
+    on_workers = parallel.fly_seeds(tgt, model, weights, seeds)
+    assert len(on_workers) == 3
+    for a, b in zip(here, on_workers, strict=True):
+        _same_flight(a, b)
+    # different seeds are different flights (the comparison above can fail)
+    assert not np.array_equal(here[0].x_true, here[1].x_true)
+
+
+def test_workers_run_serially_inside_and_errors_come_back(two_workers):
+    assert parallel.workers() == 2
+    assert parallel.submit(parallel.workers).result() == 1  # no nested pools
+    with pytest.raises(ValueError, match="fly_seeds"):
+        parallel.fly_seeds(None, None, None, [0], seed=1)
+    f = parallel.submit(int, "not a number")
+    with pytest.raises(ValueError, match="invalid literal"):
+        f.result()
+
+
+def test_serial_submit_runs_now_and_keeps_the_exception():
+    parallel.set_workers(1)
+    try:
+        calls = []
+        f = parallel.submit(calls.append, 7)
+        assert f.done() and calls == [7] and f.result() is None
+        g = parallel.submit(int, "x")
+        assert g.done()
+        with pytest.raises(ValueError):
+            g.result()
+        assert parallel.map_ordered(abs, [-2, 3, -1]) == [2, 3, 1]
+    finally:
+        parallel.set_workers(None)
+
+
+@pytest.mark.parametrize("bad", ["0", "-3", "two", "1.5"])
+def test_bad_worker_counts_are_one_line_errors(monkeypatch, bad):
+    monkeypatch.setenv(parallel.ENV, bad)
+    with pytest.raises(ValueError, match=f"environment variable {parallel.ENV}: expected"):
+        parallel.workers()
+    with pytest.raises(ValueError, match="--workers: expected a whole number"):
+        parallel.set_workers(bad, "--workers")
+
+
+def test_cli_rejects_zero_workers_before_writing_anything(tmp_path):
+    from aerobat.cli import main
+
+    out = tmp_path / "never"
+    assert main(["experiment", "tic-toc", "--out", str(out), "--workers", "0"]) == 2
+    assert not out.exists()
