@@ -143,6 +143,16 @@ def run_all(out: str | Path, *, quick: bool = False, seed: int = 0, names=ORDER,
         "when the experiment started (work of others in the shared checkout, uncommitted "
         f"then). The experiments' own time: {own:.0f} s.", ""]
     if controller_model == DEFAULT_CONTROLLER_MODEL:
+        header += ["**The table is one demonstration seed (0).** Over five (`python "
+                   "benchmarks/demo_seeds.py`, measured 2026-12-18 at c09fb2c: `--seed` 0-4, "
+                   "each a new set of five demonstrations flown on world seeds S to S+4): "
+                   "flips hand-coded / learned median 1.79× (1.16-1.95×; 2× on none), the "
+                   "learned flips' collective lower on 1 of 5; rolls median 2.72× "
+                   "(1.59-2.78×; 2× on 4 of 5), collective lower on 4 of 5; the learned "
+                   "tic-toc flown on 3 of 5, the hand-coded one on 5 of 5 (0.47-0.51 rad to "
+                   "its target); below every demonstration: flips and rolls on 5 of 5, the "
+                   "tic-toc on 4 of 5. Seed 0 is the flips' best (docs/experiments.md, "
+                   "\"Over five demonstration seeds\").", ""]
         header += ["Sensitivity (measured 2026-12-18 with the pilot's smooth sticks): the "
                    "flips' and rolls' comparison with the hand-coded baseline hardly depends "
                    "on the §5.2 stick-change factor both arms share (flips learned / "

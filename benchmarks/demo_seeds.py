@@ -1,0 +1,104 @@
+"""The flips-rolls and tic-toc claims over several demonstration seeds, not just seed 0.
+
+Run: ``python benchmarks/demo_seeds.py [--seeds 0 1 2 3 4] [--out DIR] [--workers N]``
+(about 20 s per seed on 2 cores, warm caches).
+
+docs/results.md is one demonstration seed (``--seed 0``: the pilot's five
+demonstrations drawn from seed 0, world seeds 0-4). ``aerobat experiment flips-rolls
+--seed S`` and ``tic-toc --seed S`` draw other demonstrations (seed S) and fly world
+seeds S..S+4, so each seed is a new apprenticeship run of the whole pipeline. Per seed
+and maneuver: the learned and hand-coded arms' RMS position error to the intent, their
+ratio, their mean |collective|, the learned target's own error to the intent, the RMS
+attitude error to each arm's target, failed / not-flown flags and the best
+demonstration. Then, per claim, on how many seeds it holds:
+
+* flips / rolls: hand-coded / learned ≥ 2; learned mean |collective| lower; learned
+  below every demonstration;
+* tic-toc: the hand-coded arm failed (crashed, aborted or not flown); the learned arm
+  flown; learned below every demonstration.
+
+JSON last: ``{"seeds": [...], "runs": {seed: {maneuver: {...}}}, "claims": {claim:
+{"holds_on": n, "of": m}}, "ratio": {maneuver: {"median", "min", "max"}}}``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import tempfile
+from pathlib import Path
+
+
+def _row(m: dict) -> dict:
+    out = {k: m.get(k) for k in (
+        "rms_pos_autonomous_m", "rms_pos_handcoded_m", "mean_abs_collective_autonomous",
+        "mean_abs_collective_handcoded", "rms_pos_target_to_intent_autonomous_m",
+        "rms_att_to_target_autonomous_rad", "rms_att_to_target_handcoded_rad",
+        "crashed", "handcoded_crashed", "maneuver_not_flown_autonomous",
+        "maneuver_not_flown_handcoded")}
+    out["best_demo_m"] = min(m["rms_pos_demos_m"])
+    a, h = out["rms_pos_autonomous_m"], out["rms_pos_handcoded_m"]
+    out["ratio"] = h / a if a and h is not None else None
+    return out
+
+
+def claims(runs: dict) -> dict:
+    """Per claim: on how many seeds it holds (module docstring)."""
+    tests = {
+        "flips 2x": lambda r: r["flips"]["ratio"] >= 2.0,
+        "flips lower collective": lambda r: (r["flips"]["mean_abs_collective_autonomous"]
+                                             < r["flips"]["mean_abs_collective_handcoded"]),
+        "flips below every demonstration": lambda r: (r["flips"]["rms_pos_autonomous_m"]
+                                                      < r["flips"]["best_demo_m"]),
+        "rolls 2x": lambda r: r["rolls"]["ratio"] >= 2.0,
+        "rolls lower collective": lambda r: (r["rolls"]["mean_abs_collective_autonomous"]
+                                             < r["rolls"]["mean_abs_collective_handcoded"]),
+        "rolls below every demonstration": lambda r: (r["rolls"]["rms_pos_autonomous_m"]
+                                                      < r["rolls"]["best_demo_m"]),
+        "hand-coded tic-toc failed": lambda r: bool(r["tictoc"]["handcoded_crashed"]
+                                                    or r["tictoc"]["maneuver_not_flown_handcoded"]),
+        "learned tic-toc flown": lambda r: not (r["tictoc"]["crashed"]
+                                                or r["tictoc"]["maneuver_not_flown_autonomous"]),
+        "tic-toc below every demonstration": lambda r: (r["tictoc"]["rms_pos_autonomous_m"]
+                                                        < r["tictoc"]["best_demo_m"]),
+    }
+    return {k: {"holds_on": sum(bool(t(r)) for r in runs.values()), "of": len(runs)}
+            for k, t in tests.items()}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    ap.add_argument("--out", default=None, help="run folders (default: a temporary one)")
+    ap.add_argument("--workers", type=int, default=None)
+    a = ap.parse_args(argv)
+    from aerobat.experiments import parallel
+    from aerobat.experiments.cli import run_experiment
+
+    parallel.set_workers(a.workers, "--workers")
+    root = Path(a.out or tempfile.mkdtemp(prefix="aerobat-seeds-"))
+    runs: dict = {}
+    for s in a.seeds:
+        r = {}
+        for name in ("flips-rolls", "tic-toc"):
+            m = run_experiment(name, root / f"{name}-{s}", seed=s)
+            r.update({man: _row(mm) for man, mm in m["maneuvers"].items()})
+        runs[s] = r
+        f, ro, t = r["flips"], r["rolls"], r["tictoc"]
+        print(f"seed {s}: flips {f['rms_pos_autonomous_m']:.3f} / {f['rms_pos_handcoded_m']:.3f} m "
+              f"({f['ratio']:.2f}x), rolls {ro['ratio']:.2f}x, tic-toc learned "
+              f"{t['rms_att_to_target_autonomous_rad']:.2f} rad / hand-coded "
+              f"{t['rms_att_to_target_handcoded_rad']:.2f} rad to target", file=sys.stderr)
+    ratio = {}
+    for man in ("flips", "rolls"):
+        v = [r[man]["ratio"] for r in runs.values()]
+        ratio[man] = {"median": statistics.median(v), "min": min(v), "max": max(v)}
+    print(json.dumps({"seeds": a.seeds, "runs": runs, "claims": claims(runs),
+                      "ratio": ratio}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
