@@ -127,11 +127,18 @@ ACTIONS = ("hover", "abort", "continue")
 
 _DEFAULT_ACTIONS = (("stuck", 0, "hover"), ("stuck", 1, "hover"), ("stuck", 2, "continue"),
                     ("stuck", 3, "abort"), ("slow", 0, "continue"), ("slow", 1, "continue"),
-                    ("slow", 2, "hover"), ("slow", 3, "hover"), ("limit", 0, "continue"),
+                    ("slow", 2, "hover"), ("slow", 3, "continue"), ("limit", 0, "continue"),
                     ("limit", 1, "continue"), ("limit", 2, "hover"), ("limit", 3, "hover"))
 """The fallbacks, measured on the campaign's prepared flips / tictoc / airshow (nominal
-condition, 3 onsets x 2 seeds each): a hover is held with a slowed collective (flips and
-airshow: all completed); with a stuck cyclic it is held in only 8 of 18 flights per
+condition, 3 onsets x 2 seeds each). A slowed collective is flown on (logged): on the
+controllers prepared from the pilot's smooth sticks its test fires in fault-free
+airshows inside the target's conditions (wind 3-5 m/s, moderate turbulence), where the
+recovery hover ended the show, and no R² gate separates them (replayed on seeds 0-9:
+0.85 fires there, 0.9 finds none of 18 slowed collectives); flown on, all 12 slowed
+collectives complete (airshow 1.7-27 m RMS against 36-101 m with the hover, flips 3.0-4.3
+against 2.6-3.0 m; the tic-toc's are found by the stick-limit test, whose hover stays;
+``python benchmarks/slow_collective_fallback.py``). With a stuck cyclic a hover is held
+in only 8 of 18 flights per
 cyclic (the others end in a divergence abort, up to 12 m RMS; aborting at detection
 instead is ``("stuck", c, "abort")``), and a stuck collective aborts at detection (the
 safety pilot takes over). A stuck tail is flown on ("continue": logged, the show goes on

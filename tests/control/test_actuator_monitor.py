@@ -156,11 +156,12 @@ def test_nominal_axes_with_correlated_disturbance_raise_nothing(seed):
 def test_default_fallbacks_and_config_checks():
     c = ActuatorConfig()
     assert c.action("stuck", 3) == "abort" and c.action("stuck", 0) == "hover"
-    assert c.action("stuck", 2) == "continue" and c.action("slow", 3) == "hover"
+    assert c.action("stuck", 2) == "continue" and c.action("slow", 3) == "continue"
+    assert c.action("slow", 2) == "hover"
     assert c.action("slow", 0) == c.action("slow", 1) == "continue"
     assert c.action("limit", 3) == "hover" and c.limit_again_action == "abort"
     assert c.action("limit", 0) == c.action("limit", 1) == "continue"
-    assert ActuatorConfig(actions=(("slow", 3, "continue"),)).action("slow", 3) == "continue"
+    assert ActuatorConfig(actions=(("slow", 3, "hover"),)).action("slow", 3) == "hover"
     assert ActuatorConfig(stuck_loss=[0.5, 0.5, 1, 2]).stuck_loss == (0.5, 0.5, 1.0, 2.0)
     with pytest.raises(ValueError, match="stuck_r2"):
         ActuatorConfig(stuck_r2=(0.5, 0.5, 0.5, 1.5))
