@@ -134,9 +134,10 @@ condition, 3 onsets x 2 seeds each). A slowed collective is flown on (logged): o
 controllers prepared from the pilot's smooth sticks its test fires in fault-free
 airshows inside the target's conditions (wind 3-5 m/s, moderate turbulence), where the
 recovery hover ended the show, and no R² gate separates them (replayed on seeds 0-9:
-0.85 fires there, 0.9 finds none of 18 slowed collectives); flown on, all 12 slowed
-collectives complete (airshow 1.7-27 m RMS against 36-101 m with the hover, flips 3.0-4.3
-against 2.6-3.0 m; the tic-toc's are found by the stick-limit test, whose hover stays;
+0.85 fires there, 0.9 finds none of 18 slowed collectives); flown on, the flips' and
+airshows' 12 slowed collectives all complete, as with the hover (airshow 1.7-27 m RMS
+against 36-101 m with the hover, the detected flips 3.0-4.3 against 2.6-3.0 m; the
+tic-toc's are found by the stick-limit test, whose hover stays, and end alike;
 ``python benchmarks/slow_collective_fallback.py``). With a stuck cyclic a hover is held
 in only 8 of 18 flights per
 cyclic (the others end in a divergence abort, up to 12 m RMS; aborting at detection

@@ -113,7 +113,7 @@ def submit(fn: Callable, *args, **kwargs) -> Future:
         f: Future = Future()
         try:
             f.set_result(fn(*args, **kwargs))
-        except BaseException as exc:  # handed to the caller at f.result()
+        except Exception as exc:  # handed to the caller at f.result() (Ctrl-C is not)
             f.set_exception(exc)
         return f
     return _executor().submit(fn, *args, **kwargs)
