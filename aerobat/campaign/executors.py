@@ -16,7 +16,6 @@ a killed campaign loses at most the flights in progress.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
@@ -24,6 +23,7 @@ from aerobat.campaign.cells import Cell, run_cell
 from aerobat.campaign.conditions import FORMAT as CONDITIONS_FORMAT
 from aerobat.campaign.conditions import Condition, conditions_from_dict
 from aerobat.campaign.spec import FlightSpec, load_spec
+from aerobat.experiments.parallel import available_cpus
 
 __all__ = ["EXECUTORS", "default_workers", "run_cells"]
 
@@ -35,10 +35,7 @@ _CONDS: dict[str, Condition] = {}
 
 def default_workers() -> int:
     """The CPUs this process may use (both cores of the CI machine)."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # not Linux
-        return max(1, os.cpu_count() or 1)
+    return available_cpus()
 
 
 def _init(spec_paths: dict[str, str], conditions: list[dict]) -> None:

@@ -23,13 +23,14 @@ worker count and running serially where a pool would not pay.
 from __future__ import annotations
 
 import atexit
+import functools
 import multiprocessing
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
 
-__all__ = ["workers", "set_workers", "submit", "map_ordered", "fly_seeds", "shutdown",
-           "add_workers_argument"]
+__all__ = ["workers", "set_workers", "available_cpus", "submit", "map_ordered", "fly_seeds",
+           "shutdown", "add_workers_argument"]
 
 ENV = "AEROBAT_WORKERS"
 """Environment variable with the default worker count."""
@@ -40,7 +41,8 @@ _pool: ProcessPoolExecutor | None = None
 _pool_size = 0
 
 
-def _available_cpus() -> int:
+def available_cpus() -> int:
+    """The CPUs this process may use (its affinity mask; both cores of the CI machine)."""
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # not Linux
@@ -67,7 +69,7 @@ def workers() -> int:
     env = os.environ.get(ENV, "").strip()
     if env:
         return _check(env, f"environment variable {ENV}")
-    return _available_cpus()
+    return available_cpus()
 
 
 def set_workers(n: int | None, where: str = "workers") -> None:
@@ -129,16 +131,10 @@ def map_ordered(fn: Callable, items: Sequence) -> list:
     return [f.result() for f in futures]
 
 
-class _FlySeed:
-    """``fly(target, model, weights, seed=s, **kwargs)`` as a picklable callable of s."""
+def _fly_seed(target, model, weights, kwargs: dict, seed: int):
+    from aerobat.experiments.autonomous import fly
 
-    def __init__(self, target, model, weights, kwargs: dict):
-        self.target, self.model, self.weights, self.kwargs = target, model, weights, kwargs
-
-    def __call__(self, seed: int):
-        from aerobat.experiments.autonomous import fly
-
-        return fly(self.target, self.model, self.weights, seed=int(seed), **self.kwargs)
+    return fly(target, model, weights, seed=int(seed), **kwargs)
 
 
 def fly_seeds(target, model, weights, seeds: Sequence[int], **kwargs) -> list:
@@ -147,7 +143,8 @@ def fly_seeds(target, model, weights, seeds: Sequence[int], **kwargs) -> list:
     seeds' order."""
     if "seed" in kwargs or "progress" in kwargs:
         raise ValueError("fly_seeds: 'seed' and 'progress' are not per-flight options here")
-    return map_ordered(_FlySeed(target, model, weights, kwargs), [int(s) for s in seeds])
+    return map_ordered(functools.partial(_fly_seed, target, model, weights, kwargs),
+                       [int(s) for s in seeds])
 
 
 def add_workers_argument(parser) -> None:
