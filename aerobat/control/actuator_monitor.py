@@ -111,6 +111,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from aerobat.control._monitor_kernels import ewls_step, slowed_errors
 from aerobat.geometry import rotate_inv
 
 __all__ = ["ACTIONS", "ActuatorConfig", "ActuatorFinding", "ActuatorMonitor", "KINDS", "LAGS",
@@ -355,7 +356,12 @@ def slowed_stick_error(u: float, s, tau: float, rate: float, dt: float, substeps
 
 
 class _EWReg:
-    """Batched exponentially weighted least squares: ``m`` regressions of p regressors."""
+    """Batched exponentially weighted least squares: ``m`` regressions of p regressors
+    (the numerics compiled: :func:`aerobat.control._monitor_kernels.ewls_step`)."""
+
+    RIDGE = 1e-6
+    """Added to the normal matrix's diagonal (an empty or collinear window stays
+    solvable)."""
 
     def __init__(self, m: int, p: int):
         self.A = np.zeros((m, p, p))
@@ -364,35 +370,21 @@ class _EWReg:
         self.sy = np.zeros(m)
         self.w = np.zeros(m)
         self.p = p
+        self._z = np.zeros((m, p))
+        self._y = np.zeros(m)
+        self._out = np.empty((3, m))
 
-    def update(self, lam, Z: np.ndarray | None, y: np.ndarray) -> None:
-        """Forget by ``lam`` (a float, or (m,): one per regression); add rows ``Z`` (m, p)
-        with targets ``y`` (m,) (None: only forget)."""
-        lam = np.asarray(lam, float)
-        lam_m = np.broadcast_to(lam, self.w.shape)
-        self.A *= lam_m[:, None, None]
-        self.b *= lam_m[:, None]
-        self.yy *= lam_m
-        self.sy *= lam_m
-        self.w *= lam_m
-        if Z is None:
-            return
-        self.A += Z[:, :, None] * Z[:, None, :]
-        self.b += Z * y[:, None]
-        self.yy += y * y
-        self.sy += y
-        self.w += 1.0
-
-    def contrast(self, G: np.ndarray):
-        """θ = G·coef (m,), its standard error and the fit's R² (weighted, mean-removed)."""
-        Ainv = np.linalg.inv(self.A + 1e-6 * np.eye(self.p)[None])
-        coef = np.einsum("cij,cj->ci", Ainv, self.b)
-        sse = np.maximum(self.yy - np.einsum("ci,ci->c", coef, self.b), 0.0)
-        s2 = sse / np.maximum(self.w - self.p, 1.0)
-        th = np.einsum("ci,ci->c", G, coef)
-        se = np.sqrt(np.maximum(np.einsum("ci,cij,cj->c", G, Ainv, G) * s2, 0.0))
-        sst = np.maximum(self.yy - self.sy ** 2 / np.maximum(self.w, 1e-9), 1e-12)
-        return th, se, 1.0 - sse / sst
+    def step(self, lam: np.ndarray, Z: np.ndarray | None, y: np.ndarray | None,
+             G: np.ndarray):
+        """Forget by ``lam`` (m,), add rows ``Z`` (m, p) with targets ``y`` (m,) (None:
+        only forget); return θ = G·coef (m,), its standard error and the fit's R²
+        (weighted, mean-removed) for contrast rows ``G`` (m, p)."""
+        add = Z is not None
+        th, se, r2 = self._out
+        ewls_step(self.A, self.b, self.yy, self.sy, self.w, lam,
+                  Z if add else self._z, y if add else self._y, add, G, self.RIDGE,
+                  th, se, r2)
+        return th.copy(), se.copy(), r2.copy()
 
 
 class ActuatorMonitor:
@@ -433,6 +425,13 @@ class ActuatorMonitor:
         self.last: dict = {}
         self._n_lim = np.array([max(1, int(round(w / self.dt)))
                                 for w in self.cfg.limit_window_s])
+        c = self.cfg
+        self._servo_tau = np.array([c.slow_tau_tail_s if j == 2 else c.slow_tau_s
+                                    for j in range(4)])
+        self._servo_rate = np.array([c.slow_rate_tail if j == 2 else c.slow_rate
+                                     for j in range(4)])
+        self._servo_s = np.zeros(4)  # the slowed servos' positions
+        self._servo_has = np.zeros(4, dtype=np.bool_)  # (False: start at the stick)
         self.restart()
 
     def restart(self) -> None:
@@ -440,20 +439,19 @@ class ActuatorMonitor:
         re-anchored estimate)."""
         self._n = 0
         self._armed = {}  # (test, channel) -> first armed tick time
-        self._servo = [None] * 4
+        self._servo_s[:] = 0.0
+        self._servo_has[:] = False
         self._e: list[np.ndarray] = []
         self._x_prev = None
         self._lim: list[tuple[np.ndarray, np.ndarray]] = []  # (side p (4,), ρ (4,)), newest first
         self._base: list[float] = []  # the long window's θ, newest first (the lag's past)
 
     def _slow_errors(self, u: np.ndarray) -> np.ndarray:
-        c = self.cfg
+        """The slowed servos' mean stick errors (4,) over this period
+        (:func:`slowed_stick_error` per channel, compiled)."""
         e = np.empty(4)
-        for j in range(4):
-            tau, rate = ((c.slow_tau_tail_s, c.slow_rate_tail) if j == 2
-                         else (c.slow_tau_s, c.slow_rate))
-            self._servo[j], e[j] = slowed_stick_error(float(u[j]), self._servo[j], tau, rate,
-                                                      self.dt)
+        slowed_errors(u, self._servo_s, self._servo_has, self._servo_tau, self._servo_rate,
+                      self.dt, 10, e)
         return e
 
     @property
@@ -523,43 +521,38 @@ class ActuatorMonitor:
         lam = 1.0 - min(1.0, self.dt / c.window_s)
         x_prev, self._x_prev = self._x_prev, np.array(x[:13], float)
         if not u_hist:
-            self._servo = [None] * 4
+            self._servo_has[:] = False
             self._e.clear()
             self._lim.clear()
             return None
         r = one_step_residual(x, pred, self.dt)
         self._e.insert(0, self._slow_errors(np.asarray(u_hist[0], float)))
         del self._e[LAGS:]
-        ok = np.isfinite(r).all()
+        ok = bool(np.isfinite(r).all())
+        lam4 = np.full(4, lam)
+        Z = None
         if len(u_hist) >= LAGS and x_prev is not None and ok:
             Z = np.zeros((4, LAGS + 2))
             Z[:, :LAGS] = np.array(u_hist[:LAGS]).T
             Z[2, LAGS] = x_prev[12]
             Z[:, LAGS + 1] = 1.0
-            self._stuck.update(lam, Z, r)
-        else:
-            self._stuck.update(lam, None, r)
+        ths, ses, r2s = self._stuck.step(lam4, Z, r, self._Gs)
+        Zl = None
         if len(self._e) >= LAGS and ok:
             Zl = np.ones((4, 2))
             Zl[:, 0] = np.mean(self._e, axis=0)
-            self._slow.update(lam, Zl, r)
-        else:
-            self._slow.update(lam, None, r)
+        thl, sel, r2l = self._slow.step(lam4, Zl, r, self._Gl)
+        Zy = None
         if yaw_loop is not None and ok and math.isfinite(yaw_loop):
-            self._loop.update(self._lam_y, np.tile([float(yaw_loop), 1.0], (3, 1)),
-                              np.full(3, r[2]))
-        else:
-            self._loop.update(self._lam_y, None, np.full(3, r[2]))
+            Zy = np.tile([float(yaw_loop), 1.0], (3, 1))
+        th3, se3, r23 = self._loop.step(self._lam_y, Zy, np.full(3, r[2]), self._Gy)
         lim = self._limit_statistic(np.asarray(u_hist[0], float), r, ok)
-        th3, se3, r23 = self._loop.contrast(self._Gy)
         thy, sey, r2y = th3[0], se3[0], r23[0]
         self._base.insert(0, float(th3[2]))
         del self._base[self._n_lag + 1:]
         past = self._base[-1] if len(self._base) > self._n_lag else math.nan
         thc, r2c = th3[1] - past, r23[1]
         lo_c = thc - 2.0 * se3[1]
-        ths, ses, r2s = self._stuck.contrast(self._Gs)
-        thl, sel, r2l = self._slow.contrast(self._Gl)
         lo_s, lo_l = ths - 2.0 * ses, thl - 2.0 * sel
         lo_y = thy - 2.0 * sey
         auth = self._yaw_authority_error(x, u_hist[0], ref_yaw_rate)
@@ -587,8 +580,9 @@ class ActuatorMonitor:
                   + c.yaw_change_lag_s - 1e-9 else ())  # (a full short window, then the lag)
         # the gates on θ itself: the slow test's bound and common-mode gate, the yaw loop's
         # bound (a residual far larger than the hypothesis' whole term is another fault)
-        slow_gate = np.array([thl[ch] <= c.slow_max
-                              and np.all(thl[list(_PARTNERS[ch])] < c.slow_other_max[ch])
+        tl = thl.tolist()
+        slow_gate = np.array([tl[ch] <= c.slow_max
+                              and all(tl[o] < c.slow_other_max[ch] for o in _PARTNERS[ch])
                               for ch in range(4)])
         for test, kind, chans, lo, r2, th, loss, r2min, gate in (
                 ("stuck", "stuck", c.channels, lo_s, r2s, ths, c.stuck_loss, c.stuck_r2,

@@ -542,3 +542,65 @@ def test_a_slow_signature_four_times_too_large_is_not_a_slowed_servo():
     assert found is not None and found[1].kind == "slow" and found[1].channel == 1
     with pytest.raises(ValueError, match="slow_max"):
         ActuatorConfig(slow_max=1.0)
+
+
+def test_compiled_regressions_match_a_dense_weighted_least_squares_fit():
+    """The compiled tick (forget, add, contrast) against the whole history refitted at once
+    by SciPy's least squares with the explicit weights lam^age and the ridge as extra rows."""
+    from scipy.linalg import lstsq
+
+    from aerobat.control._monitor_kernels import ewls_step
+
+    rng = np.random.default_rng(3)
+    m, p, n, ridge = 3, 4, 60, 1e-6
+    lam = np.array([0.95, 0.8, 0.99])
+    G = rng.normal(size=(m, p))
+    A, b = np.zeros((m, p, p)), np.zeros((m, p))
+    yy, sy, w = np.zeros(m), np.zeros(m), np.zeros(m)
+    th, se, r2 = np.empty(m), np.empty(m), np.empty(m)
+    Zs = rng.normal(size=(n, m, p))
+    Zs[:, :, -1] = 1.0  # a constant regressor, as in the monitor
+    beta = rng.normal(size=(m, p))
+    ys = np.einsum("kcp,cp->kc", Zs, beta) + 0.3 * rng.normal(size=(n, m))
+    skip = {7, 8, 30}  # ticks that only forget (no valid row)
+    for k in range(n):
+        ewls_step(A, b, yy, sy, w, lam, Zs[k], ys[k], k not in skip, G, ridge, th, se, r2)
+    for c in range(m):
+        ks = np.array([k for k in range(n) if k not in skip])
+        wt = lam[c] ** (n - 1 - ks)
+        X = np.vstack([Zs[ks, c] * np.sqrt(wt)[:, None], math.sqrt(ridge) * np.eye(p)])
+        y = np.concatenate([ys[ks, c] * np.sqrt(wt), np.zeros(p)])
+        coef = lstsq(X, y)[0]
+        H = X.T @ X
+        sse = np.sum(wt * ys[ks, c] ** 2) - coef @ (Zs[ks, c].T @ (wt * ys[ks, c]))
+        s2 = sse / max(wt.sum() - p, 1.0)
+        ybar = np.sum(wt * ys[ks, c]) / wt.sum()
+        sst = np.sum(wt * (ys[ks, c] - ybar) ** 2)
+        assert th[c] == pytest.approx(G[c] @ coef, rel=1e-9)
+        assert se[c] == pytest.approx(math.sqrt(G[c] @ np.linalg.solve(H, G[c]) * s2), rel=1e-9)
+        assert r2[c] == pytest.approx(1.0 - sse / sst, rel=1e-9)
+        assert w[c] == pytest.approx(wt.sum(), rel=1e-12)
+
+
+def test_compiled_regressions_report_nan_for_a_matrix_that_is_not_positive_definite():
+    from aerobat.control._monitor_kernels import ewls_step
+
+    A = -np.ones((1, 2, 2))
+    out = [np.empty(1) for _ in range(3)]
+    ewls_step(A, np.zeros((1, 2)), np.zeros(1), np.zeros(1), np.zeros(1), np.ones(1),
+              np.zeros((1, 2)), np.zeros(1), False, np.ones((1, 2)), 1e-6, *out)
+    assert all(np.isnan(o[0]) for o in out)
+
+
+def test_compiled_slowed_servos_match_the_scalar_reference_bit_for_bit():
+    from aerobat.control._monitor_kernels import slowed_errors
+
+    rng = np.random.default_rng(5)
+    tau, rate = np.array([0.07, 0.07, 0.04, 0.07]), np.array([3.6, 3.6, 6.0, 3.6])
+    s, has, e = np.zeros(4), np.zeros(4, dtype=np.bool_), np.empty(4)
+    ref = [None] * 4
+    for u in rng.uniform(-1, 1, size=(40, 4)):
+        slowed_errors(u, s, has, tau, rate, DT, 10, e)
+        for j in range(4):
+            ref[j], ej = slowed_stick_error(float(u[j]), ref[j], tau[j], rate[j], DT)
+            assert e[j] == ej and s[j] == ref[j]
