@@ -195,7 +195,11 @@ class ActuatorConfig:
     per channel): the stick-limit
     test, ``limit_again_action`` its second finding's fallback on the channels of
     ``limit_again_channels`` (the others' hover is not escalated); ``actions``: (kind,
-    channel, action) triples, the fallback per finding. Defaults measured in
+    channel, action) triples, the fallback per finding; ``hover_without_tail``: the
+    fallback that replaces a later finding's ``"hover"`` once the tail was found stuck (a
+    recovery hover cannot hold heading without the tail: campaign-14's airshow with the
+    tail stuck from 10 s, seed 1, spun at 10-17 rad/s in the hover a false cyclic finding
+    asked for at 105 s and crashed 14 s later). Defaults measured in
     docs/control.md ("Faults and fallbacks"): the largest fault-free value of each
     statistic on the robustness campaign's corpus, plus a margin.
     """
@@ -234,6 +238,7 @@ class ActuatorConfig:
     limit_again_action: str = "abort"
     limit_again_channels: tuple = (3,)
     actions: tuple = _DEFAULT_ACTIONS
+    hover_without_tail: str = "abort"
 
     def __post_init__(self) -> None:
         for name in ("window_s", "hold_s", "slow_tau_s", "slow_rate", "slow_tau_tail_s",
@@ -258,6 +263,9 @@ class ActuatorConfig:
         if not 0.5 <= self.limit_stick <= 1.0:
             raise ValueError(f"ActuatorConfig.limit_stick: {self.limit_stick!r} must be in "
                              "[0.5, 1] (stick units)")
+        if self.hover_without_tail not in ACTIONS:
+            raise ValueError(f"ActuatorConfig.hover_without_tail: {self.hover_without_tail!r}"
+                             f", expected one of {ACTIONS}")
         if self.limit_again_action not in ACTIONS:
             raise ValueError(f"ActuatorConfig.limit_again_action: {self.limit_again_action!r}"
                              f", expected one of {ACTIONS}")
@@ -486,6 +494,19 @@ class ActuatorMonitor:
                 out[ch] = R[:n, ch].mean()
         return out
 
+    def _fallback(self, kind: str, channel: int) -> tuple[str, str]:
+        """The fallback of a ``kind`` finding on ``channel`` and what to add to its
+        message: ``ActuatorConfig.action``, with a ``"hover"`` replaced by
+        ``hover_without_tail`` once the tail's stuck finding is on record."""
+        action = self.cfg.action(kind, channel)
+        if (action == "hover" and ("stuck", 2) in self._reported
+                and (kind, channel) != ("stuck", 2)
+                and self.cfg.hover_without_tail != "hover"):
+            return self.cfg.hover_without_tail, (
+                f"; {self.cfg.hover_without_tail} instead of a recovery hover: the tail was "
+                "found stuck, and a hover cannot hold heading without it")
+        return action, ""
+
     def _limit_finding(self, lim: np.ndarray) -> ActuatorFinding | None:
         """The stick-limit test's finding on this tick: the first per channel, then, in
         the hover of a first finding, that channel's second (the escalation)."""
@@ -498,13 +519,14 @@ class ActuatorMonitor:
                 continue
             self._reported.add(key)
             self._lim.clear()  # (the escalation needs a fresh, full window)
-            action = c.action("limit", ch) if hover is None else c.limit_again_action
+            action, why = (self._fallback("limit", ch) if hover is None
+                           else (c.limit_again_action, ""))
             what = ("does not respond at its stick limit" if hover is None else
                     "still does not respond at its stick limit in the recovery hover")
             return ActuatorFinding(ch, "limit", action, (
                 f"channel {ch} {what}: {lim[ch]:.2f} of the model's response missing "
                 f"(> {c.limit_loss[ch]:g}) over {c.limit_window_s[ch]:g} s at the limit "
-                "(servo stuck or slowed)"))
+                f"(servo stuck or slowed){why}"))
         return None
 
     def update(self, x: np.ndarray, pred: np.ndarray, u_hist: list, t: float,
@@ -612,10 +634,11 @@ class ActuatorMonitor:
                     how = {"yaw loop": " (the yaw loop's term)",
                            "yaw change": " (the yaw loop's term: θ is its change against "
                                          f"{c.yaw_change_lag_s:g} s before)"}.get(test, "")
-                    found = ActuatorFinding(ch, kind, c.action(kind, ch), (
+                    action, why = self._fallback(kind, ch)
+                    found = ActuatorFinding(ch, kind, action, (
                         f"channel {ch} {what}{how} (θ {th[ch]:.2f}, lower bound "
                         f"{lo[ch]:.2f} > {lmin:g}, R² {r2[ch]:.2f} >= {rmin:g}) for "
-                        f"{t - t0:.2f} s"))
+                        f"{t - t0:.2f} s{why}"))
         if found is None and 2 in c.channels and ("stuck", 2) not in self._reported:
             found = self._yaw_authority_finding(auth, u_hist[0], t)
         if found is not None:

@@ -604,3 +604,44 @@ def test_compiled_slowed_servos_match_the_scalar_reference_bit_for_bit():
         for j in range(4):
             ref[j], ej = slowed_stick_error(float(u[j]), ref[j], tau[j], rate[j], DT)
             assert e[j] == ej and s[j] == ref[j]
+
+
+def test_a_hover_asked_for_after_the_tail_was_found_stuck_is_an_abort():
+    """A stuck tail found first (the yaw-authority test, ~2 s), then a collective stuck
+    against its pinned stick (~3.45 s): its stick-limit finding's recovery hover cannot
+    hold heading without the tail, so it becomes ``hover_without_tail`` (default abort).
+    Without the tail's finding, the same collective asks for the hover."""
+    u, r = pinned_synthetic(stuck_at=-0.4)
+    n = len(u)
+    ref = 0.5 * np.sin(np.arange(n) * 0.1)
+    wz = ref + 0.2
+    wz[10:] += 3.0  # spinning from 0.5 s, the tail stick pinned against it
+    u[10:, 2] = -1.0
+
+    def fly(cfg, spin=True):
+        mon = ActuatorMonitor(GAINS, DT, cfg)
+        for k in range(1, n):
+            pred = np.zeros(13)
+            pred[3] = 1.0
+            pred[12] = wz[k] if spin else ref[k]
+            x = pred.copy()
+            x[9] = r[k, 3] * DT
+            uh = [u[k - j - 1] if spin else np.r_[u[k - j - 1, :2], 0.0, u[k - j - 1, 3]]
+                  for j in range(min(3, k))]
+            mon.update(x, pred, uh, k * DT, ref_yaw_rate=ref[k])
+        return mon.findings
+
+    cfg = ActuatorConfig(channels=(2, 3), slow_channels=(), stuck_loss=(
+        math.inf, math.inf, math.inf, math.inf))
+    f = fly(cfg)
+    assert [(g.kind, g.channel, g.action) for g in f] == [("stuck", 2, "continue"),
+                                                          ("limit", 3, "abort")]
+    assert "cannot hold heading" in f[1].message
+    # (then, still stuck in its hover, the escalation: an abort either way)
+    assert [(g.kind, g.channel, g.action) for g in fly(cfg, spin=False)] == [
+        ("limit", 3, "hover"), ("limit", 3, "abort")]
+    keep = ActuatorConfig(channels=(2, 3), slow_channels=(), stuck_loss=cfg.stuck_loss,
+                          hover_without_tail="hover")
+    assert [g.action for g in fly(keep)][:2] == ["continue", "hover"]
+    with pytest.raises(ValueError, match="hover_without_tail"):
+        ActuatorConfig(hover_without_tail="land")
