@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import pathlib
 
 import numpy as np
 
@@ -136,8 +137,8 @@ def cmd_demonstrate(args: argparse.Namespace) -> int:
     paths = write_demonstrations(logs, args.out, intended=intended)
     crashed = sum(not lg.info["truth"]["completed"] for lg in logs)
     print(f"{len(logs)} demonstrations of {name} ({', '.join(f'{lg.duration:.1f}' for lg in logs)}"
-          f" s; {crashed} ended early) written to {args.out}/ "
-          f"({len(paths)} files; ground truth in {args.out}/evaluation_only/)")
+          f" s; {crashed} ended early) written to {pathlib.Path(args.out)}/ "
+          f"({len(paths)} files; ground truth in {pathlib.Path(args.out) / 'evaluation_only'}/)")
     return 0
 
 
@@ -158,7 +159,8 @@ def cmd_corpus(args: argparse.Namespace) -> int:
         kinds[k] = kinds.get(k, 0) + 1
     total = sum(lg.duration for lg in logs)
     print(f"corpus of {total / 60:.1f} min in {len(logs)} segments "
-          f"({', '.join(f'{v} {k}' for k, v in kinds.items())}) written to {args.out}/")
+          f"({', '.join(f'{v} {k}' for k, v in kinds.items())}) written to "
+          f"{pathlib.Path(args.out)}/")
     return 0
 
 
