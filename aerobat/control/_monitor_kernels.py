@@ -2,8 +2,8 @@
 
 Internal. Written by hand because the monitor's regressions are tiny (4 regressions of
 at most 5 regressors, every 50 ms tick) and NumPy's per-call overhead, not arithmetic,
-was their cost: a third of a flight's wall time (profile of a tic-toc flight, 0.11 of
-0.38 s). One call here replaces some forty small NumPy calls per regression.
+was their cost: over a quarter of a flight's wall time (0.11 of 0.38 s in a profiled
+tic-toc flight). One call here replaces some twenty small NumPy calls per regression.
 
 The forgetting and accumulation are the NumPy expressions element by element, in the
 same order, so the regressions' sufficient statistics are bit-identical to the earlier
