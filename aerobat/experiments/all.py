@@ -165,7 +165,10 @@ def run_all(out: str | Path, *, quick: bool = False, seed: int = 0, names=ORDER,
                    "infeasible target, which made it fail (docs/experiments.md, \"Findings "
                    "of the latest runs (17b9ce9)\").", ""]
         header += ["The same claims with the paper's crude model as the controller's model "
-                   "(`--controller-model crude`): [results-crude.md](results-crude.md).", ""]
+                   "(`--controller-model crude`): [results-crude.md](results-crude.md); and "
+                   "with the paper's controller itself, the crude model and no disturbance "
+                   "observer (`--controller-model crude --disturbance-walk 0`): "
+                   "[results-paper.md](results-paper.md).", ""]
     else:
         header += ["The default, with the crude model plus a rotor state per axis: "
                    "[results.md](results.md).", ""]
