@@ -25,6 +25,33 @@ def test_console_script_help():
     assert res.returncode == 0 and "sim" in res.stdout
 
 
+def test_building_the_parser_loads_no_compiled_stage():
+    """`aerobat --help` (and any bad-input error) is answered before Numba, SciPy, the world
+    or a stage's kernels are imported: the package __init__s re-export lazily."""
+    code = ("import sys; from aerobat.cli import build_parser; build_parser(); "
+            "print(sorted(m for m in ('numba', 'scipy', 'matplotlib', 'aerobat.sim.world', "
+            "'aerobat.model.crude_dynamics', 'aerobat.estimation.ekf', 'aerobat.geometry', "
+            "'aerobat.campaign.cells') if m in sys.modules))")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "[]"
+
+
+def test_the_lazy_packages_export_their_names():
+    import aerobat.campaign as C
+    import aerobat.estimation as E
+    import aerobat.model as M
+    from aerobat.trajectory import PRIOR_KINDS
+    from aerobat.trajectory.model import PRIOR_KINDS as again
+
+    for pkg in (C, E, M):
+        for name in pkg.__all__:
+            assert getattr(pkg, name) is not None
+        with pytest.raises(AttributeError, match="no attribute"):
+            pkg.not_a_name  # noqa: B018
+    assert PRIOR_KINDS is again and "in-place" in PRIOR_KINDS
+
+
 def test_python_dash_m_and_a_closed_pipe():
     res = subprocess.run([sys.executable, "-m", "aerobat", "--help"], capture_output=True,
                          text=True)

@@ -3,13 +3,30 @@ conditions (wind, turbulence, gusts, estimate noise and latency, airframe change
 faults) × seeds, on local processes or Ray, with results written cell by cell so that a
 stopped campaign resumes where it was. World side and learning side meet here, as in
 :mod:`aerobat.experiments`. See docs/reliability.md.
+
+The main names are re-exported lazily: importing the package (the CLI does, to build
+its parser) does not load the world or the controller.
 """
 
-from aerobat.campaign.cells import Cell, cell_id, grid, metrics_only, run_cell
-from aerobat.campaign.conditions import Condition, conditions_from_dict, load_conditions
-from aerobat.campaign.run import run_campaign
-from aerobat.campaign.spec import FlightSpec, load_spec, prepare_spec, save_spec
+from __future__ import annotations
 
-__all__ = ["Cell", "Condition", "FlightSpec", "cell_id", "conditions_from_dict", "grid",
-           "load_conditions", "load_spec", "metrics_only", "prepare_spec", "run_campaign",
-           "run_cell", "save_spec"]
+_EXPORTS = {
+    **{n: ("aerobat.campaign.cells", n) for n in ("Cell", "cell_id", "grid", "metrics_only",
+                                                  "run_cell")},
+    **{n: ("aerobat.campaign.conditions", n) for n in ("Condition", "conditions_from_dict",
+                                                       "load_conditions")},
+    "run_campaign": ("aerobat.campaign.run", "run_campaign"),
+    **{n: ("aerobat.campaign.spec", n) for n in ("FlightSpec", "load_spec", "prepare_spec",
+                                                 "save_spec")},
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name):
+    if name in _EXPORTS:
+        import importlib
+
+        mod, attr = _EXPORTS[name]
+        return getattr(importlib.import_module(mod), attr)
+    raise AttributeError(f"module 'aerobat.campaign' has no attribute {name!r}")

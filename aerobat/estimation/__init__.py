@@ -1,30 +1,31 @@
 """State estimation (§6.1, learning side): onboard error-state EKF and RTS smoother.
 
 Consumes only measurement streams (IMU, magnetometer, camera fixes), never the
-world's equations: ``aerobat.estimation`` must not import ``aerobat.sim``.
+world's equations: ``aerobat.estimation`` must not import ``aerobat.sim``. The main names
+are re-exported lazily: importing the package (the CLI does, to build its parser) does
+not load the Numba kernels.
 """
 
-from aerobat.estimation.ekf import (
-    EkfConfig,
-    FilterHistory,
-    FilterResult,
-    Measurements,
-    OnlineFilter,
-    initial_covariance,
-    nominal_from_x13,
-    run_filter,
-    x13_from_nominal,
-)
-from aerobat.estimation.pipeline import (
-    LogEstimates,
-    align_initial_state,
-    causal_index,
-    estimate_flight,
-    log_extras,
-)
-from aerobat.estimation.smoother import SmootherResult, resample_x13, rts_linear, rts_smooth
+from __future__ import annotations
 
-__all__ = ["EkfConfig", "FilterHistory", "FilterResult", "Measurements", "OnlineFilter",
-           "initial_covariance", "nominal_from_x13", "run_filter", "x13_from_nominal",
-           "LogEstimates", "align_initial_state", "causal_index", "estimate_flight",
-           "log_extras", "SmootherResult", "resample_x13", "rts_linear", "rts_smooth"]
+_EXPORTS = {
+    **{n: ("aerobat.estimation.ekf", n) for n in (
+        "EkfConfig", "FilterHistory", "FilterResult", "Measurements", "OnlineFilter",
+        "initial_covariance", "nominal_from_x13", "run_filter", "x13_from_nominal")},
+    **{n: ("aerobat.estimation.pipeline", n) for n in (
+        "LogEstimates", "align_initial_state", "causal_index", "estimate_flight",
+        "log_extras")},
+    **{n: ("aerobat.estimation.smoother", n) for n in (
+        "SmootherResult", "resample_x13", "rts_linear", "rts_smooth")},
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name):
+    if name in _EXPORTS:
+        import importlib
+
+        mod, attr = _EXPORTS[name]
+        return getattr(importlib.import_module(mod), attr)
+    raise AttributeError(f"module 'aerobat.estimation' has no attribute {name!r}")

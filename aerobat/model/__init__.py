@@ -1,10 +1,23 @@
-"""§3 models learned from flight logs (learning side: never imports aerobat.sim)."""
+"""§3 models learned from flight logs (learning side: never imports aerobat.sim).
 
-from aerobat.model.crude_dynamics import (
-    CrudeModelParams,
-    crude_jacobians,
-    crude_rollout,
-    crude_step,
-)
+The main names are re-exported lazily, so that importing the package (the CLI does, to
+build its parser) does not compile or load the Numba kernels::
 
-__all__ = ["CrudeModelParams", "crude_jacobians", "crude_rollout", "crude_step"]
+    from aerobat.model import CrudeModelParams, crude_rollout
+"""
+
+from __future__ import annotations
+
+_EXPORTS = {name: ("aerobat.model.crude_dynamics", name) for name in (
+    "CrudeModelParams", "crude_jacobians", "crude_rollout", "crude_step")}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name):
+    if name in _EXPORTS:
+        import importlib
+
+        mod, attr = _EXPORTS[name]
+        return getattr(importlib.import_module(mod), attr)
+    raise AttributeError(f"module 'aerobat.model' has no attribute {name!r}")

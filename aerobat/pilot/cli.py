@@ -29,6 +29,8 @@ import pathlib
 
 import numpy as np
 
+from aerobat.pilot import DEFAULT_TURBULENCE, DEFAULT_WIND_ALTITUDE_M, DEFAULT_WIND_MPS
+
 __all__ = ["add_commands", "cmd_demonstrate", "cmd_corpus", "valid_rates"]
 
 
@@ -52,10 +54,8 @@ def _wind(args):
         raise ValueError(f"--wind: expected three finite numbers (m/s N E D), got {args.wind}")
     if not (np.isfinite(args.turbulence) and args.turbulence >= 0):
         raise ValueError(f"--turbulence: must be a finite sigma >= 0 m/s, got {args.turbulence}")
-    from aerobat.pilot.demonstrate import DEFAULT_WIND
-
     return WindConfig(steady_mps=tuple(float(v) for v in args.wind),
-                      turbulence=float(args.turbulence), altitude_m=DEFAULT_WIND.altitude_m)
+                      turbulence=float(args.turbulence), altitude_m=DEFAULT_WIND_ALTITUDE_M)
 
 
 def _seed(value: int) -> int:
@@ -165,12 +165,10 @@ def cmd_corpus(args: argparse.Namespace) -> int:
 
 
 def _weather_args(p: argparse.ArgumentParser) -> None:
-    from aerobat.pilot.demonstrate import DEFAULT_WIND
-
-    p.add_argument("--wind", type=float, nargs=3, default=tuple(DEFAULT_WIND.steady_mps),
+    p.add_argument("--wind", type=float, nargs=3, default=DEFAULT_WIND_MPS,
                    metavar=("N", "E", "D"),
                    help="steady wind, m/s world NED (default %(default)s)")
-    p.add_argument("--turbulence", type=float, default=DEFAULT_WIND.turbulence,
+    p.add_argument("--turbulence", type=float, default=DEFAULT_TURBULENCE,
                    help="Dryden turbulence sigma, m/s (default %(default)s)")
     p.add_argument("--rate", type=float, default=100.0,
                    help="log rate, Hz, a divisor of the world's 100 Hz (default 100)")

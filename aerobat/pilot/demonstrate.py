@@ -39,6 +39,7 @@ from numba import njit
 
 from aerobat.io_utils import atomic_write_json, guarded_from_dict
 from aerobat.logs import FlightLog, save
+from aerobat.pilot import DEFAULT_TURBULENCE, DEFAULT_WIND_ALTITUDE_M, DEFAULT_WIND_MPS
 from aerobat.pilot import intended as intended_io
 from aerobat.pilot.expert import DEFAULT, PilotConfig, fly, interp_states
 from aerobat.pilot.intended import IntendedTrajectory
@@ -54,7 +55,8 @@ __all__ = ["DEFAULT_WIND", "DemoConfig", "Deviation", "demonstrations", "write_d
 START_POSITION = (0.0, 0.0, -25.0)
 """Default start of a demonstration, m NED (25 m above the ground plane)."""
 
-DEFAULT_WIND = WindConfig(steady_mps=(1.0, 0.5, 0.0), turbulence=0.3, altitude_m=25.0)
+DEFAULT_WIND = WindConfig(steady_mps=DEFAULT_WIND_MPS, turbulence=DEFAULT_TURBULENCE,
+                          altitude_m=DEFAULT_WIND_ALTITUDE_M)
 """Default demonstration weather: 1.1 m/s steady breeze and 0.3 m/s rms Dryden turbulence."""
 
 ESTIMATORS = ("ekf", "noise", "perfect")

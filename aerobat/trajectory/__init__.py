@@ -21,7 +21,12 @@ _EXPORTS = {
     "save_learned": ("aerobat.trajectory.learned", "save"),
 }
 
-__all__ = sorted(_EXPORTS)
+__all__ = sorted([*_EXPORTS, "PRIOR_KINDS"])
+
+PRIOR_KINDS = ("in-place", "plane", "heading", "altitude", "maneuver")
+"""The prior-knowledge kinds ``learn-trajectory --prior`` takes
+(:func:`aerobat.trajectory.model.priors_from_kinds`); here, not in :mod:`.model`, so
+that the CLI's parser does not import the compiled modules."""
 
 
 def __getattr__(name):

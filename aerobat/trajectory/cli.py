@@ -21,7 +21,7 @@ import warnings
 
 import numpy as np
 
-from aerobat.trajectory.model import PRIOR_KINDS
+from aerobat.trajectory import PRIOR_KINDS
 
 __all__ = ["add_commands", "cmd_learn_trajectory"]
 

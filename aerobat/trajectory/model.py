@@ -32,6 +32,7 @@ import numpy as np
 from aerobat.geometry import GRAVITY
 from aerobat.io_utils import guarded_from_dict
 from aerobat.maneuvers.priors import AltitudeBand, Annotation, FixedHeading, InPlace, VerticalPlane
+from aerobat.trajectory import PRIOR_KINDS
 
 __all__ = ["LearnOptions", "Demo", "prepare_demo", "observed_bias", "prior_blocks",
            "priors_from_kinds", "OBS_NAMES", "PROC_NAMES", "PRIOR_KINDS"]
@@ -41,7 +42,6 @@ OBS_NAMES = ("px", "py", "pz", "rx", "ry", "rz", "vx", "vy", "vz", "wx", "wy", "
 """The 22 observation components (error state, sticks, observed biases)."""
 PROC_NAMES = OBS_NAMES + ("drift_x", "drift_y", "drift_z")
 """The 25 process-noise components (hidden dynamics block, then the shared drift walk)."""
-PRIOR_KINDS = ("in-place", "plane", "heading", "altitude", "maneuver")
 
 
 def _std_tuple(v, n, name):
