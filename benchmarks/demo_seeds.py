@@ -1,7 +1,8 @@
 """The flips-rolls and tic-toc claims over several demonstration seeds, not just seed 0.
 
-Run: ``python benchmarks/demo_seeds.py [--seeds 0 1 2 3 4] [--out DIR] [--workers N]``
-(about 20 s per seed on 2 cores, warm caches).
+Run: ``python benchmarks/demo_seeds.py [--seeds 0 1 2 3 4] [--out DIR] [--workers N]
+[--controller-model crude] [--disturbance-walk 0]`` (about 20 s per seed on 2 cores, warm
+caches; ``--controller-model crude --disturbance-walk 0`` is the paper's controller).
 
 docs/results.md is one demonstration seed (``--seed 0``: the pilot's five
 demonstrations drawn from seed 0, world seeds 0-4). ``aerobat experiment flips-rolls
@@ -73,9 +74,25 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     ap.add_argument("--out", default=None, help="run folders (default: a temporary one)")
     ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--controller-model", default=None,
+                    help="what both arms plan with (default: the experiments' default)")
+    ap.add_argument("--disturbance-walk", type=float, default=None,
+                    help="both arms' observer intensity (0: none; default: the experiments')")
     a = ap.parse_args(argv)
-    from aerobat.experiments import parallel
+    from aerobat.experiments import (
+        DEFAULT_CONTROLLER_MODEL,
+        DEFAULT_DISTURBANCE_WALK,
+        check_controller_model,
+        check_disturbance_walk,
+        parallel,
+    )
     from aerobat.experiments.cli import run_experiment
+
+    settings = {
+        "controller_model": check_controller_model(a.controller_model
+                                                   or DEFAULT_CONTROLLER_MODEL),
+        "disturbance_walk": check_disturbance_walk(
+            DEFAULT_DISTURBANCE_WALK if a.disturbance_walk is None else a.disturbance_walk)}
 
     parallel.set_workers(a.workers, "--workers")
     root = Path(a.out or tempfile.mkdtemp(prefix="aerobat-seeds-"))
@@ -83,7 +100,7 @@ def main(argv=None) -> int:
     for s in a.seeds:
         r = {}
         for name in ("flips-rolls", "tic-toc"):
-            m = run_experiment(name, root / f"{name}-{s}", seed=s)
+            m = run_experiment(name, root / f"{name}-{s}", seed=s, **settings)
             r.update({man: _row(mm) for man, mm in m["maneuvers"].items()})
         runs[s] = r
         f, ro, t = r["flips"], r["rolls"], r["tictoc"]
@@ -95,7 +112,7 @@ def main(argv=None) -> int:
     for man in ("flips", "rolls"):
         v = [r[man]["ratio"] for r in runs.values()]
         ratio[man] = {"median": statistics.median(v), "min": min(v), "max": max(v)}
-    print(json.dumps({"seeds": a.seeds, "runs": runs, "claims": claims(runs),
+    print(json.dumps({"seeds": a.seeds, **settings, "runs": runs, "claims": claims(runs),
                       "ratio": ratio}))
     return 0
 
