@@ -99,8 +99,12 @@ def main(argv=None) -> dict:
     tmp = None
     if a.peer:
         tmp = tempfile.mkdtemp(prefix="aerobat-peer-")
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", tmp, a.peer],
-                       check=True, capture_output=True)
+        p = subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", tmp,
+                            a.peer], capture_output=True, text=True)
+        if p.returncode != 0:
+            Path(tmp).rmdir()
+            raise SystemExit(f"flight_speed: --peer {a.peer}: cannot check it out "
+                             f"({(p.stderr.strip().splitlines() or ['?'])[-1]})")
         trees["peer"] = Path(tmp)
     try:
         runs: dict = {k: [] for k in trees}
