@@ -10,6 +10,8 @@ its parser) does not load the world or the controller.
 
 from __future__ import annotations
 
+from aerobat._lazy import lazy_getattr
+
 _EXPORTS = {
     **{n: ("aerobat.campaign.cells", n) for n in ("Cell", "cell_id", "grid", "metrics_only",
                                                   "run_cell")},
@@ -23,10 +25,4 @@ _EXPORTS = {
 __all__ = sorted(_EXPORTS)
 
 
-def __getattr__(name):
-    if name in _EXPORTS:
-        import importlib
-
-        mod, attr = _EXPORTS[name]
-        return getattr(importlib.import_module(mod), attr)
-    raise AttributeError(f"module 'aerobat.campaign' has no attribute {name!r}")
+__getattr__ = lazy_getattr(__name__, _EXPORTS)

@@ -8,6 +8,8 @@ not load the Numba kernels.
 
 from __future__ import annotations
 
+from aerobat._lazy import lazy_getattr
+
 _EXPORTS = {
     **{n: ("aerobat.estimation.ekf", n) for n in (
         "EkfConfig", "FilterHistory", "FilterResult", "Measurements", "OnlineFilter",
@@ -22,10 +24,4 @@ _EXPORTS = {
 __all__ = sorted(_EXPORTS)
 
 
-def __getattr__(name):
-    if name in _EXPORTS:
-        import importlib
-
-        mod, attr = _EXPORTS[name]
-        return getattr(importlib.import_module(mod), attr)
-    raise AttributeError(f"module 'aerobat.estimation' has no attribute {name!r}")
+__getattr__ = lazy_getattr(__name__, _EXPORTS)

@@ -8,16 +8,12 @@ build its parser) does not compile or load the Numba kernels::
 
 from __future__ import annotations
 
+from aerobat._lazy import lazy_getattr
+
 _EXPORTS = {name: ("aerobat.model.crude_dynamics", name) for name in (
     "CrudeModelParams", "crude_jacobians", "crude_rollout", "crude_step")}
 
 __all__ = sorted(_EXPORTS)
 
 
-def __getattr__(name):
-    if name in _EXPORTS:
-        import importlib
-
-        mod, attr = _EXPORTS[name]
-        return getattr(importlib.import_module(mod), attr)
-    raise AttributeError(f"module 'aerobat.model' has no attribute {name!r}")
+__getattr__ = lazy_getattr(__name__, _EXPORTS)

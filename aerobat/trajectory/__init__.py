@@ -11,6 +11,8 @@ package stays cheap)::
 
 from __future__ import annotations
 
+from aerobat._lazy import lazy_getattr
+
 _EXPORTS = {
     "learn_trajectory": ("aerobat.trajectory.em", "learn_trajectory"),
     "LearnOptions": ("aerobat.trajectory.model", "LearnOptions"),
@@ -29,10 +31,4 @@ PRIOR_KINDS = ("in-place", "plane", "heading", "altitude", "maneuver")
 that the CLI's parser does not import the compiled modules."""
 
 
-def __getattr__(name):
-    if name in _EXPORTS:
-        import importlib
-
-        mod, attr = _EXPORTS[name]
-        return getattr(importlib.import_module(mod), attr)
-    raise AttributeError(f"module 'aerobat.trajectory' has no attribute {name!r}")
+__getattr__ = lazy_getattr(__name__, _EXPORTS)
