@@ -1,7 +1,7 @@
 """Wall time of one closed-loop flight, this tree against a peer commit, side by side.
 
 The campaign's prepared controllers (``--prepared``, default ``out/campaign/prepared``;
-prepared there if missing, as ``aerobat campaign`` does, a few minutes) are flown
+prepared there if missing, as ``benchmarks/actuator_detection.py`` does, a few minutes) are flown
 fault-free in the nominal condition: the full flight loop (world, sensors, onboard EKF,
 receding-horizon DDP, observer, supervisor and actuator monitor). With ``--peer REV``
 the same flights run in a ``git worktree`` of REV too; each round runs one worker
@@ -82,17 +82,12 @@ def main(argv=None) -> dict:
         return res
     if a.flights < 1 or a.rounds < 1:
         raise SystemExit("flight_speed: --flights and --rounds must be >= 1")
-    sys.path.insert(0, str(ROOT))
-    from aerobat.campaign.spec import load_spec, prepare_spec, save_spec
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from actuator_detection import _spec  # (prepares a missing controller, then loads it)
 
     folder = Path(a.prepared)
     for m in a.maneuvers:
-        path = folder / f"{m}.npz"
-        if not path.is_file():
-            print(f"{m}: preparing the controller into {path}", file=sys.stderr, flush=True)
-            folder.mkdir(parents=True, exist_ok=True)
-            save_spec(prepare_spec(m), path)
-        load_spec(path)
+        _spec(folder, m)
     a.prepared = str(folder.resolve())
 
     trees = {"this": ROOT}

@@ -425,6 +425,9 @@ class ActuatorMonitor:
         # long windows
         self._loop = _EWReg(3, 2)
         self._Gy = np.tile([[-1.0, 0.0]], (3, 1))
+        # the forgetting factors per tick: the stuck / slow regressions' (one per channel),
+        # then the yaw-loop window's, the change test's short and long windows'
+        self._lam = np.full(4, 1.0 - min(1.0, self.dt / self.cfg.window_s))
         self._lam_y = np.array([1.0 - min(1.0, self.dt / w) for w in (
             self.cfg.yaw_loop_window_s, self.cfg.yaw_change_short_s,
             self.cfg.yaw_change_base_s)])
@@ -540,7 +543,6 @@ class ActuatorMonitor:
         the yaw-authority test skips this tick); a finding when a test fires (at most one
         per tick, each (kind, channel) once)."""
         c = self.cfg
-        lam = 1.0 - min(1.0, self.dt / c.window_s)
         x_prev, self._x_prev = self._x_prev, np.array(x[:13], float)
         if not u_hist:
             self._servo_has[:] = False
@@ -551,19 +553,18 @@ class ActuatorMonitor:
         self._e.insert(0, self._slow_errors(np.asarray(u_hist[0], float)))
         del self._e[LAGS:]
         ok = bool(np.isfinite(r).all())
-        lam4 = np.full(4, lam)
         Z = None
         if len(u_hist) >= LAGS and x_prev is not None and ok:
             Z = np.zeros((4, LAGS + 2))
             Z[:, :LAGS] = np.array(u_hist[:LAGS]).T
             Z[2, LAGS] = x_prev[12]
             Z[:, LAGS + 1] = 1.0
-        ths, ses, r2s = self._stuck.step(lam4, Z, r, self._Gs)
+        ths, ses, r2s = self._stuck.step(self._lam, Z, r, self._Gs)
         Zl = None
         if len(self._e) >= LAGS and ok:
             Zl = np.ones((4, 2))
             Zl[:, 0] = np.mean(self._e, axis=0)
-        thl, sel, r2l = self._slow.step(lam4, Zl, r, self._Gl)
+        thl, sel, r2l = self._slow.step(self._lam, Zl, r, self._Gl)
         Zy = None
         if yaw_loop is not None and ok and math.isfinite(yaw_loop):
             Zy = np.tile([float(yaw_loop), 1.0], (3, 1))

@@ -56,6 +56,7 @@ from aerobat.experiments import DEFAULT_DISTURBANCE_WALK
 from aerobat.geometry import quat_from_euler, quat_to_euler
 from aerobat.logs import FlightLog
 from aerobat.model.crude_dynamics import BIAS_DIM, CrudeModelParams
+from aerobat.pilot import DEFAULT_TURBULENCE, DEFAULT_WIND_ALTITUDE_M, DEFAULT_WIND_MPS
 from aerobat.plant import Event
 from aerobat.sim.faults import WORLD_FAULTS, SolverFault
 from aerobat.sim.wind import WindConfig
@@ -64,7 +65,8 @@ from aerobat.sim.world import World, WorldConfig
 __all__ = ["FLIGHT_WIND", "FlightConfig", "FlightResult", "Target", "attitude_errors",
            "controller_reference", "extend_past_end", "fly", "planning_problem"]
 
-FLIGHT_WIND = WindConfig(steady_mps=(1.0, 0.5, 0.0), turbulence=0.3, altitude_m=25.0)
+FLIGHT_WIND = WindConfig(steady_mps=DEFAULT_WIND_MPS, turbulence=DEFAULT_TURBULENCE,
+                         altitude_m=DEFAULT_WIND_ALTITUDE_M)
 """Default weather of autonomous flights: the demonstrations' (1.1 m/s breeze, 0.3 m/s
 rms Dryden turbulence), so that controller and pilot fly in the same conditions."""
 
