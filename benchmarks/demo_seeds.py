@@ -1,8 +1,9 @@
 """The flips-rolls and tic-toc claims over several demonstration seeds, not just seed 0.
 
 Run: ``python benchmarks/demo_seeds.py [--seeds 0 1 2 3 4] [--out DIR] [--workers N]
-[--controller-model crude] [--disturbance-walk 0]`` (about 20 s per seed on 2 cores, warm
-caches; ``--controller-model crude --disturbance-walk 0`` is the paper's controller).
+[--controller-model crude] [--disturbance-walk 0] [--demos N]`` (about 20 s per seed on 2
+cores, warm caches; ``--controller-model crude --disturbance-walk 0`` is the paper's
+controller; ``--demos N``: N demonstrations per maneuver instead of 5).
 
 docs/results.md is one demonstration seed (``--seed 0``: the pilot's five
 demonstrations drawn from seed 0, world seeds 0-4). ``aerobat experiment flips-rolls
@@ -78,6 +79,8 @@ def main(argv=None) -> int:
                     help="what both arms plan with (default: the experiments' default)")
     ap.add_argument("--disturbance-walk", type=float, default=None,
                     help="both arms' observer intensity (0: none; default: the experiments')")
+    ap.add_argument("--demos", type=int, default=None,
+                    help="demonstrations per maneuver (default: the experiments' 5)")
     a = ap.parse_args(argv)
     from aerobat.experiments import (
         DEFAULT_CONTROLLER_MODEL,
@@ -86,13 +89,18 @@ def main(argv=None) -> int:
         check_disturbance_walk,
         parallel,
     )
-    from aerobat.experiments.cli import run_experiment
+    from aerobat.experiments.cli import check_demos, run_experiment
 
-    settings = {
-        "controller_model": check_controller_model(a.controller_model
-                                                   or DEFAULT_CONTROLLER_MODEL),
-        "disturbance_walk": check_disturbance_walk(
-            DEFAULT_DISTURBANCE_WALK if a.disturbance_walk is None else a.disturbance_walk)}
+    try:
+        settings = {
+            "controller_model": check_controller_model(a.controller_model
+                                                       or DEFAULT_CONTROLLER_MODEL),
+            "disturbance_walk": check_disturbance_walk(
+                DEFAULT_DISTURBANCE_WALK if a.disturbance_walk is None
+                else a.disturbance_walk),
+            "demos": None if a.demos is None else check_demos(a.demos)}
+    except ValueError as exc:
+        ap.error(str(exc))
 
     parallel.set_workers(a.workers, "--workers")
     root = Path(a.out or tempfile.mkdtemp(prefix="aerobat-seeds-"))

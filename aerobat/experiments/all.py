@@ -1,5 +1,5 @@
-"""``aerobat experiment all --out DIR [--quick] [--seed S] [--controller-model M] [--resume]
-[--results PATH]``.
+"""``aerobat experiment all --out DIR [--quick] [--seed S] [--controller-model M]
+[--demos N] [--resume] [--results PATH]``.
 
 Runs every experiment of :data:`~.results.ORDER` (trajectory-learning, flips-rolls,
 tic-toc, airshow, model-improvement on the flips, vs-expert) into ``DIR/<name>/`` (each
@@ -15,7 +15,8 @@ the table of §6's claims (:mod:`.results`):
   are (e.g. ``--controller-model crude --results docs/results-crude.md``).
 
 ``--resume`` keeps an experiment whose ``DIR/<name>/metrics.json`` already exists with
-the same ``quick``, ``seed`` and controller model (its own ``code`` and ``seconds`` are
+the same ``quick``, ``seed``, controller model, observer and number of demonstrations
+(its own ``code`` and ``seconds`` are
 kept and listed in the table) instead of running it again; a metrics.json that is not
 valid JSON, not an object or names another experiment is an error (one line naming it).
 """
@@ -53,7 +54,8 @@ def results_target(out: str | Path, quick: bool, results: str | Path | None = No
 
 
 def _reusable(d: Path, quick: bool, seed: int, controller_model: str,
-              disturbance_walk: float = DEFAULT_DISTURBANCE_WALK) -> bool:
+              disturbance_walk: float = DEFAULT_DISTURBANCE_WALK,
+              demos: int | None = None) -> bool:
     f = d / "metrics.json"
     if not f.exists():
         return False
@@ -71,14 +73,18 @@ def _reusable(d: Path, quick: bool, seed: int, controller_model: str,
     else:  # metrics written before a setting existed flew the crude model, no observer
         st = m.get("settings") or {}
         cm, td = st.get("controller_model", "crude"), st.get("disturbance_walk", 0.0)
+    want = demos if demos is not None else (None if quick else 5)
+    nd = (m.get("settings") or {}).get("n_demos", None if quick else 5)  # older: the default
     return bool(m.get("quick")) == bool(quick) and m.get("seed") == seed and \
-        cm == controller_model and td == disturbance_walk
+        cm == controller_model and td == disturbance_walk and \
+        (want is None or nd == want)
 
 
 def run_all(out: str | Path, *, quick: bool = False, seed: int = 0, names=ORDER,
             resume: bool = False, results: str | Path | None = None,
             controller_model: str = DEFAULT_CONTROLLER_MODEL,
             disturbance_walk: float = DEFAULT_DISTURBANCE_WALK,
+            demos: int | None = None,
             progress: Callable[[str], None] | None = None,
             on_experiment: Callable[[str, int, int], None] | None = None,
             **kwargs) -> Path:
@@ -99,12 +105,13 @@ def run_all(out: str | Path, *, quick: bool = False, seed: int = 0, names=ORDER,
         if on_experiment:
             on_experiment(n, i, len(names))
         d = outd / n
-        if resume and _reusable(d, quick, seed, controller_model, disturbance_walk):
+        if resume and _reusable(d, quick, seed, controller_model, disturbance_walk, demos):
             say(f"{n}: kept {d / 'metrics.json'} (--resume)")
             continue
         say(f"{n}: running into {d}")
         run_experiment(n, d, quick=quick, seed=seed, controller_model=controller_model,
-                       disturbance_walk=disturbance_walk, progress=say, **kwargs)
+                       disturbance_walk=disturbance_walk, demos=demos, progress=say,
+                       **kwargs)
         ran.append(n)
     path, figs = results_target(outd, quick, results)
     from aerobat.experiments.results import load_metrics
@@ -117,6 +124,7 @@ def run_all(out: str | Path, *, quick: bool = False, seed: int = 0, names=ORDER,
               if controller_model != DEFAULT_CONTROLLER_MODEL else "")
            + (f" --disturbance-walk {disturbance_walk:g}"
               if disturbance_walk != DEFAULT_DISTURBANCE_WALK else "")
+           + (f" --demos {demos}" if demos is not None else "")
            + (f" --results {results}" if results is not None else ""))
     cm = {"rotor-lag": "the crude model plus a first-order rotor state per axis "
                        "(docs/model.md, \"Rotor lag\")",
@@ -196,8 +204,8 @@ def cmd_all(args: argparse.Namespace) -> int:
 
         path = run_all(args.out, quick=args.quick, seed=args.seed, resume=args.resume,
                        results=args.results, controller_model=args.controller_model,
-                       disturbance_walk=args.disturbance_walk, progress=say,
-                       on_experiment=on_exp)
+                       disturbance_walk=args.disturbance_walk, demos=args.demos,
+                       progress=say, on_experiment=on_exp)
         prog.update(task, completed=len(ORDER))
     con.print(f"claims table: {path}")
     return 0

@@ -68,11 +68,37 @@ AIRSHOW_BIAS_S = 40.0
 """Fig. 4c's span: the learned β_z of the airshow's first 40 s (metrics ``bias_z_first40s_*``)."""
 
 
-def _settings(quick: bool, seed: int) -> dict:
+def _settings(quick: bool, seed: int, demos: int | None = None) -> dict:
     if quick:
-        return {"n_demos": 2, "seeds": [seed], "tuning_trials": 1, "rounds": 1}
-    return {"n_demos": 5, "seeds": [seed + k for k in range(5)], "tuning_trials": 10,
-            "rounds": 5}
+        st = {"n_demos": 2, "seeds": [seed], "tuning_trials": 1, "rounds": 1}
+    else:
+        st = {"n_demos": 5, "seeds": [seed + k for k in range(5)], "tuning_trials": 10,
+              "rounds": 5}
+    if demos is not None:
+        st["n_demos"] = check_demos(demos)
+    return st
+
+
+def _demos_arg(text: str) -> int:
+    """argparse type of ``--demos`` (its message is the parser's one-line error)."""
+    try:
+        return check_demos(int(text))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected a whole number of demonstrations >= 2, got {text!r}") from None
+
+
+def check_demos(demos) -> int:
+    """``--demos``: a whole number of demonstrations >= 2 (trajectory learning needs two
+    to tell the pilot's errors from the intent), else a one-line ValueError."""
+    try:
+        v = int(demos)
+    except (TypeError, ValueError):
+        v = None
+    if isinstance(demos, bool) or v is None or v != demos or v < 2:
+        raise ValueError(f"--demos: expected a whole number of demonstrations >= 2, "
+                         f"got {demos!r}")
+    return v
 
 
 def _fmt(v, unit: str = "", nd: int = 2) -> str:
@@ -194,6 +220,7 @@ def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int
                    corpus=None, target_provider=None,
                    controller_model: str = DEFAULT_CONTROLLER_MODEL,
                    disturbance_walk: float = DEFAULT_DISTURBANCE_WALK,
+                   demos: int | None = None,
                    progress: Callable[[str], None] | None = None) -> dict:
     """Run experiment ``name`` into ``out`` (module docstring); returns the metrics dict.
 
@@ -204,7 +231,8 @@ def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int
     ``"rotor-lag"`` (default; :mod:`aerobat.model.rotor_lag`, fitted on ``corpus`` or the
     cached corpus) or ``"crude"`` (the paper's model); see
     :data:`aerobat.experiments.CONTROLLER_MODELS`. ``disturbance_walk``: both arms'
-    disturbance observer (``FlightConfig.disturbance_walk``; 0 none).
+    disturbance observer (``FlightConfig.disturbance_walk``; 0 none). ``demos``: the
+    pilot's demonstrations per maneuver (default 5, ``quick`` 2; at least 2).
     """
     from aerobat.experiments import figures as F
     from aerobat.experiments import parallel
@@ -217,6 +245,7 @@ def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int
         raise ValueError(f"experiment: {name!r} unknown; available: {', '.join(EXPERIMENTS)}")
     check_controller_model(controller_model)
     walk_d = check_disturbance_walk(disturbance_walk)
+    st = _settings(quick, seed, demos)
     if name in ("model-improvement", "airshow") and baseline_only:
         raise ValueError(f"--baseline-only: {name} needs the learned arm")
     if name == "model-improvement":  # a library name (it also names the output files)
@@ -229,13 +258,12 @@ def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int
     if not baseline_only and target_provider is None:
         trajectory_module()  # a clear error now, before any flight
     say = progress or (lambda s: None)
-    st = _settings(quick, seed)
     outd = Path(out)
     outd.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     code = _code_version()  # at the start: the code that runs (others may commit meanwhile)
     if name == "trajectory-learning":
-        return _run_trajectory_learning(outd, quick, seed, model, say, t0, code)
+        return _run_trajectory_learning(outd, quick, seed, model, say, t0, code, demos)
     if model is None:
         model = crude_model(progress=say)
     lag = controller_lag(controller_model, corpus, progress=say)
@@ -351,11 +379,12 @@ def _rounds_without_observer(first, model, corpus, st, mode, cfg, target_provide
 
 
 def _run_trajectory_learning(outd: Path, quick: bool, seed: int, model, say,
-                             t0: float, code: str) -> dict:
+                             t0: float, code: str, demos: int | None = None) -> dict:
     from aerobat.experiments import trajectory_learning as TL
     from aerobat.experiments.maneuver import _finite
 
-    m = TL.run_trajectory_learning(outd, quick=quick, seed=seed, model=model, progress=say)
+    m = TL.run_trajectory_learning(outd, quick=quick, seed=seed, model=model, n_demos=demos,
+                                   progress=say)
     metrics = {"format": FORMAT, "experiment": "trajectory-learning", "quick": bool(quick),
                "seed": int(seed), "settings": {"n_demos": m["n_demos"], "seeds": [int(seed)]},
                "maneuvers": {TL.MANEUVER: m}, "figures": list(TL.FIGURES),
@@ -419,7 +448,8 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
             m = run_experiment(args.name, args.out, quick=args.quick, seed=args.seed,
                                baseline_only=args.baseline_only, maneuver=args.maneuver,
                                improve_mode=args.mode, controller_model=args.controller_model,
-                               disturbance_walk=args.disturbance_walk, progress=say)
+                               disturbance_walk=args.disturbance_walk, demos=args.demos,
+                               progress=say)
     except TrajectoryLearningUnavailable as exc:
         raise ValueError(str(exc)) from None
     con.print(_summary_table(m))
@@ -455,6 +485,9 @@ def add_commands(subparsers) -> None:
                    "disturbance observer: the model's one-step prediction errors filtered "
                    "into an acceleration the planner adds to β_t (default "
                    f"{DEFAULT_DISTURBANCE_WALK:g}; 0: none)")
+    p.add_argument("--demos", type=_demos_arg, default=None, metavar="N",
+                   help="the pilot's demonstrations per maneuver (default 5; --quick 2; "
+                   "at least 2)")
     p.add_argument("--resume", action="store_true",
                    help="all: keep the experiments whose DIR/<name>/metrics.json exists "
                    "(same --quick and --seed) instead of running them again")

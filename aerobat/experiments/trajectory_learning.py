@@ -116,12 +116,13 @@ def _add_intent(figs, ref_x: np.ndarray) -> None:
 
 
 def run_trajectory_learning(out: str | Path, *, quick: bool = False, seed: int = 0,
-                            model=None, progress: Callable[[str], None] | None = None) -> dict:
+                            model=None, n_demos: int | None = None,
+                            progress: Callable[[str], None] | None = None) -> dict:
     """Learn the loop from the pilot's demonstrations (module docstring); writes the four
     figures into ``out`` and returns the per-maneuver metrics dict (the caller writes
     ``metrics.json``). ``model``: a paper-form ``BodyAccelModel`` or ``CrudeModelParams``
     (default: the cached corpus fit, :func:`~.models.crude_model`); ``quick``: 3
-    demonstrations instead of 5."""
+    demonstrations instead of 5; ``n_demos``: that many instead."""
     from aerobat.experiments.figures import save
     from aerobat.experiments.models import crude_model
     from aerobat.experiments.targets import trajectory_module
@@ -144,7 +145,7 @@ def run_trajectory_learning(out: str | Path, *, quick: bool = False, seed: int =
     ref_t = np.asarray(intended.t, float) - float(intended.t[0])
     ref_x = np.asarray(intended.x, float)
     dt_ref = float(ref_t[1] - ref_t[0])
-    logs, n_crashed = _demos(intended, 3 if quick else 5, seed, say)
+    logs, n_crashed = _demos(intended, n_demos or (3 if quick else 5), seed, say)
     opts = LearnOptions()
     demos = [prepare_demo(lg.t - lg.t[0], lg.x, lg.u, opts.rate_hz, p, f"demo {i}")
              for i, lg in enumerate(logs)]

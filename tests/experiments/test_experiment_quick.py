@@ -27,12 +27,15 @@ def intended_provider(model):
     return prov
 
 
-@pytest.mark.parametrize("name,maneuvers", [("flips-rolls", ("flips", "rolls")),
-                                            ("tic-toc", ("tictoc",))])
-def test_quick_experiment_writes_sane_metrics(tmp_path, model, name, maneuvers):
+@pytest.mark.parametrize("name,maneuvers,demos", [("flips-rolls", ("flips", "rolls"), None),
+                                                  ("tic-toc", ("tictoc",), 3)])
+def test_quick_experiment_writes_sane_metrics(tmp_path, model, name, maneuvers, demos):
     m = run_experiment(name, tmp_path, quick=True, seed=0, model=model,
-                       target_provider=intended_provider(model), controller_model="crude")
+                       target_provider=intended_provider(model), controller_model="crude",
+                       demos=demos)
     assert m["settings"]["controller_model"] == "crude" and "rotor_lag" not in m["settings"]
+    n_demos = demos or 2  # --demos, else --quick's 2
+    assert m["settings"]["n_demos"] == n_demos
     on_disk = json.loads((tmp_path / "metrics.json").read_text())
     assert on_disk == m and m["format"] == "aerobat.experiment/1" and m["quick"] is True
     assert set(m["maneuvers"]) == set(maneuvers)
@@ -40,7 +43,7 @@ def test_quick_experiment_writes_sane_metrics(tmp_path, model, name, maneuvers):
         for k in KEYS:
             assert k in mm, (man, k)
         assert all(0 <= v < 3.2 for v in mm["rms_att_demos_dtw_rad"])
-        assert len(mm["rms_pos_demos_m"]) == 2
+        assert len(mm["rms_pos_demos_m"]) == n_demos
         assert all(0 < v < 50 for v in mm["rms_pos_demos_m"])
         for k in ("rms_pos_autonomous_m", "rms_pos_handcoded_m"):
             assert mm[k] is not None and 0 <= mm[k] < 50
@@ -265,6 +268,20 @@ def test_bad_disturbance_walk_is_refused(tmp_path, capsys):
         from aerobat.experiments.autonomous import FlightConfig
 
         FlightConfig(disturbance_walk=-1.0)
+
+
+def test_bad_number_of_demonstrations_is_refused(tmp_path, capsys):
+    from aerobat.cli import main
+
+    for bad in ("1", "0", "-3", "2.5", "five"):
+        with pytest.raises(SystemExit) as exc:  # argparse: usage and one error line, exit 2
+            main(["experiment", "tic-toc", "--out", str(tmp_path), "--demos", bad])
+        err = capsys.readouterr().err
+        assert exc.value.code == 2 and "--demos" in err and ">= 2" in err
+    for bad in (1, 2.5, True, "3"):
+        with pytest.raises(ValueError, match="--demos"):
+            run_experiment("tic-toc", tmp_path, quick=True, demos=bad)
+    assert not (tmp_path / "metrics.json").exists()
 
 
 def test_quick_experiment_with_the_thrust_scaled_rotor_model(tmp_path, model):

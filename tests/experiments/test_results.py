@@ -175,6 +175,34 @@ def test_resume_keeps_only_runs_of_the_same_disturbance_observer(tmp_path):
     assert not _reusable(d, False, 0, "rotor-lag", 0.0)
 
 
+def test_resume_keeps_only_runs_of_the_same_number_of_demonstrations(tmp_path):
+    """``--resume``: a run with another ``--demos`` is run again; a file without the
+    setting counts as the default's 5."""
+    import json
+
+    from aerobat.experiments.all import _reusable
+
+    d = tmp_path / "run"
+    d.mkdir()
+
+    def write(settings):
+        (d / "metrics.json").write_text(json.dumps(
+            {"experiment": "tic-toc", "quick": False, "seed": 0,
+             "settings": {"controller_model": "rotor-lag", "disturbance_walk": 1.0,
+                          **settings}}))
+
+    write({"n_demos": 5})
+    assert _reusable(d, False, 0, "rotor-lag", 1.0)
+    assert _reusable(d, False, 0, "rotor-lag", 1.0, 5)
+    assert not _reusable(d, False, 0, "rotor-lag", 1.0, 8)
+    write({"n_demos": 8})
+    assert _reusable(d, False, 0, "rotor-lag", 1.0, 8)
+    assert not _reusable(d, False, 0, "rotor-lag", 1.0)
+    write({})
+    assert _reusable(d, False, 0, "rotor-lag", 1.0)
+    assert not _reusable(d, False, 0, "rotor-lag", 1.0, 3)
+
+
 def test_airshow_improvement_verdict_reads_the_series_without_the_observer():
     from aerobat.experiments.results import _airshow_improve
 
