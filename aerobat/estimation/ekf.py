@@ -861,25 +861,48 @@ def _tau(t: float, t_sample: float) -> float:
     return max(tau, 0.0)
 
 
+@njit(cache=True)
+def _extrapolate_batch(x16, P15, gyro, accel, tau, cfg, x13, P12):
+    """13-states (K, 13) and covariances (K, 12, 12) of nominal states x16 (K, 16)
+    extrapolated by tau (K,) s each with its IMU reading gyro, accel (K, 3) held
+    (strapdown: p += v τ + ½ a τ², v += a τ, q ⊗ exp(ω τ); the covariance is not
+    propagated). Compiled because the flight loop asks for five knots per control tick,
+    where NumPy's per-call overhead was most of the cost."""
+    _to_x13(x16, P15, gyro, cfg, x13, P12)
+    R = np.empty((3, 3))
+    q = np.empty(4)
+    for k in range(x16.shape[0]):
+        t = tau[k]
+        if t == 0.0:
+            continue
+        for i in range(4):
+            q[i] = x13[k, 3 + i]
+        _rotmat(q, R)
+        a = np.empty(3)
+        for i in range(3):
+            a[i] = (R[i, 0] * (accel[k, 0] - x16[k, 13]) + R[i, 1] * (accel[k, 1] - x16[k, 14])
+                    + R[i, 2] * (accel[k, 2] - x16[k, 15]))
+        a[2] += cfg[C_GRAVITY]
+        for i in range(3):
+            v = x13[k, 7 + i]
+            x13[k, i] = x13[k, i] + v * t + 0.5 * a[i] * t * t
+            x13[k, 7 + i] = v + a[i] * t
+        _quat_mul_exp4(q[0], q[1], q[2], q[3], x13[k, 10] * t, x13[k, 11] * t,
+                       x13[k, 12] * t, q)
+        for i in range(4):
+            x13[k, 3 + i] = q[i]
+
+
 def _extrapolated(x16, P15, gyro, accel, tau, cfg):
-    """13-state (13,) and covariance (12, 12) of nominal x16 extrapolated by tau s with
-    the IMU reading (gyro, accel) held (strapdown; covariance not propagated)."""
+    """One state of :func:`_extrapolate_batch`: (13,) and (12, 12)."""
     x13 = np.empty((1, 13))
     P12 = np.empty((1, 12, 12))
-    _to_x13(np.ascontiguousarray(x16)[None], np.ascontiguousarray(P15)[None],
-            np.ascontiguousarray(gyro, dtype=float)[None], cfg, x13, P12)
-    x, P = x13[0], P12[0]
-    if tau == 0.0:
-        return x, P
-    R = np.empty((3, 3))
-    _rotmat(np.ascontiguousarray(x[3:7]), R)
-    a = R @ (np.asarray(accel, float) - x16[13:16]) + np.array([0.0, 0.0, cfg[C_GRAVITY]])
-    out = x.copy()
-    out[0:3] = x[0:3] + x[7:10] * tau + 0.5 * a * tau * tau
-    out[7:10] = x[7:10] + a * tau
-    ph = x[10:13] * tau
-    _quat_mul_exp4(x[3], x[4], x[5], x[6], ph[0], ph[1], ph[2], out[3:7])
-    return out, P
+    _extrapolate_batch(np.ascontiguousarray(x16, dtype=float)[None],
+                       np.ascontiguousarray(P15, dtype=float)[None],
+                       np.ascontiguousarray(gyro, dtype=float)[None],
+                       np.ascontiguousarray(accel, dtype=float)[None],
+                       np.array([float(tau)]), cfg, x13, P12)
+    return x13[0], P12[0]
 
 
 def extrapolated_estimates(res: FilterResult, gyro: np.ndarray, accel: np.ndarray,
@@ -898,9 +921,10 @@ def extrapolated_estimates(res: FilterResult, gyro: np.ndarray, accel: np.ndarra
         raise ValueError(f"tau: must lie in [0, {MAX_EXTRAPOLATION_S}] s")
     X = np.empty((idx.shape[0], 13))
     C = np.empty((idx.shape[0], 12, 12))
-    for k in range(idx.shape[0]):
-        i = int(idx[k])
-        X[k], C[k] = _extrapolated(res.x[i], res.P[i], gyro[i], accel[i], float(tau[k]), cfg)
+    _extrapolate_batch(np.ascontiguousarray(res.x[idx]), np.ascontiguousarray(res.P[idx]),
+                       np.ascontiguousarray(np.asarray(gyro, float)[idx]),
+                       np.ascontiguousarray(np.asarray(accel, float)[idx]),
+                       np.ascontiguousarray(tau), cfg, X, C)
     return X, C
 
 
@@ -1025,20 +1049,28 @@ class OnlineFilter:
         res = self.update(meas)
         t_out = np.atleast_1d(np.asarray(t_out, dtype=float))
         g, acc = self._seg_gyro, self._seg_accel
-        X = np.empty((t_out.shape[0], 13))
-        C = np.empty((t_out.shape[0], 12, 12))
-        for k, t in enumerate(t_out):
-            i = int(np.searchsorted(res.t, t, side="left")) - 1
-            if i < 0 and math.isnan(prev[0]) and res.t.shape[0] and t == res.t[0]:
-                i = 0
+        K = t_out.shape[0]
+        idx = np.searchsorted(res.t, t_out, side="left") - 1
+        if K and math.isnan(prev[0]) and res.t.shape[0]:
+            idx[(idx < 0) & (t_out == res.t[0])] = 0  # the flight's first sample, at t
+        x16 = np.empty((K, 16))
+        P15 = np.empty((K, 15, 15))
+        gk = np.empty((K, 3))
+        ak = np.empty((K, 3))
+        tau = np.empty(K)
+        for k in range(K):
+            i, t = int(idx[k]), float(t_out[k])
             if i >= 0:
-                X[k], C[k] = _extrapolated(res.x[i], res.P[i], g[i], acc[i],
-                                           _tau(t, float(res.t[i])), self._cfg)
+                x16[k], P15[k], gk[k], ak[k] = res.x[i], res.P[i], g[i], acc[i]
+                tau[k] = _tau(t, float(res.t[i]))
             elif not math.isnan(prev[0]):
-                X[k], C[k] = _extrapolated(prev[1], prev[2], prev[3], prev[4],
-                                           _tau(t, prev[0]), self._cfg)
+                x16[k], P15[k], gk[k], ak[k] = prev[1], prev[2], prev[3], prev[4]
+                tau[k] = _tau(t, prev[0])
             else:
                 raise ValueError(f"t_out: {t} s is before the first IMU sample")
+        X = np.empty((K, 13))
+        C = np.empty((K, 12, 12))
+        _extrapolate_batch(x16, P15, gk, ak, tau, self._cfg, X, C)
         return res, X, C
 
     @property

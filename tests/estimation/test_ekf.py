@@ -439,3 +439,46 @@ def test_any_segmentation_equals_batch_and_keeps_invariants(hover_flight, cuts):
 
 
 _MEAS_CACHE: dict = {}
+
+
+def test_extrapolation_is_strapdown_against_scipy_rotations():
+    """The compiled knot extrapolation (:func:`extrapolated_estimates`, used by
+    ``update_at``) against an independent strapdown step written with SciPy's rotations:
+    p + v τ + ½ a τ², v + a τ with a = R(q)(f − b_a) + g e_z, q ⊗ exp((ω − b_g) τ);
+    the covariance is the sample's, mapped to the 13-state (δω = −δb_g − n_g)."""
+    from scipy.spatial.transform import Rotation
+
+    from aerobat.estimation.ekf import EkfConfig, FilterResult, extrapolated_estimates
+
+    rng = np.random.default_rng(3)
+    K = 7
+    x16 = rng.normal(size=(K, 16))
+    x16[:, 3:7] /= np.linalg.norm(x16[:, 3:7], axis=1, keepdims=True)
+    A = rng.normal(size=(K, 15, 15))
+    P15 = A @ np.transpose(A, (0, 2, 1)) + np.eye(15)
+    gyro, accel = rng.normal(size=(K, 3)) * 3.0, rng.normal(size=(K, 3)) * 10.0
+    tau = np.r_[0.0, rng.uniform(0.0, 0.1, K - 1)]
+    res = FilterResult(t=np.arange(K) * 0.003, x=x16, P=P15, x13=None, P12=None,
+                       history=None, n_fixes_used=0, n_fixes_skipped=0, n_fixes_too_old=0)
+    cfg = EkfConfig()
+    X, C = extrapolated_estimates(res, gyro, accel, np.arange(K), tau, cfg)
+    for k in range(K):
+        q = x16[k, 3:7]
+        rot = Rotation.from_quat(q[[1, 2, 3, 0]])                  # SciPy: scalar last
+        a = rot.apply(accel[k] - x16[k, 13:16]) + np.array([0.0, 0.0, cfg.gravity])
+        w = gyro[k] - x16[k, 10:13]
+        t = tau[k]
+        np.testing.assert_allclose(X[k, 0:3], x16[k, 0:3] + x16[k, 7:10] * t + 0.5 * a * t * t,
+                                   rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(X[k, 7:10], x16[k, 7:10] + a * t, rtol=1e-12, atol=1e-12)
+        qe = (rot * Rotation.from_rotvec(w * t)).as_quat()[[3, 0, 1, 2]]
+        assert abs(abs(X[k, 3:7] @ qe) - 1.0) < 1e-12
+        np.testing.assert_allclose(X[k, 10:13], w, rtol=1e-12, atol=1e-12)
+        vg = cfg.gyro_noise_density ** 2 * cfg.imu_rate_hz
+        Pref = np.zeros((12, 12))
+        Pref[:9, :9] = P15[k, :9, :9]
+        Pref[:9, 9:] = -P15[k, :9, 9:12]
+        Pref[9:, :9] = -P15[k, 9:12, :9]
+        Pref[9:, 9:] = P15[k, 9:12, 9:12] + vg * np.eye(3)
+        np.testing.assert_allclose(C[k], Pref, rtol=1e-12, atol=1e-12)
+    assert np.array_equal(X[0, 3:7], x16[0, 3:7])  # τ = 0: the sample itself
