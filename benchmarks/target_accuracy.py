@@ -1,7 +1,7 @@
 """How far the learned target is from the pilot's intent, under trajectory-learning variants.
 
-Run: ``python benchmarks/target_accuracy.py [flips rolls tictoc hover loop] [--demo-seeds 0 1]``
-(about 1 min per maneuver and seed).
+Run: ``python benchmarks/target_accuracy.py [flips rolls tictoc hover loop] [--demo-seeds 0 1]
+[--demos 5 12]`` (about 1 min per maneuver, seed and number of demonstrations).
 
 For each maneuver and demonstration seed: the 5 demonstrations of ``run_maneuver``, then
 trajectory learning (§4) with the default options and with each variant below; printed:
@@ -9,6 +9,7 @@ the learned target's RMS position (m) and attitude (rad) distance to the intent 
 time index (the target's own error, before any flight). Variants: ``no drift`` (no
 per-demonstration drift terms), ``walk 0.03`` (drift random walk 0.03 m/√s instead of
 0.1), ``mean0 0.1`` (the drifts of the demonstrations average to zero within 0.1 m),
+``shared drift`` (one more drift shared by all demonstrations, ``LearnOptions.shared_drift``),
 ``drift_std 0.1`` (drift start std 0.1 m instead of 0.5), ``no still`` (the hover phases
 without their :class:`~aerobat.maneuvers.priors.Still` prior, as before 189d820; ``no
 still, no last hover``: also without the in-place prior of the hover after the maneuver;
@@ -19,7 +20,8 @@ since the spins are held in place like the hovers, 1 before, and 1 on the tic-to
 variant equal to the default is left out; the hover phases keep theirs). The intent is
 what the learning side never sees: this is an evaluation, and a
 setting picked from it would be picked on the test data. Last, a JSON object
-``{maneuver: {seed: {variant: {pos_m, att_rad, end_down_offset_m}}}}`` (the last: the
+``{maneuver: {seed: {variant: {pos_m, att_rad, end_down_offset_m}}}}`` (with ``--demos``
+of more than one number: ``{maneuver: {"seed/demos": ...}}``; the last: the
 target's mean vertical offset from the intent over its last 0.5 s, m, + = below).
 Quoted in docs/experiments.md ("Findings of the latest runs", 17b9ce9 and 189d820).
 """
@@ -42,7 +44,8 @@ from aerobat.trajectory.model import LearnOptions
 OPTIONS = {"default": LearnOptions(), "no drift": LearnOptions(drift=False),
            "walk 0.03": LearnOptions(drift_walk_mps=0.03),
            "mean0 0.1": LearnOptions(drift_mean_std_m=0.1),
-           "drift_std 0.1": LearnOptions(drift_std_m=0.1)}
+           "drift_std 0.1": LearnOptions(drift_std_m=0.1),
+           "shared drift": LearnOptions(shared_drift=True)}
 PRIOR_STDS = (1.0, 0.5, 0.3)
 STILL_STDS = (0.1, 0.3)
 
@@ -64,13 +67,17 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("maneuvers", nargs="*", default=["flips", "rolls", "tictoc", "hover", "loop"])
     ap.add_argument("--demo-seeds", type=int, nargs="+", default=[0, 1])
+    ap.add_argument("--demos", type=int, nargs="+", default=[5],
+                    help="demonstrations per maneuver (each number a run; default 5)")
     args = ap.parse_args(argv)
+    if min(args.demos) < 2:
+        ap.error("--demos: at least 2 demonstrations")
     warnings.filterwarnings("ignore", message=".*excluded as an outlier.*")
     model = crude_model()
     out: dict = {}
     for man in args.maneuvers:
-        for ds in args.demo_seeds:
-            r = run_maneuver(man, model, n_demos=5, seeds=(), demo_seed=ds, tuning_trials=0,
+        for ds, nd in [(ds, nd) for ds in args.demo_seeds for nd in args.demos]:
+            r = run_maneuver(man, model, n_demos=nd, seeds=(), demo_seed=ds, tuning_trials=0,
                              handcoded=False, learned=False)
             demos, ref = list(r.demos), r.reference.x
             runs = {k: dict(options=o) for k, o in OPTIONS.items()}
@@ -95,8 +102,9 @@ def main(argv=None) -> int:
                 cell[k] = {"pos_m": _rms_to(tgt.x, ref), "att_rad": _rms_att_to(tgt.x, ref),
                            "end_down_offset_m": float(np.mean(tgt.x[n - 10:n, 2]
                                                               - ref[n - 10:n, 2]))}
-            out.setdefault(man, {})[str(ds)] = cell
-            print(f"{man} (demo seed {ds}): " + " | ".join(
+            key = str(ds) if len(args.demos) == 1 else f"{ds}/{nd}"
+            out.setdefault(man, {})[key] = cell
+            print(f"{man} (demo seed {ds}, {nd} demonstrations): " + " | ".join(
                 f"{k} {v['pos_m']:.2f} m / {v['att_rad']:.2f} rad" for k, v in cell.items()),
                 flush=True)
     print(json.dumps(out))

@@ -10,8 +10,8 @@ Two layers:
   where ``F_t`` (nb, nb) acts on the first ``nb`` components and the identity on the
   others (random walks: controls, biases, drifts).  Observations arrive in
   information form, which is what makes "all (k, j) with τ_j^k = t observed together"
-  cheap (a sum): scalar observations ``r = e_a (+ e_b) + v``, ``v ~ N(0, 1/w)``
-  (CSR by time: ``obs_ptr`` (T+1,), ``obs_a``, ``obs_b`` (−1: none), ``obs_r``,
+  cheap (a sum): scalar observations ``r = e_a (+ e_b) (+ e_c) + v``, ``v ~ N(0, 1/w)``
+  (CSR by time: ``obs_ptr`` (T+1,), ``obs_a``, ``obs_b``, ``obs_c`` (−1: none), ``obs_r``,
   ``obs_w`` precision) plus one dense block per time on the first ``nblk``
   components given by its sufficient statistics ``J = HᵀR⁻¹H``, ``h = HᵀR⁻¹r``,
   ``s = rᵀR⁻¹r``, ``ld = log|R|``, ``d = dim r`` (the prior-knowledge observations).
@@ -144,7 +144,7 @@ def _full_F(Fb, n, Fn):
 
 
 @njit(cache=True)
-def _rts(m0, P0, F, c, q, obs_ptr, obs_a, obs_b, obs_r, obs_w,
+def _rts(m0, P0, F, c, q, obs_ptr, obs_a, obs_b, obs_c, obs_r, obs_w,
          blk_J, blk_h, blk_s, blk_ld, blk_d, st_J, st_h, st_s, st_ld, st_d,
          keep_pinv, want_lag):
     T = obs_ptr.shape[0] - 1
@@ -173,6 +173,7 @@ def _rts(m0, P0, F, c, q, obs_ptr, obs_a, obs_b, obs_r, obs_w,
     mp = m0.copy()
     Pp = P0.copy()
     loglik = 0.0
+    idx = np.empty(3, np.int64)
     log2pi = math.log(2.0 * math.pi)
     for t in range(T):
         mpred[t] = mp
@@ -214,6 +215,16 @@ def _rts(m0, P0, F, c, q, obs_ptr, obs_a, obs_b, obs_r, obs_w,
                 J[b, b] += w
                 J[a, b] += w
                 J[b, a] += w
+            cc = obs_c[k]
+            if cc >= 0:             # a third term: H has ones at a, b (if any) and cc
+                idx[0], idx[1] = a, b
+                h[cc] += w * r
+                J[cc, cc] += w
+                for e in range(2):
+                    o = idx[e]
+                    if o >= 0:
+                        J[o, cc] += w
+                        J[cc, o] += w
         ldPp = _chol_inv_logdet(Pp, Pi, S1, S2)
         if keep_pinv:
             Pinv_pred[t] = Pi
@@ -291,18 +302,19 @@ class SmootherResult:
 def rts_smoother(m0, P0, F, c, q, obs_ptr, obs_a, obs_b, obs_r, obs_w,
                  blk_J=None, blk_h=None, blk_s=None, blk_ld=None, blk_d=None, *,
                  static=None, lag_one: bool = True,
-                 keep_pinv: bool | None = None) -> SmootherResult:
+                 keep_pinv: bool | None = None, obs_c=None) -> SmootherResult:
     """Run the compiled filter + RTS smoother (see the module docstring for the model).
 
     Shapes: ``m0`` (n,), ``P0`` (n, n), ``F`` (T−1, nb, nb), ``c`` (T−1, n), ``q``
     (T−1, n) or (n,) process variances, ``obs_ptr`` (T+1,) int64, ``obs_a``/``obs_b``
-    int64, ``obs_r``/``obs_w`` float64 (K,); block statistics ``blk_J`` (T, nblk,
-    nblk), ``blk_h`` (T, nblk), ``blk_s``/``blk_ld`` (T,), ``blk_d`` (T,) int64 (None:
-    no block observations).  ``static``: an observation present at every step with a
-    constant design, ``(J (n, n), h (T, n), s (T,), ld float, d int)`` in the same
-    information form (e.g. "the drifts average to zero").  ``lag_one``: also return the
-    full ``C``; ``keep_pinv``: store the predicted covariances and information matrices
-    for the backward pass (faster, 2·T·n² more memory; default when T·n² ≤ 10⁷) instead
+    int64 (``obs_c``: a third term, None for none), ``obs_r``/``obs_w`` float64 (K,);
+    block statistics ``blk_J`` (T, nblk, nblk), ``blk_h`` (T, nblk), ``blk_s``/``blk_ld``
+    (T,), ``blk_d`` (T,) int64 (None: no block observations).  ``static``: an
+    observation present at every step with a constant design, ``(J (n, n), h (T, n),
+    s (T,), ld float, d int)`` in the same information form (e.g. "the drifts average
+    to zero").  ``lag_one``: also return the full ``C``; ``keep_pinv``: store the
+    predicted covariances and information matrices for the backward pass (faster,
+    2·T·n² more memory; default when T·n² ≤ 10⁷) instead
     of recomputing them.
     """
     m0 = np.ascontiguousarray(m0, float)
@@ -323,11 +335,14 @@ def rts_smoother(m0, P0, F, c, q, obs_ptr, obs_a, obs_b, obs_r, obs_w,
     st_J, st_h, st_s, st_ld, st_d = static
     if keep_pinv is None:
         keep_pinv = T * n * n <= 10_000_000
+    obs_c = (np.full(np.shape(obs_a), -1, np.int64) if obs_c is None
+             else np.ascontiguousarray(obs_c, np.int64))
     m, P, C, FCd, ll = _rts(m0, np.ascontiguousarray(P0, float), F,
                        np.ascontiguousarray(c, float).reshape(max(T - 1, 0), n),
                        np.ascontiguousarray(q), np.ascontiguousarray(obs_ptr, np.int64),
                        np.ascontiguousarray(obs_a, np.int64), np.ascontiguousarray(obs_b, np.int64),
-                       np.ascontiguousarray(obs_r, float), np.ascontiguousarray(obs_w, float),
+                       obs_c, np.ascontiguousarray(obs_r, float),
+                       np.ascontiguousarray(obs_w, float),
                        np.ascontiguousarray(blk_J, float), np.ascontiguousarray(blk_h, float),
                        np.ascontiguousarray(blk_s, float), np.ascontiguousarray(blk_ld, float),
                        np.ascontiguousarray(blk_d, np.int64),

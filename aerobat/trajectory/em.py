@@ -53,21 +53,25 @@ class Observations:
     their component ``dim`` (0..21, :data:`~.model.OBS_NAMES`), demo index ``k`` and
     precision without the noise variance ``scale`` (the demo weight): ``w = scale / var``."""
 
-    __slots__ = ("ptr", "t", "a", "b", "r", "scale", "dim", "k")
+    __slots__ = ("ptr", "t", "a", "b", "c", "r", "scale", "dim", "k")
 
-    def __init__(self, ptr, t, a, b, r, scale, dim, k):
+    def __init__(self, ptr, t, a, b, r, scale, dim, k, c=None):
         self.ptr, self.t, self.a, self.b, self.r = ptr, t, a, b, r
         self.scale, self.dim, self.k = scale, dim, k
+        self.c = np.full(np.shape(a), -1, np.int64) if c is None else c
 
     def precision(self, var: np.ndarray) -> np.ndarray:
         return self.scale / var[self.dim]
 
 
 def build_observations(demos: Sequence[Demo], taus, weights, xn, un, bn, dn, drift: bool,
-                       H: int) -> Observations:
+                       H: int, cn=None) -> Observations:
     """Residuals of every included demonstration sample against the nominal at its hidden
-    step: state ``y ⊟ (x̄ + δ̄^k)`` (12), sticks (4), observed biases (6)."""
+    step: state ``y ⊟ (x̄ + δ̄^k (+ c̄))`` (12), sticks (4), observed biases (6).  ``cn``
+    (H, 3): the nominal shared drift (:attr:`~.model.LearnOptions.shared_drift`), whose
+    error state follows the M demonstrations' drifts (index ``NB + 3M``); None: none."""
     parts = []
+    M = len(demos)
     for k, (d, tau) in enumerate(zip(demos, taus, strict=True)):
         if weights[k] <= 0:
             continue
@@ -77,6 +81,8 @@ def build_observations(demos: Sequence[Demo], taus, weights, xn, un, bn, dn, dri
         xr = np.ascontiguousarray(xn[tj])
         e = state_difference_batch(xr, np.ascontiguousarray(d.x[j]))
         e[:, 0:3] -= dn[k, tj]
+        if cn is not None:
+            e[:, 0:3] -= cn[tj]
         ru = d.u[j] - un[tj]
         rb = d.b[j] - bn[tj]
         R = np.concatenate([e, ru, rb], axis=1)           # (n, 22)
@@ -84,9 +90,13 @@ def build_observations(demos: Sequence[Demo], taus, weights, xn, un, bn, dn, dri
         dims = np.broadcast_to(np.arange(22), R.shape)
         tt = np.broadcast_to(tj[:, None], R.shape)
         bidx = np.full(R.shape, -1, np.int64)
+        cidx = np.full(R.shape, -1, np.int64)
         if drift:
             bidx[:, 0:3] = NB + 3 * k + np.arange(3)
-        parts.append((tt[fin], dims[fin], bidx[fin], R[fin], np.full(fin.sum(), k)))
+            if cn is not None:
+                cidx[:, 0:3] = NB + 3 * M + np.arange(3)
+        parts.append((tt[fin], dims[fin], bidx[fin], R[fin], np.full(fin.sum(), k),
+                      cidx[fin]))
     if not parts:
         raise TooFewDemonstrations("demonstrations: none left to learn from")
     t = np.concatenate([p[0] for p in parts]).astype(np.int64)
@@ -96,9 +106,10 @@ def build_observations(demos: Sequence[Demo], taus, weights, xn, un, bn, dn, dri
     b = np.concatenate([p[2] for p in parts]).astype(np.int64)[order]
     r = np.concatenate([p[3] for p in parts])[order]
     kk = np.concatenate([p[4] for p in parts]).astype(np.int64)[order]
+    cc = np.concatenate([p[5] for p in parts]).astype(np.int64)[order]
     scale = np.asarray(weights, float)[kk]
     ptr = np.searchsorted(t, np.arange(H + 1), side="left").astype(np.int64)
-    return Observations(ptr, t, dim.copy(), b, r, scale, dim, kk)
+    return Observations(ptr, t, dim.copy(), b, r, scale, dim, kk, cc)
 
 
 def em_noise_update(res, F, c, obs: Observations, n_obs_dims: int):
@@ -111,23 +122,34 @@ def em_noise_update(res, F, c, obs: Observations, n_obs_dims: int):
     """
     T = res.m.shape[0]
     q = dynamics_stats(F, c, res.m, res.P, res.FCd) / max(T - 1, 1)
-    num, cnt = _obs_stats(res.m, res.P, obs.t, obs.a, obs.b, obs.r, obs.scale, obs.dim,
-                          n_obs_dims)
+    num, cnt = _obs_stats(res.m, res.P, obs.t, obs.a, obs.b, obs.c, obs.r, obs.scale,
+                          obs.dim, n_obs_dims)
     R = np.where(cnt > 0, num / np.maximum(cnt, 1), np.nan)
     return q, R
 
 
+def _obs_e2(m, P, t, a, b, r, c=None):
+    """E[(r − e_a − e_b − e_c)²] (K,) of every scalar observation under the smoothed
+    marginals (``b``, ``c``: −1 for no such term; ``c`` None: none)."""
+    c = np.full(np.shape(a), -1, np.int64) if c is None else c
+    return _obs_e2_kernel(m, P, t, a, b, c, r)
+
+
 @njit(cache=True)
-def _obs_e2(m, P, t, a, b, r):
-    """E[(r − e_a − e_b)²] (K,) of every scalar observation under the smoothed marginals."""
+def _obs_e2_kernel(m, P, t, a, b, c, r):
     out = np.empty(t.shape[0])
     for i in range(t.shape[0]):
-        ti, ai, bi = t[i], a[i], b[i]
+        ti, ai, bi, ci = t[i], a[i], b[i], c[i]
         mu = m[ti, ai]
         v = P[ti, ai, ai]
         if bi >= 0:
             mu += m[ti, bi]
             v += 2.0 * P[ti, ai, bi] + P[ti, bi, bi]
+        if ci >= 0:
+            mu += m[ti, ci]
+            v += 2.0 * P[ti, ai, ci] + P[ti, ci, ci]
+            if bi >= 0:
+                v += 2.0 * P[ti, bi, ci]
         e = r[i] - mu
         out[i] = e * e + v
     return out
@@ -144,7 +166,7 @@ def demo_scale_update(res, obs: Observations, var, scales, rounds: int = 3):
     maximisers (shared ``var`` given the scales, scales given ``var``) ``rounds`` times;
     the scales of each group are normalised to a geometric mean of 1 over the demos
     present.  Returns (var (22,), scales (M, 6))."""
-    e2 = _obs_e2(res.m, res.P, obs.t, obs.a, obs.b, obs.r)
+    e2 = _obs_e2(res.m, res.P, obs.t, obs.a, obs.b, obs.r, obs.c)
     M = scales.shape[0]
     g = GROUP[obs.dim]
     kg = obs.k * 6 + g
@@ -169,9 +191,9 @@ def demo_scale_update(res, obs: Observations, var, scales, rounds: int = 3):
 
 
 @njit(cache=True)
-def _obs_stats(m, P, t, a, b, r, scale, dim, nd):
-    """Per component: Σ scale · E[(r − e_a − e_b)²] and the count of observations."""
-    e2 = _obs_e2(m, P, t, a, b, r)
+def _obs_stats(m, P, t, a, b, c, r, scale, dim, nd):
+    """Per component: Σ scale · E[(r − e_a − e_b − e_c)²] and the count of observations."""
+    e2 = _obs_e2_kernel(m, P, t, a, b, c, r)
     num = np.zeros(nd)
     cnt = np.zeros(nd)
     for i in range(t.shape[0]):
@@ -377,7 +399,9 @@ def learn_trajectory(demos: Sequence, model=None, priors: Sequence = (),
                       "others", stacklevel=2)
     dt = opts.dt_hidden
     t_hidden = np.arange(H) * dt
-    n = NB + (3 * M if opts.drift else 0)
+    shared = bool(opts.drift and opts.shared_drift)
+    CS = NB + 3 * M                       # the shared drift's error state (3), if any
+    n = NB + (3 * M + (3 if shared else 0) if opts.drift else 0)
     weights = np.ones(M)
     messages: list[str] = []
 
@@ -385,6 +409,7 @@ def learn_trajectory(demos: Sequence, model=None, priors: Sequence = (),
     xn, un = _initial_nominal(D, taus, weights, H)
     bn = np.zeros((H, 6))
     dn = np.zeros((M, H, 3))
+    cn = np.zeros((H, 3))                 # the nominal shared drift (zero without one)
     mu0_x, mu0_u = xn[0].copy(), un[0].copy()
 
     var_obs = np.asarray(opts.obs_std) ** 2
@@ -410,7 +435,8 @@ def learn_trajectory(demos: Sequence, model=None, priors: Sequence = (),
     def e_step():
         nonlocal res, F, c
         ne = n if drift_on else NB
-        obs = build_observations(D, taus, weights, xn, un, bn, dn, drift_on, H)
+        obs = build_observations(D, taus, weights, xn, un, bn, dn, drift_on, H,
+                                 cn if shared else None)
         F, c = linearise_crude(xn, un, bn, p, dt)
         cf = np.zeros((H - 1, ne))
         cf[:, :NB] = c
@@ -420,22 +446,27 @@ def learn_trajectory(demos: Sequence, model=None, priors: Sequence = (),
         m0[12:16] = mu0_u - un[0]
         m0[16:22] = -bn[0]
         if drift_on:
-            m0[NB:] = -dn[:, 0, :].reshape(-1)
+            m0[NB:CS] = -dn[:, 0, :].reshape(-1)
+            if shared:
+                m0[CS:] = -cn[0]
         J, h, s, ld, dd = prior_blocks(priors, t_hidden, xn)
         r = rts_smoother(m0, P0[:ne, :ne], F_, c_, q[:ne], obs.ptr, obs.a, obs.b, obs.r,
                          obs.scale / (var_obs[obs.dim] * demo_s[obs.k, GROUP[obs.dim]]),
                          J, h, s, ld, dd, lag_one=False,
                          static=_zero_mean_drift(dn, weights, n, opts.drift_mean_std_m)
-                         if drift_on and opts.drift_mean_std_m is not None else None)
+                         if drift_on and opts.drift_mean_std_m is not None else None,
+                         obs_c=obs.c)
         return r, obs, F_, c_
 
     def retract(r):
-        nonlocal xn, un, bn, dn
+        nonlocal xn, un, bn, dn, cn
         xn = state_retract_batch(xn, np.ascontiguousarray(r.m[:, :12]))
         un = un + r.m[:, 12:16]
         bn = bn + r.m[:, 16:22]
         if drift_on:
-            dn = dn + r.m[:, NB:].reshape(H, M, 3).transpose(1, 0, 2)
+            dn = dn + r.m[:, NB:CS].reshape(H, M, 3).transpose(1, 0, 2)
+            if shared:
+                cn = cn + r.m[:, CS:]
 
     def m_step(r, obs, F_, c_):
         nonlocal var_obs, q, demo_s
@@ -448,8 +479,8 @@ def learn_trajectory(demos: Sequence, model=None, priors: Sequence = (),
             var_obs = np.where(np.isfinite(Rn), np.maximum(Rn, OBS_VAR_FLOOR), var_obs)
         q[:NB] = np.maximum(qn[:NB], PROC_VAR_FLOOR)
         if drift_on and opts.learn_drift:
-            qd = qn[NB:].reshape(M, 3)[weights > 0].mean(axis=0)
-            q[NB:] = np.tile(np.maximum(qd, PROC_VAR_FLOOR), M)
+            qd = qn[NB:CS].reshape(M, 3)[weights > 0].mean(axis=0)
+            q[NB:] = np.tile(np.maximum(qd, PROC_VAR_FLOOR), M + (1 if shared else 0))
 
     # warm-up: E/M passes with the initial (linear) alignment, relinearising each time
     for _ in range(opts.warmup_passes):
@@ -478,7 +509,8 @@ def learn_trajectory(demos: Sequence, model=None, priors: Sequence = (),
             else:
                 hw = int(min(half, max(MIN_BAND, 4 * last_move[k])))
             band = band_around(taus[k], H, hw)
-            wr = _warp(D[k], xn, un, bn, dn[k], var_obs * demo_s[k, GROUP], band, log_ds[k])
+            wr = _warp(D[k], xn, un, bn, dn[k] + cn, var_obs * demo_s[k, GROUP], band,
+                       log_ds[k])
             changed += int(np.sum(wr.tau != taus[k])) if weights[k] > 0 else 0
             last_move[k] = int(np.max(np.abs(wr.tau - taus[k])))
             nll[k] = wr.neg_log_lik / D[k].n
@@ -540,7 +572,7 @@ def learn_trajectory(demos: Sequence, model=None, priors: Sequence = (),
     return LearnedTrajectory(
         t=t_hidden[:H_end], x=xn[:H_end], u=un[:H_end], bias=bn[:H_end],
         bias_feasible=_feasible_bias(xn[:H_end], un[:H_end], p, dt),
-        std=std[:H_end], drift=dn[:, :H_end], params=p, dt=dt,
+        std=std[:H_end], drift=(dn + cn)[:, :H_end], params=p, dt=dt,
         taus=taus, d=np.exp(np.array(log_ds)), weights=weights,
         demo_t=[d.t for d in D], demo_x=[d.x for d in D], demo_u=[d.u for d in D],
         demo_b=[d.b for d in D], names=names, obs_var=var_obs, proc_var=q[:NB] / dt,

@@ -65,6 +65,12 @@ class LearnOptions:
     ``drift_mean_std_m``: if set, the drifts of the included demonstrations average to
     zero within this std, m (off by default: with a position prior, the demonstrations'
     common drift is what the prior removes; measured worse on the flips when on).
+    ``shared_drift``: one more drift, shared by all demonstrations (the same start std
+    and walk as each one's own): ``y^k = x + c + δ^k``. The pilot's systematic error is
+    common to his demonstrations; with only independent drifts its cost grows with their
+    number M while a prior's does not, so the learned path leans towards the common
+    error as M grows. With the shared drift the split between prior and drift no longer
+    depends on M.
     ``drift_after_alignment``: align without drifts first; once the alignments have
     settled (or after ``max_iter``), keep them and run ``drift_passes`` more EM
     iterations with the drifts: a drift walk present while aligning absorbs the
@@ -88,6 +94,7 @@ class LearnOptions:
     drift_std_m: float = 0.5
     drift_walk_mps: float = 0.1
     drift_mean_std_m: float | None = None
+    shared_drift: bool = False
     drift_after_alignment: bool = True
     drift_passes: int = 3
     learn_drift: bool = False

@@ -364,3 +364,105 @@ def test_excluded_demonstration_does_not_shape_the_result():
     assert tb[-1] < lt.t.size and lt.demo_x[-1].shape == bad.x.shape
     assert np.all(lt.drift[-1] == 0.0)
     assert any("learned again" in m for m in lt.messages)
+
+
+def test_three_term_observations_match_a_dense_gaussian():
+    """Observations ``r = e_a (+ e_b) + e_c + v`` (the shared drift's third term, and one
+    with no ``b`` but a ``c``): the smoother's marginals, log-likelihood and M-step
+    against the dense joint Gaussian and SciPy's multivariate normal density."""
+    from scipy.stats import multivariate_normal
+
+    rng = np.random.default_rng(5)
+    T, n, nb = 10, 4, 2
+    F = np.tile(np.array([[0.95, 0.1], [-0.1, 0.9]]), (T - 1, 1, 1))
+    c = np.zeros((T - 1, n))
+    rows = []
+    for t in range(T):
+        for k, sc in enumerate((1.0, 2.0)):
+            rows.append((t, 0, 2, 3, rng.normal(), sc, 0, k))     # e_0 + e_2 + e_3
+            if rng.random() < 0.7:
+                rows.append((t, 1, -1, 3, rng.normal(), sc, 1, k))  # e_1 + e_3
+    arr = list(zip(*rows, strict=True))
+    t = np.array(arr[0], np.int64)
+    obs = Observations(np.searchsorted(t, np.arange(T + 1)).astype(np.int64), t,
+                       np.array(arr[1], np.int64), np.array(arr[2], np.int64),
+                       np.array(arr[4]), np.array(arr[5]), np.array(arr[6], np.int64),
+                       np.array(arr[7], np.int64), np.array(arr[3], np.int64))
+    m0, P0 = rng.normal(size=n) * 0.1, np.diag([1.0, 0.5, 0.3, 0.2])
+    q = np.array([0.1, 0.2, 0.05, 0.02])
+    R = np.array([0.4, 0.7])
+    res = rts_smoother(m0, P0, F, c, q, obs.ptr, obs.a, obs.b, obs.r, obs.precision(R),
+                       obs_c=obs.c)
+    mu, Sig = _dense_prior(F, c, m0, P0, q)
+    H = np.zeros((obs.r.size, T * n))
+    for i in range(obs.r.size):
+        for j in (obs.a[i], obs.b[i], obs.c[i]):
+            if j >= 0:
+                H[i, obs.t[i] * n + j] += 1
+    Rm = np.diag(R[obs.dim] / obs.scale)
+    S = H @ Sig @ H.T + Rm
+    K = Sig @ H.T @ np.linalg.inv(S)
+    mp, Pp = mu + K @ (obs.r - H @ mu), Sig - K @ H @ Sig
+    np.testing.assert_allclose(res.m.reshape(-1), mp, atol=1e-10)
+    for s in range(T):
+        np.testing.assert_allclose(res.P[s], Pp[s * n:(s + 1) * n, s * n:(s + 1) * n],
+                                   atol=1e-10)
+    assert res.loglik == pytest.approx(multivariate_normal(H @ mu, S).logpdf(obs.r), rel=1e-9)
+    _, Rn = em_noise_update(res, F, c, obs, 2)
+    e2 = obs.scale * ((obs.r - H @ mp) ** 2 + np.einsum("ij,jk,ik->i", H, Pp, H))
+    for d in range(2):
+        np.testing.assert_allclose(Rn[d], e2[obs.dim == d].mean(), rtol=1e-8)
+
+
+def _dense_prior(F, c, m0, P0, q):
+    """Mean (T n,) and covariance of the stacked chain states (no observations)."""
+    T, nb, n = F.shape[0] + 1, F.shape[1], m0.size
+    M = np.zeros((T * n, T * n))
+    S = np.zeros((T * n, T * n))
+    mu = np.zeros(T * n)
+    S[:n, :n] = P0
+    M[:n, :n] = np.eye(n)
+    mu[:n] = m0
+    for t in range(T - 1):
+        Fn = np.eye(n)
+        Fn[:nb, :nb] = F[t]
+        M[(t + 1) * n:(t + 2) * n] = Fn @ M[t * n:(t + 1) * n]
+        M[(t + 1) * n:(t + 2) * n, (t + 1) * n:(t + 2) * n] += np.eye(n)
+        mu[(t + 1) * n:(t + 2) * n] = Fn @ mu[t * n:(t + 1) * n] + c[t]
+        S[(t + 1) * n:(t + 2) * n, (t + 1) * n:(t + 2) * n] = np.diag(q)
+    return mu, M @ S @ M.T
+
+
+def test_shared_drift_keeps_the_prior_from_diluting_with_more_demonstrations():
+    """Every demonstration of a hover is 1 m low (the pilot's common error) and the prior
+    says "in place" (std 0.3 m): with independent drifts only, the learned hover leans
+    towards the common error in proportion to their number M (the prior is one
+    observation, the drifts' common part costs M times); with the shared drift
+    (``LearnOptions.shared_drift``) it does not depend on M."""
+    from aerobat.maneuvers.priors import InPlace, annotate
+
+    p = CrudeModelParams()
+    T = 100
+    u = np.tile(p.hover_controls(), (T, 1))
+    x = crude_rollout(hover_state((0, 0, -20)), u[:-1], p, 1.0 / RATE)
+    opts = LearnOptions(rate_hz=RATE, hidden_factor=1.0, max_iter=10, band_s=0.5)
+    prior = [annotate(InPlace(center=tuple(x[0, 0:3]), std=0.3), 0.0, 100.0)]
+
+    def offset(M, shared):
+        rng = np.random.default_rng(M)
+        demos = []
+        for k in range(M):
+            y = x.copy()
+            y[:, 2] += 1.0 + 0.05 * rng.normal(size=T)
+            y[:, 0:2] += 0.05 * rng.normal(size=(T, 2))
+            demos.append(Demo(np.arange(T) / RATE, y, u.copy(),
+                              observed_bias(y, u, p.to_array(), 1.0 / RATE), f"d{k}"))
+        lt = learn_trajectory(demos, p, prior,
+                              options=dataclasses.replace(opts, shared_drift=shared))
+        return float(np.mean(lt.x[:, 2] - x[0, 2]))
+
+    alone = [offset(M, False) for M in (2, 16)]
+    shared = [offset(M, True) for M in (2, 16)]
+    assert alone[1] > 4 * alone[0] > 0, alone          # grows about like M
+    assert abs(shared[1]) < 2 * abs(shared[0]) + 0.002, shared
+    assert abs(shared[1]) < 0.2 * alone[1], (shared, alone)
