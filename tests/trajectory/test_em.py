@@ -42,23 +42,9 @@ def _linear_chain(rng, T=40, n=3, nb=2, q_true=(0.05, 0.2, 0.1), r_true=(0.3, 0.
 
 
 def _dense_posterior(F, c, obs, m0, P0, q, R):
-    T, nb = F.shape[0] + 1, F.shape[1]
-    n = m0.size
+    T, n = F.shape[0] + 1, m0.size
     N = T * n
-    M = np.zeros((N, N))
-    mu = np.zeros(N)
-    S = np.zeros((N, N))
-    S[:n, :n] = P0
-    M[:n, :n] = np.eye(n)
-    mu[:n] = m0
-    for t in range(T - 1):
-        Fn = np.eye(n)
-        Fn[:nb, :nb] = F[t]
-        M[(t + 1) * n:(t + 2) * n] = Fn @ M[t * n:(t + 1) * n]
-        M[(t + 1) * n:(t + 2) * n, (t + 1) * n:(t + 2) * n] += np.eye(n)
-        mu[(t + 1) * n:(t + 2) * n] = Fn @ mu[t * n:(t + 1) * n] + c[t]
-        S[(t + 1) * n:(t + 2) * n, (t + 1) * n:(t + 2) * n] = np.diag(q)
-    Sig = M @ S @ M.T
+    mu, Sig = _dense_prior(F, c, m0, P0, q)
     H = np.zeros((obs.r.size, N))
     for i in range(obs.r.size):
         H[i, obs.t[i] * n + obs.a[i]] += 1
@@ -373,7 +359,7 @@ def test_three_term_observations_match_a_dense_gaussian():
     from scipy.stats import multivariate_normal
 
     rng = np.random.default_rng(5)
-    T, n, nb = 10, 4, 2
+    T, n = 10, 4
     F = np.tile(np.array([[0.95, 0.1], [-0.1, 0.9]]), (T - 1, 1, 1))
     c = np.zeros((T - 1, n))
     rows = []
