@@ -66,7 +66,8 @@ def cmd_learn_trajectory(args: argparse.Namespace) -> int:
     model = load_model(args.model)
     params = _params_of(model)
     try:
-        opts = LearnOptions(rate_hz=args.rate, max_iter=args.max_iter, drift=not args.no_drift)
+        opts = LearnOptions(rate_hz=args.rate, max_iter=args.max_iter, drift=not args.no_drift,
+                            shared_drift=args.shared_drift)
     except ValueError as exc:
         raise ValueError(f"options: {exc}") from None
     logs = [load(f) for f in args.demos]
@@ -139,5 +140,8 @@ def add_commands(subparsers) -> None:
                    "controller's grid; the hidden trajectory runs at twice this)")
     p.add_argument("--max-iter", type=int, default=30, help="maximum EM iterations (30)")
     p.add_argument("--no-drift", action="store_true", help="no per-demonstration drift")
+    p.add_argument("--shared-drift", action="store_true",
+                   help="one more drift shared by all demonstrations (the pilot's common "
+                   "error; for many demonstrations of a maneuver with tight priors)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_learn_trajectory)

@@ -47,6 +47,17 @@ def test_learn_trajectory_end_to_end(inputs, capsys):
     assert "learned trajectory written to" in text and "demo_0.npz" in text
 
 
+def test_learn_trajectory_with_a_shared_drift(inputs):
+    d, paths, model = inputs
+    out = d / "traj_shared.npz"
+    rc = main(["learn-trajectory", *paths, "--model", model, "--out", str(out), "--rate", "25",
+               "--max-iter", "15", "--shared-drift", "--quiet"])
+    assert rc == 0
+    lt = load(out)
+    assert lt.options["shared_drift"] is True and lt.drift.shape == (3, lt.t.size, 3)
+    assert np.all(np.isfinite(lt.x))
+
+
 def _bad_log(path):
     good = np.load(path, allow_pickle=False)
     d = {k: good[k] for k in good.files}
