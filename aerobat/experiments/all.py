@@ -160,7 +160,11 @@ def run_all(out: str | Path, *, quick: bool = False, seed: int = 0, names=ORDER,
                    "tic-toc flown on 3 of 5, the hand-coded one on 5 of 5 (0.47-0.51 rad to "
                    "its target); below every demonstration: flips and rolls on 5 of 5, the "
                    "tic-toc on 4 of 5. Seed 0 is the flips' best (docs/experiments.md, "
-                   "\"Over five demonstration seeds\").", ""]
+                   "\"Over five demonstration seeds\"). More demonstrations do not help: "
+                   "with 20 per seed the flips' median is 0.96×, because this pilot's "
+                   "position error is mostly common to his demonstrations "
+                   "(`python benchmarks/demo_seeds.py --demos 20`; docs/experiments.md, "
+                   "\"How many demonstrations\").", ""]
         header += ["Sensitivity (measured 2026-12-18 with the pilot's smooth sticks): the "
                    "flips' and rolls' comparison with the hand-coded baseline hardly depends "
                    "on the §5.2 stick-change factor both arms share (flips learned / "
