@@ -9,7 +9,8 @@ the table of §6's claims (:mod:`.results`):
 * to ``docs/results.md`` of this checkout, with the figures it links copied to
   ``docs/figures/results/``, for a full run (no ``--quick``) whose ``--out`` lies inside
   the checkout (e.g. ``--out out/all``);
-* otherwise to ``DIR/results.md``, linking the figures in ``DIR/<name>/``;
+* otherwise (and for a run with ``--demos`` other than 5) to ``DIR/results.md``, linking
+  the figures in ``DIR/<name>/``;
 * ``--results PATH`` overrides; a full run's PATH under the checkout's ``docs/`` gets its
   figures copied to ``docs/figures/<PATH's stem>/``, any other PATH links them where they
   are (e.g. ``--controller-model crude --results docs/results-crude.md``).
@@ -39,8 +40,10 @@ REPO = Path(__file__).resolve().parents[2]
 """The checkout this package is installed from (editable install)."""
 
 
-def results_target(out: str | Path, quick: bool, results: str | Path | None = None):
-    """(results path, figures dir or None) for ``aerobat experiment all`` (module docstring)."""
+def results_target(out: str | Path, quick: bool, results: str | Path | None = None,
+                   record: bool = True):
+    """(results path, figures dir or None) for ``aerobat experiment all`` (module docstring;
+    ``record`` False: never the checkout's docs/results.md unless ``results`` names it)."""
     in_repo = (REPO / "pyproject.toml").exists()
     if results is not None:
         rp = Path(results).resolve()
@@ -48,7 +51,7 @@ def results_target(out: str | Path, quick: bool, results: str | Path | None = No
             return rp, rp.parent / "figures" / rp.stem
         return Path(results), None
     outp = Path(out).resolve()
-    if in_repo and outp.is_relative_to(REPO) and not quick:
+    if in_repo and outp.is_relative_to(REPO) and not quick and record:
         return REPO / "docs" / "results.md", REPO / "docs" / "figures" / "results"
     return Path(out) / "results.md", None
 
@@ -113,7 +116,9 @@ def run_all(out: str | Path, *, quick: bool = False, seed: int = 0, names=ORDER,
                        disturbance_walk=disturbance_walk, demos=demos, progress=say,
                        **kwargs)
         ran.append(n)
-    path, figs = results_target(outd, quick, results)
+    # a run with another number of demonstrations is not the record of docs/results.md
+    path, figs = results_target(outd, quick, results,
+                                record=demos is None or demos == 5)
     from aerobat.experiments.results import load_metrics
 
     own = sum(float(m.get("seconds") or 0.0) for m in load_metrics(outd, names).values())

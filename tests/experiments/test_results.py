@@ -228,3 +228,19 @@ def test_suffixed_puts_the_suffix_before_the_unit():
                      "improvement_fraction": 3}, "no_observer") == {
         "rms_pos_by_round_no_observer_m": 1, "crashed_by_round_no_observer": 2,
         "improvement_fraction_no_observer": 3}
+
+
+def test_a_run_with_other_demonstrations_does_not_write_the_record(tmp_path):
+    """docs/results.md is the record of the default settings: a full run inside the
+    checkout goes there, one with ``--demos`` other than 5 to its own folder (unless
+    ``--results`` names the record)."""
+    from aerobat.experiments.all import REPO, results_target
+
+    if not (REPO / "pyproject.toml").exists():
+        pytest.skip("not an editable checkout")
+    out = REPO / "out" / "all-test-demos"
+    assert results_target(out, False)[0] == REPO / "docs" / "results.md"
+    path, figs = results_target(out, False, record=False)
+    assert path == out / "results.md" and figs is None
+    named = REPO / "docs" / "results.md"
+    assert results_target(out, False, named, record=False)[0] == named
