@@ -490,7 +490,8 @@ def add_commands(subparsers) -> None:
                    "at least 2)")
     p.add_argument("--resume", action="store_true",
                    help="all: keep the experiments whose DIR/<name>/metrics.json exists "
-                   "(same --quick and --seed) instead of running them again")
+                   "(same --quick, --seed, controller model, observer and --demos) instead "
+                   "of running them again")
     p.add_argument("--results", default=None,
                    help="all: where to write the claims table (default: docs/results.md of "
                    "this checkout for a full run with --out inside it, else DIR/results.md)")
