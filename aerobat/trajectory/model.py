@@ -70,7 +70,8 @@ class LearnOptions:
     common to his demonstrations; with only independent drifts its cost grows with their
     number M while a prior's does not, so the learned path leans towards the common
     error as M grows. With the shared drift the split between prior and drift no longer
-    depends on M.
+    depends on M. The result's ``drift`` then holds each demonstration's whole drift
+    (its own plus the shared one), as without it.
     ``drift_after_alignment``: align without drifts first; once the alignments have
     settled (or after ``max_iter``), keep them and run ``drift_passes`` more EM
     iterations with the drifts: a drift walk present while aligning absorbs the
