@@ -14,8 +14,6 @@ Quoted in docs/experiments.md ("How many demonstrations").
 from __future__ import annotations
 
 import argparse
-import contextlib
-import io
 import json
 import statistics
 import sys
@@ -34,12 +32,12 @@ def _load(path: Path) -> dict | None:
 
 
 def _run(n: int, seeds: list[int]) -> dict:
+    import tempfile
+
     import demo_seeds
 
-    buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
-        demo_seeds.main(["--demos", str(n), "--seeds", *map(str, seeds)])
-    return json.loads(buf.getvalue().strip().splitlines()[-1])
+    return demo_seeds.measure(seeds, Path(tempfile.mkdtemp(prefix="aerobat-demos-")),
+                              demos=n)
 
 
 def _figure(by_n: dict, path: Path) -> None:

@@ -70,6 +70,32 @@ def claims(runs: dict) -> dict:
             for k, t in tests.items()}
 
 
+def measure(seeds, root: Path, **settings) -> dict:
+    """Run flips-rolls and tic-toc at each demonstration seed into ``root`` (``settings``:
+    :func:`~aerobat.experiments.cli.run_experiment`'s ``controller_model``,
+    ``disturbance_walk``, ``demos``); the JSON object of the module docstring."""
+    from aerobat.experiments.cli import run_experiment
+
+    runs: dict = {}
+    for s in seeds:
+        r = {}
+        for name in ("flips-rolls", "tic-toc"):
+            m = run_experiment(name, root / f"{name}-{s}", seed=s, **settings)
+            r.update({man: _row(mm) for man, mm in m["maneuvers"].items()})
+        runs[s] = r
+        f, ro, t = r["flips"], r["rolls"], r["tictoc"]
+        print(f"seed {s}: flips {f['rms_pos_autonomous_m']:.3f} / {f['rms_pos_handcoded_m']:.3f} m "
+              f"({f['ratio']:.2f}x), rolls {ro['ratio']:.2f}x, tic-toc learned "
+              f"{t['rms_att_to_target_autonomous_rad']:.2f} rad / hand-coded "
+              f"{t['rms_att_to_target_handcoded_rad']:.2f} rad to target", file=sys.stderr)
+    ratio = {}
+    for man in ("flips", "rolls"):
+        v = [r[man]["ratio"] for r in runs.values()]
+        ratio[man] = {"median": statistics.median(v), "min": min(v), "max": max(v)}
+    return {"seeds": list(seeds), **settings, "runs": runs, "claims": claims(runs),
+            "ratio": ratio}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
@@ -89,7 +115,7 @@ def main(argv=None) -> int:
         check_disturbance_walk,
         parallel,
     )
-    from aerobat.experiments.cli import check_demos, run_experiment
+    from aerobat.experiments.cli import check_demos
 
     try:
         settings = {
@@ -104,24 +130,7 @@ def main(argv=None) -> int:
 
     parallel.set_workers(a.workers, "--workers")
     root = Path(a.out or tempfile.mkdtemp(prefix="aerobat-seeds-"))
-    runs: dict = {}
-    for s in a.seeds:
-        r = {}
-        for name in ("flips-rolls", "tic-toc"):
-            m = run_experiment(name, root / f"{name}-{s}", seed=s, **settings)
-            r.update({man: _row(mm) for man, mm in m["maneuvers"].items()})
-        runs[s] = r
-        f, ro, t = r["flips"], r["rolls"], r["tictoc"]
-        print(f"seed {s}: flips {f['rms_pos_autonomous_m']:.3f} / {f['rms_pos_handcoded_m']:.3f} m "
-              f"({f['ratio']:.2f}x), rolls {ro['ratio']:.2f}x, tic-toc learned "
-              f"{t['rms_att_to_target_autonomous_rad']:.2f} rad / hand-coded "
-              f"{t['rms_att_to_target_handcoded_rad']:.2f} rad to target", file=sys.stderr)
-    ratio = {}
-    for man in ("flips", "rolls"):
-        v = [r[man]["ratio"] for r in runs.values()]
-        ratio[man] = {"median": statistics.median(v), "min": min(v), "max": max(v)}
-    print(json.dumps({"seeds": a.seeds, **settings, "runs": runs, "claims": claims(runs),
-                      "ratio": ratio}))
+    print(json.dumps(measure(a.seeds, root, **settings)))
     return 0
 
 

@@ -173,7 +173,6 @@ def _rts(m0, P0, F, c, q, obs_ptr, obs_a, obs_b, obs_c, obs_r, obs_w,
     mp = m0.copy()
     Pp = P0.copy()
     loglik = 0.0
-    idx = np.empty(3, np.int64)
     log2pi = math.log(2.0 * math.pi)
     for t in range(T):
         mpred[t] = mp
@@ -217,14 +216,13 @@ def _rts(m0, P0, F, c, q, obs_ptr, obs_a, obs_b, obs_c, obs_r, obs_w,
                 J[b, a] += w
             cc = obs_c[k]
             if cc >= 0:             # a third term: H has ones at a, b (if any) and cc
-                idx[0], idx[1] = a, b
                 h[cc] += w * r
                 J[cc, cc] += w
-                for e in range(2):
-                    o = idx[e]
-                    if o >= 0:
-                        J[o, cc] += w
-                        J[cc, o] += w
+                J[a, cc] += w
+                J[cc, a] += w
+                if b >= 0:
+                    J[b, cc] += w
+                    J[cc, b] += w
         ldPp = _chol_inv_logdet(Pp, Pi, S1, S2)
         if keep_pinv:
             Pinv_pred[t] = Pi

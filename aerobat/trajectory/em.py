@@ -128,15 +128,10 @@ def em_noise_update(res, F, c, obs: Observations, n_obs_dims: int):
     return q, R
 
 
-def _obs_e2(m, P, t, a, b, r, c=None):
-    """E[(r − e_a − e_b − e_c)²] (K,) of every scalar observation under the smoothed
-    marginals (``b``, ``c``: −1 for no such term; ``c`` None: none)."""
-    c = np.full(np.shape(a), -1, np.int64) if c is None else c
-    return _obs_e2_kernel(m, P, t, a, b, c, r)
-
-
 @njit(cache=True)
-def _obs_e2_kernel(m, P, t, a, b, c, r):
+def _obs_e2(m, P, t, a, b, c, r):
+    """E[(r − e_a − e_b − e_c)²] (K,) of every scalar observation under the smoothed
+    marginals (``b``, ``c``: −1 for no such term)."""
     out = np.empty(t.shape[0])
     for i in range(t.shape[0]):
         ti, ai, bi, ci = t[i], a[i], b[i], c[i]
@@ -166,7 +161,7 @@ def demo_scale_update(res, obs: Observations, var, scales, rounds: int = 3):
     maximisers (shared ``var`` given the scales, scales given ``var``) ``rounds`` times;
     the scales of each group are normalised to a geometric mean of 1 over the demos
     present.  Returns (var (22,), scales (M, 6))."""
-    e2 = _obs_e2(res.m, res.P, obs.t, obs.a, obs.b, obs.r, obs.c)
+    e2 = _obs_e2(res.m, res.P, obs.t, obs.a, obs.b, obs.c, obs.r)
     M = scales.shape[0]
     g = GROUP[obs.dim]
     kg = obs.k * 6 + g
@@ -193,7 +188,7 @@ def demo_scale_update(res, obs: Observations, var, scales, rounds: int = 3):
 @njit(cache=True)
 def _obs_stats(m, P, t, a, b, c, r, scale, dim, nd):
     """Per component: Σ scale · E[(r − e_a − e_b − e_c)²] and the count of observations."""
-    e2 = _obs_e2_kernel(m, P, t, a, b, c, r)
+    e2 = _obs_e2(m, P, t, a, b, c, r)
     num = np.zeros(nd)
     cnt = np.zeros(nd)
     for i in range(t.shape[0]):
@@ -401,7 +396,7 @@ def learn_trajectory(demos: Sequence, model=None, priors: Sequence = (),
     t_hidden = np.arange(H) * dt
     shared = bool(opts.drift and opts.shared_drift)
     CS = NB + 3 * M                       # the shared drift's error state (3), if any
-    n = NB + (3 * M + (3 if shared else 0) if opts.drift else 0)
+    n = NB + (3 * M if opts.drift else 0) + (3 if shared else 0)
     weights = np.ones(M)
     messages: list[str] = []
 
@@ -509,8 +504,8 @@ def learn_trajectory(demos: Sequence, model=None, priors: Sequence = (),
             else:
                 hw = int(min(half, max(MIN_BAND, 4 * last_move[k])))
             band = band_around(taus[k], H, hw)
-            wr = _warp(D[k], xn, un, bn, dn[k] + cn, var_obs * demo_s[k, GROUP], band,
-                       log_ds[k])
+            wr = _warp(D[k], xn, un, bn, dn[k] + cn if shared else dn[k],
+                       var_obs * demo_s[k, GROUP], band, log_ds[k])
             changed += int(np.sum(wr.tau != taus[k])) if weights[k] > 0 else 0
             last_move[k] = int(np.max(np.abs(wr.tau - taus[k])))
             nll[k] = wr.neg_log_lik / D[k].n

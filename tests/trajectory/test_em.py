@@ -262,7 +262,7 @@ def test_demo_scale_m_step_is_a_conditional_maximum():
     s = np.ones((2, 6))
     res = rts_smoother(m0, P0, F, c, q, obs.ptr, obs.a, obs.b, obs.r,
                        1.0 / (var[obs.dim] * s[obs.k, GROUP[obs.dim]]))
-    e2 = _obs_e2(res.m, res.P, obs.t, obs.a, obs.b, obs.r)
+    e2 = _obs_e2(res.m, res.P, obs.t, obs.a, obs.b, obs.c, obs.r)
 
     def Q(v, sc):
         w = v[obs.dim] * sc[obs.k, GROUP[obs.dim]]
