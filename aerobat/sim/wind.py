@@ -64,6 +64,7 @@ its flight length in advance); the chunks concatenate to exactly the series.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -432,6 +433,20 @@ def _exact_discretisation(A: np.ndarray, B: np.ndarray, dt: float, P: np.ndarray
     return Ad, 0.5 * (Qd + Qd.T)
 
 
+@functools.lru_cache(maxsize=64)
+def _turbulence_filter(sigmas: tuple, scales: tuple, v: float, dt: float):
+    """(C, A_d, L_q, L_0) of the Dryden filter sampled every ``dt`` s, for ``sigmas`` (3,)
+    m/s, length ``scales`` (3,) m and airspeed ``v`` m/s: :func:`_dryden_system`,
+    :func:`_exact_discretisation` and the noise square roots. Cached, because every
+    flight's world starts with it, and SciPy's ``expm`` wakes OpenBLAS's thread pool,
+    whose threads then spin about 0.1 s of a second core each time (measured: 0.1 s of
+    CPU per flight, a 7 s flip's flight taking about 0.17 s; with two worker processes
+    on two cores that spin slowed each flight by about 1.5x). Treat as read-only."""
+    A, B, C, P = _dryden_system(np.array(sigmas), np.array(scales), v)
+    Ad, Qd = _exact_discretisation(A, B, dt, P)
+    return C, Ad, _psd_sqrt(Qd), _psd_sqrt(P)
+
+
 @njit(cache=True)
 def _filter_chunk(Ad, Lq, L0, C, xi, x, start, out):
     """Continue the filter over one chunk (scalar loops, no allocation in the loop).
@@ -516,11 +531,10 @@ class WindStream:
                 )
             scales = config.length_scales(altitude_m)
             v = config.airspeed(airspeed_mps)
-            A, B, self._C, P = _dryden_system(sig, scales, v)
-            self._Ad, Qd = _exact_discretisation(A, B, self.dt, P)
-            self._Lq = _psd_sqrt(Qd)
-            self._L0 = _psd_sqrt(P)
-            self._x = np.zeros(A.shape[0])
+            self._C, self._Ad, self._Lq, self._L0 = (a.copy() for a in _turbulence_filter(
+                tuple(float(x) for x in sig), tuple(float(x) for x in scales), float(v),
+                self.dt))
+            self._x = np.zeros(self._Ad.shape[0])
         self._rng = rng
 
     @property

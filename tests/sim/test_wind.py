@@ -246,3 +246,19 @@ def test_coarse_sampling_stays_exact(dt):
     acf = [sample_acf(w[:, i], [1])[0] for i in range(3)]
     np.testing.assert_allclose(acf, [math.exp(-lag), rho_w(dt, 1.0, 100.0), rho_w(dt, 1.0, 100.0)],
                                atol=4 / math.sqrt(n))
+
+
+def test_streams_do_not_share_their_cached_filter():
+    """The Dryden filter is cached per (σ, L, V, dt); each stream holds its own copy, so
+    a stream whose matrices are overwritten leaves the next one's series as it was, and
+    another airspeed (or dt) gets another filter."""
+    cfg = WindConfig(turbulence="light", airspeed_mps=8.0)
+    first = WindStream(cfg, 0.01, np.random.default_rng(2)).take(300)
+    spoilt = WindStream(cfg, 0.01, np.random.default_rng(2))
+    for a in (spoilt._Ad, spoilt._Lq, spoilt._L0, spoilt._C):
+        a[...] = 0.0
+    assert not np.any(spoilt.take(10) - np.asarray(cfg.steady_mps))  # (really overwritten)
+    assert np.array_equal(WindStream(cfg, 0.01, np.random.default_rng(2)).take(300), first)
+    other = WindStream(WindConfig(turbulence="light", airspeed_mps=16.0), 0.01,
+                       np.random.default_rng(2)).take(300)
+    assert not np.array_equal(other, first)
