@@ -12,6 +12,9 @@ a killed campaign loses at most the flights in progress.
   CPUs; ``"auto"`` or ``"ray://host:10001"``: an existing one). The specs go to the
   object store once (workers need no shared file system); one task per cell. Needs
   the optional ``ray`` extra (``pip install -e ".[ray]"``).
+
+Either way a worker runs its BLAS / LAPACK with one thread: the parallelism is the
+processes' (:func:`aerobat.experiments.parallel.single_threaded_blas`).
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from aerobat.campaign.cells import Cell, run_cell
 from aerobat.campaign.conditions import FORMAT as CONDITIONS_FORMAT
 from aerobat.campaign.conditions import Condition, conditions_from_dict
 from aerobat.campaign.spec import FlightSpec, load_spec
-from aerobat.experiments.parallel import available_cpus
+from aerobat.experiments.parallel import available_cpus, single_threaded_blas
 
 __all__ = ["EXECUTORS", "default_workers", "run_cells"]
 
@@ -46,6 +49,17 @@ def _init(spec_paths: dict[str, str], conditions: list[dict]) -> None:
         {"format": CONDITIONS_FORMAT, "conditions": conditions}, "campaign.json")})
 
 
+def _init_worker(spec_paths: dict[str, str], conditions: list[dict]) -> None:
+    single_threaded_blas()  # (the parallelism is the processes'; aerobat.experiments.parallel)
+    _init(spec_paths, conditions)
+
+
+def _run_cell_single_blas(spec, condition, seed: int) -> dict:
+    """A Ray task: :func:`run_cell` with this worker's BLAS on one thread."""
+    single_threaded_blas()
+    return run_cell(spec, condition, seed)
+
+
 def _run(maneuver: str, condition: str, seed: int) -> dict:
     return run_cell(_SPECS[maneuver], _CONDS[condition], seed)
 
@@ -60,7 +74,7 @@ def _local(cells, spec_paths, conditions, workers) -> Iterator[dict]:
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     ctx = mp.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init,
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
                              initargs=(spec_paths, conditions)) as pool:
         todo = iter(cells)
         running = set()
@@ -93,7 +107,7 @@ def _ray(cells, spec_paths, conditions, workers, address) -> Iterator[dict]:
         specs = {m: ray.put(load_spec(p)) for m, p in spec_paths.items()}
         conds = {c.name: c for c in conditions_from_dict(
             {"format": CONDITIONS_FORMAT, "conditions": conditions}, "campaign.json")}
-        remote = ray.remote(num_cpus=1, max_retries=2)(run_cell)
+        remote = ray.remote(num_cpus=1, max_retries=2)(_run_cell_single_blas)
         pending = [remote.remote(specs[c.maneuver], conds[c.condition], c.seed)
                    for c in cells]
         while pending:

@@ -18,6 +18,11 @@ inherits this process's compiled-code or thread state), created on first use and
 until the process exits, so each worker loads the compiled kernels once (from Numba's
 cache). Hand-written only as far as the standard library does not reach: choosing the
 worker count and running serially where a pool would not pay.
+
+With a pool, the parallelism is the processes': every worker, and this process while the
+pool exists, runs its BLAS / LAPACK with one thread (:func:`single_threaded_blas`, by
+threadpoolctl). OpenBLAS's threads otherwise spin on a core for about 0.1 s after a
+threaded call, taking it from the other processes (docs/experiments.md, "Processes").
 """
 
 from __future__ import annotations
@@ -30,7 +35,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
 
 __all__ = ["workers", "set_workers", "available_cpus", "submit", "map_ordered", "fly_seeds",
-           "shutdown", "add_workers_argument"]
+           "shutdown", "add_workers_argument", "single_threaded_blas"]
 
 ENV = "AEROBAT_WORKERS"
 """Environment variable with the default worker count."""
@@ -39,6 +44,7 @@ _requested: int | None = None
 _in_worker = False
 _pool: ProcessPoolExecutor | None = None
 _pool_size = 0
+_blas_limits = None  # this process's BLAS limit while its pool exists (threadpoolctl)
 
 
 def available_cpus() -> int:
@@ -81,28 +87,45 @@ def set_workers(n: int | None, where: str = "workers") -> None:
         shutdown()
 
 
+def single_threaded_blas():
+    """Limit this process's BLAS / LAPACK thread pools (OpenBLAS, MKL, OpenMP) to one
+    thread, for work that is parallel across processes (module docstring). Returns the
+    threadpoolctl limiter; its ``restore_original_limits()`` undoes it. SciPy's LAPACK is
+    loaded first: it brings its own OpenBLAS, which a limit set before it loads would not
+    reach."""
+    import scipy.linalg  # noqa: F401  (loads SciPy's OpenBLAS)
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1)
+
+
 def _init_worker() -> None:
     global _in_worker
     _in_worker = True
+    single_threaded_blas()
 
 
 def _executor() -> ProcessPoolExecutor:
-    global _pool, _pool_size
+    global _pool, _pool_size, _blas_limits
     n = workers()
     if _pool is None or _pool_size != n:
         shutdown()
         _pool = ProcessPoolExecutor(max_workers=n, initializer=_init_worker,
                                     mp_context=multiprocessing.get_context("spawn"))
         _pool_size = n
+        _blas_limits = single_threaded_blas()
     return _pool
 
 
 def shutdown() -> None:
-    """Stop the pool's processes (a new one starts on next use)."""
-    global _pool, _pool_size
+    """Stop the pool's processes (a new one starts on next use) and give this process
+    its BLAS threads back."""
+    global _pool, _pool_size, _blas_limits
     if _pool is not None:
         _pool.shutdown(wait=True, cancel_futures=True)
-    _pool, _pool_size = None, 0
+    if _blas_limits is not None:
+        _blas_limits.restore_original_limits()
+    _pool, _pool_size, _blas_limits = None, 0, None
 
 
 atexit.register(shutdown)

@@ -55,6 +55,24 @@ def test_workers_run_serially_inside_and_errors_come_back(two_workers):
         f.result()
 
 
+def _blas_threads() -> list[int]:
+    from threadpoolctl import threadpool_info
+
+    return [lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"]
+
+
+def test_pool_processes_run_single_threaded_blas(two_workers):
+    """The parallelism is the processes': a worker's BLAS (NumPy's and SciPy's OpenBLAS)
+    has one thread, and so has this process while its pool exists; after shutdown it has
+    its threads back."""
+    before = _blas_threads()
+    assert before  # (NumPy links a BLAS threadpoolctl sees)
+    assert set(parallel.submit(_blas_threads).result()) == {1}
+    assert set(_blas_threads()) == {1}
+    parallel.shutdown()
+    assert _blas_threads() == before
+
+
 def test_serial_submit_runs_now_and_keeps_the_exception():
     parallel.set_workers(1)
     try:
