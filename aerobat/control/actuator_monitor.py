@@ -443,6 +443,17 @@ class ActuatorMonitor:
                                      for j in range(4)])
         self._servo_s = np.zeros(4)  # the slowed servos' positions
         self._servo_has = np.zeros(4, dtype=np.bool_)  # (False: start at the stick)
+        # the stick-limit window: a ring of the last ρ rows and, per channel, the stick's
+        # side and for how many ticks it has held it
+        self._lim_rho = np.empty((int(self._n_lim.max()), 4))
+        self._lim_side = np.zeros(4)
+        self._lim_run = np.zeros(4, dtype=np.int64)
+        # reused regressor rows of the stuck, slow and yaw-loop regressions
+        self._Z = np.zeros((4, LAGS + 2))
+        self._Z[:, LAGS + 1] = 1.0
+        self._Zl = np.ones((4, 2))
+        self._Zy = np.ones((3, 2))
+        self._ry = np.empty(3)
         self.restart()
 
     def restart(self) -> None:
@@ -454,7 +465,7 @@ class ActuatorMonitor:
         self._servo_has[:] = False
         self._e: list[np.ndarray] = []
         self._x_prev = None
-        self._lim: list[tuple[np.ndarray, np.ndarray]] = []  # (side p (4,), ρ (4,)), newest first
+        self._lim_clear()
         self._base: list[float] = []  # the long window's θ, newest first (the lag's past)
 
     def _slow_errors(self, u: np.ndarray) -> np.ndarray:
@@ -478,23 +489,36 @@ class ActuatorMonitor:
                      and f.action == "hover" and f.channel in self.cfg.limit_again_channels),
                     None)
 
+    def _lim_clear(self) -> None:
+        """Empty the stick-limit test's window."""
+        self._lim_n = 0  # rows in the ring (at most its length)
+        self._lim_head = -1  # the newest row's index
+        self._lim_run[:] = 0
+
     def _limit_statistic(self, u: np.ndarray, r: np.ndarray, ok: bool) -> np.ndarray:
         """The window's mean missing fraction ρ (4,) of the stick-limit test; NaN on a
         channel whose stick left its limit (or changed side) within the window."""
         c = self.cfg
         p = np.where(np.abs(u) >= c.limit_stick, np.sign(u), 0.0)
         rho = -r / (self.gains * np.where(p == 0.0, 1.0, p))
-        if not ok:
-            self._lim.clear()
-            return np.full(4, np.nan)
-        self._lim.insert(0, (p, rho))
-        del self._lim[int(self._n_lim.max()):]
-        P = np.array([a for a, _ in self._lim])  # (ticks, 4), newest first
-        R = np.array([b for _, b in self._lim])
         out = np.full(4, np.nan)
-        for ch, n in enumerate(self._n_lim):  # each channel over its own window
-            if len(self._lim) >= n and P[0, ch] != 0.0 and np.all(P[:n, ch] == P[0, ch]):
-                out[ch] = R[:n, ch].mean()
+        if not ok:
+            self._lim_clear()
+            return out
+        ring = self._lim_rho
+        size = ring.shape[0]
+        held = self._lim_n > 0
+        self._lim_head = (self._lim_head + 1) % size
+        ring[self._lim_head] = rho
+        self._lim_n = min(self._lim_n + 1, size)
+        for ch, n in enumerate(self._n_lim.tolist()):  # each channel over its own window
+            side = float(p[ch])
+            self._lim_run[ch] = (self._lim_run[ch] + 1 if held and side == self._lim_side[ch]
+                                 else 1)
+            self._lim_side[ch] = side
+            if self._lim_n >= n and side != 0.0 and self._lim_run[ch] >= n:
+                rows = (self._lim_head - np.arange(n)) % size  # newest first
+                out[ch] = ring[rows, ch].mean()
         return out
 
     def _fallback(self, kind: str, channel: int) -> tuple[str, str]:
@@ -521,7 +545,7 @@ class ActuatorMonitor:
                     or hover not in (None, ch)):
                 continue
             self._reported.add(key)
-            self._lim.clear()  # (the escalation needs a fresh, full window)
+            self._lim_clear()  # (the escalation needs a fresh, full window)
             action, why = (self._fallback("limit", ch) if hover is None
                            else (c.limit_again_action, ""))
             what = ("does not respond at its stick limit" if hover is None else
@@ -547,7 +571,7 @@ class ActuatorMonitor:
         if not u_hist:
             self._servo_has[:] = False
             self._e.clear()
-            self._lim.clear()
+            self._lim_clear()
             return None
         r = one_step_residual(x, pred, self.dt)
         self._e.insert(0, self._slow_errors(np.asarray(u_hist[0], float)))
@@ -555,20 +579,22 @@ class ActuatorMonitor:
         ok = bool(np.isfinite(r).all())
         Z = None
         if len(u_hist) >= LAGS and x_prev is not None and ok:
-            Z = np.zeros((4, LAGS + 2))
-            Z[:, :LAGS] = np.array(u_hist[:LAGS]).T
+            Z = self._Z
+            for j in range(LAGS):
+                Z[:, j] = u_hist[j]
             Z[2, LAGS] = x_prev[12]
-            Z[:, LAGS + 1] = 1.0
         ths, ses, r2s = self._stuck.step(self._lam, Z, r, self._Gs)
         Zl = None
         if len(self._e) >= LAGS and ok:
-            Zl = np.ones((4, 2))
+            Zl = self._Zl
             Zl[:, 0] = np.mean(self._e, axis=0)
         thl, sel, r2l = self._slow.step(self._lam, Zl, r, self._Gl)
         Zy = None
         if yaw_loop is not None and ok and math.isfinite(yaw_loop):
-            Zy = np.tile([float(yaw_loop), 1.0], (3, 1))
-        th3, se3, r23 = self._loop.step(self._lam_y, Zy, np.full(3, r[2]), self._Gy)
+            Zy = self._Zy
+            Zy[:, 0] = float(yaw_loop)
+        self._ry[:] = r[2]
+        th3, se3, r23 = self._loop.step(self._lam_y, Zy, self._ry, self._Gy)
         lim = self._limit_statistic(np.asarray(u_hist[0], float), r, ok)
         thy, sey, r2y = th3[0], se3[0], r23[0]
         self._base.insert(0, float(th3[2]))
@@ -612,9 +638,9 @@ class ActuatorMonitor:
                  ths <= c.stuck_max),
                 ("slow", "slow", c.slow_channels, lo_l, r2l, thl, c.slow_loss, c.slow_r2,
                  slow_gate),
-                ("yaw loop", "stuck", tail, *(np.full(4, v) for v in (
+                ("yaw loop", "stuck", tail, *([v] * 4 for v in (
                     lo_y, r2y, thy, c.yaw_loop_loss, c.yaw_loop_r2, thy <= c.yaw_loop_max))),
-                ("yaw change", "stuck", tail_c, *(np.full(4, v) for v in (
+                ("yaw change", "stuck", tail_c, *([v] * 4 for v in (
                     lo_c, r2c, thc, c.yaw_change_jump, c.yaw_change_r2,
                     th3[1] <= c.yaw_loop_max)))):
             for ch in chans:

@@ -85,16 +85,14 @@ class DisturbanceObserver:
         """One update from the estimate ``x`` and its one-step prediction ``x_pred``
         (13+ states: p, q, v world, ω body first). Returns False, and leaves everything
         unchanged, if the innovation is not finite."""
-        e = (np.asarray(x[7:13], float) - np.asarray(x_pred[7:13], float)) / self.dt
-        if not np.all(np.isfinite(e)):
+        d = np.concatenate([self.d_lin, self.d_ang])
+        P = np.array(self.P, float)
+        fresh = self.S is None
+        S = np.empty(6) if fresh else np.array(self.S, float)
+        if not _step(np.asarray(x, float), np.asarray(x_pred, float), self.dt,
+                     self.dt / self.window_s, self.walk ** 2 * self.dt, fresh, S, P, d):
             return False
-        self.S = e * e if self.S is None else self.S + (self.dt / self.window_s) * (e * e
-                                                                                   - self.S)
-        P = self.P + self.walk ** 2 * self.dt
-        r = np.maximum(self.S - P, R_MIN)
-        K = P / (P + r)
-        self.P = (1.0 - K) * P
-        d = np.concatenate([self.d_lin, self.d_ang]) + K * e
+        self.S, self.P = S, P
         self.d_lin = _clip_norm(d[:3], self.max_lin)
         self.d_ang = _clip_norm(d[3:], self.max_ang)
         return True
@@ -107,6 +105,28 @@ class DisturbanceObserver:
         _to_body_rows(q, np.ascontiguousarray(self.d_lin, dtype=float), out)
         out[:, 3:6] = self.d_ang
         return out
+
+
+@njit(cache=True)
+def _step(x, x_pred, dt, c, q, fresh, S, P, d):
+    """The update of :meth:`DisturbanceObserver.update` but the clipping, in place on S,
+    P and d (6,), element by element in the order of the NumPy expressions it replaced
+    (the same bits): e = (x − x_pred)[7:13] / dt; S ← e² (``fresh``) or S + c (e² − S);
+    P ← P + q; r = max(S − P, R_MIN); K = P / (P + r); d ← d + K e; P ← (1 − K) P.
+    Returns False, touching nothing, if e is not finite. Compiled: a dozen NumPy calls
+    on 6-vectors every control tick were their own cost."""
+    e = np.empty(6)
+    for i in range(6):
+        e[i] = (x[7 + i] - x_pred[7 + i]) / dt
+        if not np.isfinite(e[i]):
+            return False
+    for i in range(6):
+        S[i] = e[i] * e[i] if fresh else S[i] + c * (e[i] * e[i] - S[i])
+        p = P[i] + q
+        K = p / (p + max(S[i] - p, R_MIN[i]))
+        P[i] = (1.0 - K) * p
+        d[i] = d[i] + K * e[i]
+    return True
 
 
 @njit(cache=True)

@@ -400,6 +400,8 @@ class SensorStream:
         self._mag_w = np.asarray(c.mag_ned, dtype=float)
         self._imu_period = 1.0 / c.imu_rate_hz
         self._cam_period = 1.0 / c.camera_rate_hz
+        self._box = (np.asarray(c.camera_box_center) - np.asarray(c.camera_box_half_size),
+                     np.asarray(c.camera_box_center) + np.asarray(c.camera_box_half_size))
         self._i_next = 0        # next IMU sample index
         self._j_next = 0        # next camera capture index
         self._k = 0             # knot index of the first row of the next segment
@@ -431,9 +433,9 @@ class SensorStream:
         W = np.zeros((n, 3)) if W is None else np.ascontiguousarray(W, dtype=float)
         if W.shape != (n, 3):
             raise ValueError(f"W: expected shape ({n}, 3), got {W.shape}")
-        if not (np.all(np.isfinite(XF)) and np.all(np.isfinite(U)) and np.all(np.isfinite(W))):
+        if not (np.isfinite(XF).all() and np.isfinite(U).all() and np.isfinite(W).all()):
             raise ValueError("XF: truth segment, sticks or wind contain non-finite values")
-        if self._last_knot is not None and not np.array_equal(XF[0], self._last_knot):
+        if self._last_knot is not None and not (XF[0] == self._last_knot).all():
             raise ValueError("XF: first row must equal the last knot of the previous segment")
         c = self.config
         dt = self.dt
@@ -475,11 +477,10 @@ class SensorStream:
         pos = np.empty((j1 - j0, 3))
         _positions_kernel(XF, U, W, self._p, dt, k0, ctimes, pos)
         noise = self._r_cam.standard_normal((j1 - j0, 3)) * c.camera_noise_m
-        lo = np.asarray(c.camera_box_center) - np.asarray(c.camera_box_half_size)
-        hi = np.asarray(c.camera_box_center) + np.asarray(c.camera_box_half_size)
+        lo, hi = self._box
         for r in range(j1 - j0):
             tc = ctimes[r]
-            seen = bool(np.all(pos[r] >= lo) and np.all(pos[r] <= hi))
+            seen = bool((pos[r] >= lo).all() and (pos[r] <= hi).all())
             for w0, w1 in c.camera_dropouts:
                 if w0 <= tc < w1:
                     seen = False

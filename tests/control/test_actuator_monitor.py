@@ -645,3 +645,61 @@ def test_a_hover_asked_for_after_the_tail_was_found_stuck_is_an_abort():
     assert [g.action for g in fly(keep)][:2] == ["continue", "hover"]
     with pytest.raises(ValueError, match="hover_without_tail"):
         ActuatorConfig(hover_without_tail="land")
+
+
+def test_the_stick_limit_window_mean_matches_a_brute_force_over_the_history():
+    """``last["limit"]`` tick by tick against the definition computed from the whole
+    history: on each channel, the mean ρ = −r / (C p) of the last n ticks (its own
+    window) if the stick sat at its limit on one side p for all of them since the last
+    tick whose residual was not finite (which empties the window), else NaN. Sticks jump
+    between +1, −1 and inside in blocks of 1-14 ticks; limit_loss inf (no finding, which
+    would empty the window too)."""
+    rng = np.random.default_rng(11)
+    n = 400
+    u = np.zeros((n, 4))
+    for ch in range(4):
+        k = 0
+        while k < n:
+            m = int(rng.integers(1, 15))
+            u[k:k + m, ch] = rng.choice([1.0, -1.0, 0.99, 0.3, -0.985])
+            k += m
+    r = rng.normal(0, 5.0, (n, 4))
+    bad = set(int(k) for k in rng.choice(np.arange(30, n), 6, replace=False))
+    windows = (0.2, 0.5, 0.35, 0.4)
+    cfg = ActuatorConfig(channels=(), slow_channels=(), limit_loss=(math.inf,) * 4,
+                         limit_window_s=windows)
+    mon = ActuatorMonitor(GAINS, DT, cfg)
+    hist = []  # per tick: (ok, side p (4,), ρ (4,))
+    checked = 0
+    for k in range(1, n):
+        pred = np.zeros(13)
+        pred[3] = 1.0
+        x = pred.copy()
+        x[10:13] += r[k, :3] * DT
+        x[9] = r[k, 3] * DT
+        if k in bad:
+            x[10] = math.nan
+        uh = [u[k - j - 1] for j in range(min(3, k))]
+        assert mon.update(x, pred, uh, k * DT) is None
+        p = np.where(np.abs(u[k - 1]) >= cfg.limit_stick, np.sign(u[k - 1]), 0.0)
+        rho = -r[k] / (GAINS * np.where(p == 0.0, 1.0, p))
+        hist.append((k not in bad, p, rho))
+        got = mon.last["limit"]
+        for ch, w in enumerate(windows):
+            nw = int(round(w / DT))
+            since = []  # the window's ticks since the last non-finite one, newest first
+            for ok, pp, rr in reversed(hist):
+                if not ok:
+                    break
+                since.append((pp[ch], rr[ch]))
+            ok_now = hist[-1][0]
+            want = math.nan
+            if (ok_now and len(since) >= nw and since[0][0] != 0.0
+                    and all(s == since[0][0] for s, _ in since[:nw])):
+                want = float(np.mean([v for _, v in since[:nw]]))
+                checked += 1
+            if math.isnan(want):
+                assert math.isnan(got[ch]), (k, ch)
+            else:
+                assert got[ch] == pytest.approx(want, rel=1e-12, abs=1e-12), (k, ch)
+    assert checked > 40  # (the window was full and held often enough to test the mean)
