@@ -1,7 +1,8 @@
 """Wall time of an experiment on one process against several, and that the results agree.
 
 Run: ``python benchmarks/experiment_workers.py [--experiment flips-rolls] [--workers 1 2]
-[--repeats 3] [--quick] [--out DIR]`` (flips-rolls: about 15 s per run on 2 cores).
+[--repeats 3] [--quick] [--out DIR] [--peer REV]`` (flips-rolls: about 15 s per run on 2
+cores).
 
 Each repeat runs ``aerobat experiment NAME --out DIR/<workers>-<repeat> --workers N`` in
 a fresh process for every N of ``--workers``, interleaved (1, 2, 1, 2, ...) so that the
@@ -11,15 +12,22 @@ run; the first repeat includes the workers' start-up). Then every metric of ever
 compared with the first run's, wall-clock figures (``seconds``, ``tick_ms*``) and the
 ``code`` stamp aside: ``identical`` says whether they all match exactly.
 
+With ``--peer REV`` every run is made in a ``git worktree`` of REV as well, right after
+this tree's (``python -m aerobat`` from there), after one uncounted warm-up run per tree
+(its compile cache); ``median_s_peer`` and ``peer_over_this`` (per N) compare the two, and
+the peer's metrics are compared with this tree's first run too.
+
 JSON last: ``{"experiment", "workers": [...], "seconds": {N: [...]},
 "median_s": {N: s}, "speedup_vs_first": {N: ratio}, "identical": bool,
-"differences": [...]}``.
+"differences": [...]}`` (with ``--peer`` also ``"peer"``, ``"seconds_peer"``,
+``"median_s_peer"`` and ``"peer_over_this"``).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -27,6 +35,7 @@ import tempfile
 from pathlib import Path
 
 SKIP = ("seconds", "code")
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _strip(o):
@@ -60,27 +69,54 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--out", default=None, help="run folders (default: a temporary one)")
+    ap.add_argument("--peer", default=None, help="a commit to compare against, side by side")
     a = ap.parse_args(argv)
     root = Path(a.out or tempfile.mkdtemp(prefix="aerobat-workers-"))
-    secs: dict[int, list[float]] = {n: [] for n in a.workers}
-    metrics = []
-    for r in range(a.repeats):
-        for n in a.workers:
-            out = root / f"{n}-{r}"
+    trees = {"this": ROOT}
+    if a.peer:
+        tmp = Path(tempfile.mkdtemp(prefix="aerobat-peer-"))
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tmp),
+                        a.peer], check=True, capture_output=True)
+        trees["peer"] = tmp
+    try:
+        secs = {k: {n: [] for n in a.workers} for k in trees}
+        metrics = []
+
+        def run(tree: str, n: int, out: Path) -> dict:
             cmd = [sys.executable, "-m", "aerobat", "experiment", a.experiment, "--out",
                    str(out), "--workers", str(n)] + (["--quick"] if a.quick else [])
-            subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
-            m = json.loads((out / "metrics.json").read_text())
-            secs[n].append(float(m["seconds"]))
-            metrics.append(_strip(m))
-            print(f"repeat {r}, {n} worker(s): {m['seconds']:.1f} s", file=sys.stderr)
+            env = dict(os.environ, PYTHONPATH=str(trees[tree]))
+            subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, cwd=trees[tree],
+                           env=env)
+            return json.loads((out / "metrics.json").read_text())
+
+        if a.peer:
+            for k in trees:
+                run(k, a.workers[-1], root / f"warmup-{k}")
+        for r in range(a.repeats):
+            for n in a.workers:
+                for k in trees:
+                    m = run(k, n, root / (f"{n}-{r}" if k == "this" else f"peer-{n}-{r}"))
+                    secs[k][n].append(float(m["seconds"]))
+                    metrics.append(_strip(m))
+                    print(f"repeat {r}, {n} worker(s), {k}: {m['seconds']:.1f} s",
+                          file=sys.stderr)
+    finally:
+        if a.peer:
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
+                            str(trees["peer"])], capture_output=True)
     diffs = [d for m in metrics[1:] for d in differences(metrics[0], m)]
-    med = {n: statistics.median(v) for n, v in secs.items()}
+    med = {n: statistics.median(v) for n, v in secs["this"].items()}
     first = a.workers[0]
-    print(json.dumps({"experiment": a.experiment, "quick": a.quick, "workers": a.workers,
-                      "seconds": secs, "median_s": med,
-                      "speedup_vs_first": {n: med[first] / med[n] for n in a.workers},
-                      "identical": not diffs, "differences": diffs[:20]}))
+    res = {"experiment": a.experiment, "quick": a.quick, "workers": a.workers,
+           "seconds": secs["this"], "median_s": med,
+           "speedup_vs_first": {n: med[first] / med[n] for n in a.workers},
+           "identical": not diffs, "differences": diffs[:20]}
+    if a.peer:
+        mp = {n: statistics.median(v) for n, v in secs["peer"].items()}
+        res.update(peer=a.peer, seconds_peer=secs["peer"], median_s_peer=mp,
+                   peer_over_this={n: mp[n] / med[n] for n in a.workers})
+    print(json.dumps(res))
     return 0 if not diffs else 1
 
 

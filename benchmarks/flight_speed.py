@@ -8,13 +8,19 @@ the same flights run in a ``git worktree`` of REV too; each round runs one worke
 process per tree, alternating, so both see the same machine load (the machine is shared:
 compare the ratio, not raw times). A worker flies one warm-up flight per maneuver
 (compilation, excluded), then ``--flights`` flights on world seeds 0, 1, 2, ...
+With ``--concurrent K`` each round starts K such workers of a tree at once, as a
+campaign's or an experiment's process pool does (``--workers K``), so that what one
+process does to the others (a BLAS thread pool spinning on the second core) shows in the
+times.
 
-Reported per maneuver and tree: the median flight time over all rounds (s), the ratio
-peer / this, and the largest difference of the flights' RMS position errors to the intent
+Reported per maneuver and tree: the median flight time over all rounds (s), the median
+CPU time per flight (s; above the wall time when the process used more than one core),
+the ratio peer / this, and the largest difference of the flights' RMS position errors to the intent
 between the trees (0 when the flights are bit-identical). JSON last.
 
     python benchmarks/flight_speed.py [--peer REV] [--maneuvers flips tictoc]
                                       [--flights 5] [--rounds 3] [--prepared DIR]
+                                      [--concurrent 1]
 """
 
 from __future__ import annotations
@@ -47,24 +53,31 @@ def worker(tree: str, prepared: str, maneuvers: list[str], flights: int) -> dict
                        reference=spec.reference, hover_point=spec.hover_point, lag=spec.lag)
 
         one(0)  # warm-up: compilation
-        times, rms = [], []
+        times, cpu, rms = [], [], []
         for seed in range(flights):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             r = one(seed)
             times.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
             rms.append(r.rms_pos_m)
-        out[m] = {"times_s": times, "rms_pos_m": rms}
+        out[m] = {"times_s": times, "cpu_s": cpu, "rms_pos_m": rms}
     return out
 
 
-def _run_worker(tree: Path, a) -> dict:
+def _run_workers(tree: Path, a) -> list[dict]:
+    """``a.concurrent`` workers in ``tree`` at once; their results."""
     cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", str(tree),
            "--prepared", a.prepared, "--flights", str(a.flights), "--maneuvers", *a.maneuvers]
-    p = subprocess.run(cmd, capture_output=True, text=True, cwd=tree)
-    if p.returncode != 0:
-        raise SystemExit(f"flight_speed: worker in {tree} failed: "
-                         f"{(p.stderr.strip().splitlines() or ['?'])[-1]}")
-    return json.loads(p.stdout.strip().splitlines()[-1])
+    procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                              cwd=tree) for _ in range(a.concurrent)]
+    out = []
+    for p in procs:
+        stdout, stderr = p.communicate()
+        if p.returncode != 0:
+            raise SystemExit(f"flight_speed: worker in {tree} failed: "
+                             f"{(stderr.strip().splitlines() or ['?'])[-1]}")
+        out.append(json.loads(stdout.strip().splitlines()[-1]))
+    return out
 
 
 def main(argv=None) -> dict:
@@ -74,14 +87,16 @@ def main(argv=None) -> dict:
     ap.add_argument("--flights", type=int, default=5)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--prepared", default=str(ROOT / "out/campaign/prepared"))
+    ap.add_argument("--concurrent", type=int, default=1,
+                    help="worker processes per tree run at once (default 1)")
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.worker:
         res = worker(a.worker, a.prepared, a.maneuvers, a.flights)
         print(json.dumps(res))
         return res
-    if a.flights < 1 or a.rounds < 1:
-        raise SystemExit("flight_speed: --flights and --rounds must be >= 1")
+    if a.flights < 1 or a.rounds < 1 or a.concurrent < 1:
+        raise SystemExit("flight_speed: --flights, --rounds and --concurrent must be >= 1")
     sys.path.insert(0, str(ROOT / "benchmarks"))
     from actuator_detection import _spec  # (prepares a missing controller, then loads it)
 
@@ -105,7 +120,7 @@ def main(argv=None) -> dict:
         runs: dict = {k: [] for k in trees}
         for i in range(a.rounds):
             for k in (trees if i % 2 == 0 else list(trees)[::-1]):
-                runs[k].append(_run_worker(trees[k], a))
+                runs[k].extend(_run_workers(trees[k], a))
                 print(f"round {i + 1}/{a.rounds}: {k} done", file=sys.stderr, flush=True)
     finally:
         if tmp:
@@ -118,12 +133,16 @@ def main(argv=None) -> dict:
                       capture_output=True, text=True).stdout.strip():
         rev += "+dirty"  # (this tree's package differs from that commit)
     result = {"format": "aerobat.bench.flight_speed/1", "this": rev, "peer": a.peer,
-              "flights": a.flights, "rounds": a.rounds, "maneuvers": {}}
-    print("| maneuver | this (s) | peer (s) | peer / this | max RMS difference (m) |")
-    print("|---|---|---|---|---|")
+              "flights": a.flights, "rounds": a.rounds, "concurrent": a.concurrent,
+              "maneuvers": {}}
+    print("| maneuver | this (s) | peer (s) | peer / this | CPU this / peer (s) "
+          "| max RMS difference (m) |")
+    print("|---|---|---|---|---|---|")
     for m in a.maneuvers:
         med = {k: statistics.median(t for r in runs[k] for t in r[m]["times_s"]) for k in trees}
+        cpu = {k: statistics.median(t for r in runs[k] for t in r[m]["cpu_s"]) for k in trees}
         row = {f"median_s_{k}": v for k, v in med.items()}
+        row.update({f"median_cpu_s_{k}": v for k, v in cpu.items()})
         if "peer" in trees:
             row["ratio_peer_over_this"] = med["peer"] / med["this"]
             row["max_rms_diff_m"] = max(abs(x - y) for x, y in zip(
@@ -131,6 +150,7 @@ def main(argv=None) -> dict:
         result["maneuvers"][m] = row
         print(f"| {m} | {med['this']:.3f} | {med.get('peer', float('nan')):.3f} | "
               f"{row.get('ratio_peer_over_this', float('nan')):.2f} | "
+              f"{cpu['this']:.3f} / {cpu.get('peer', float('nan')):.3f} | "
               f"{row.get('max_rms_diff_m', float('nan')):.1e} |")
     print(json.dumps(result))
     return result
