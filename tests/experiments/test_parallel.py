@@ -56,6 +56,7 @@ def test_workers_run_serially_inside_and_errors_come_back(two_workers):
 
 
 def _blas_threads() -> list[int]:
+    import scipy.linalg  # noqa: F401  (its own OpenBLAS: loaded, so that it is counted)
     from threadpoolctl import threadpool_info
 
     return [lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"]
