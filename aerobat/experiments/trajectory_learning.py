@@ -70,13 +70,14 @@ def _completed(lg) -> bool:
 
 def _demos(intended, n: int, seed: int, say) -> tuple[list, int]:
     """The first ``n`` completed demonstrations (more attempts if the pilot crashed)."""
+    from aerobat.experiments.parallel import map_ordered
     from aerobat.pilot.demonstrate import demonstrations
 
     say(f"{MANEUVER}: {n} demonstrations (seed {seed})")
-    att = demonstrations(intended, n, seed)
+    att = demonstrations(intended, n, seed, map_fn=map_ordered)
     if sum(_completed(lg) for lg in att) < n:
         say(f"{MANEUVER}: the pilot crashed some demonstrations; more attempts")
-        att = demonstrations(intended, 3 * n, seed)
+        att = demonstrations(intended, 3 * n, seed, map_fn=map_ordered)
     idx = [k for k, lg in enumerate(att) if _completed(lg)][:n]
     if len(idx) < 2:
         raise ValueError(f"{MANEUVER}: only {len(idx)} completed demonstrations; "

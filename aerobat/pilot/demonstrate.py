@@ -26,6 +26,7 @@ record the world's fast estimate model or the truth (no sensors, no smoother).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib.util
 import json
 import os
@@ -284,7 +285,8 @@ Progress = Callable[[int, int], None]
 def demonstrations(maneuver: str | IntendedTrajectory, n: int = 5, seed: int = 0,
                    config: DemoConfig | None = None, *,
                    record: Recorder | None = None,
-                   progress: Progress | None = None) -> list[FlightLog]:
+                   progress: Progress | None = None,
+                   map_fn: Callable | None = None) -> list[FlightLog]:
     """``n`` demonstrations of ``maneuver`` (a library name, see :func:`intended_for`, or an
     :class:`IntendedTrajectory`) flown by the synthetic expert, seeded from ``seed``.
 
@@ -293,6 +295,10 @@ def demonstrations(maneuver: str | IntendedTrajectory, n: int = 5, seed: int = 0
     demonstration that crashes is kept, marked ``info["truth"]["completed"] = False``.
     ``x`` per ``config.x_stream`` (:func:`record_streams`); ``record`` (optional)
     post-processes each log (the estimation-stage hook); ``progress(i + 1, n)`` after each.
+    ``map_fn(fn, items) -> list`` (optional, e.g.
+    :func:`aerobat.experiments.parallel.map_ordered`) flies them: each demonstration is a
+    pure function of ``(maneuver, config, seed, i)``, so any map in order gives the same
+    logs as the serial loop (then ``progress`` is called once the map returns).
     """
     config = config or DemoConfig()
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
@@ -302,22 +308,41 @@ def demonstrations(maneuver: str | IntendedTrajectory, n: int = 5, seed: int = 0
         raise ValueError(f"maneuver: expected a name or an IntendedTrajectory, got "
                          f"{type(maneuver).__name__}")
     name = maneuver if isinstance(maneuver, str) else intended.maneuver
-    D = float(intended.t[-1] - intended.t[0])
-    world = _make_world(config, D)
+    _child_seeds(seed, 1)  # (checks seed before any flight)
+    if map_fn is not None:
+        one = functools.partial(_demonstration, intended, config, name, int(seed), int(n))
+        logs = list(map_fn(one, list(range(n))))
+        out = []
+        for i, log in enumerate(logs):
+            out.append(record(log) if record is not None else log)
+            if progress is not None:
+                progress(i + 1, n)
+        return out
+    world = _make_world(config, float(intended.t[-1] - intended.t[0]))
     logs = []
-    for i, (rng, wseed) in enumerate(_child_seeds(seed, n)):
-        fl = fly(intended, world, rng, config.pilot, world_seed=wseed, maneuver=name)
-        log = fl.log
-        info = dict(log.info)
-        info.update(demo_index=i, demo_seed=int(seed), config=config.to_dict())
-        log = dataclasses.replace(log, info=info)
-        log = resample(record_streams(log, config.x_stream), config.rate_hz)
+    for i in range(n):
+        log = _demonstration(intended, config, name, int(seed), int(n), i, world=world)
         if record is not None:
             log = record(log)
         logs.append(log)
         if progress is not None:
             progress(i + 1, n)
     return logs
+
+
+def _demonstration(intended: IntendedTrajectory, config: DemoConfig, name: str, seed: int,
+                   n: int, i: int, world=None) -> FlightLog:
+    """Demonstration ``i`` of ``n`` seeded from ``seed`` (module-level: a worker can run it);
+    ``world`` a world to reuse (None: a new one; each flight resets it)."""
+    if world is None:
+        world = _make_world(config, float(intended.t[-1] - intended.t[0]))
+    rng, wseed = _child_seeds(seed, n)[i]
+    fl = fly(intended, world, rng, config.pilot, world_seed=wseed, maneuver=name)
+    log = fl.log
+    info = dict(log.info)
+    info.update(demo_index=i, demo_seed=int(seed), config=config.to_dict())
+    log = dataclasses.replace(log, info=info)
+    return resample(record_streams(log, config.x_stream), config.rate_hz)
 
 
 EVALUATION_DIR = "evaluation_only"

@@ -1,5 +1,7 @@
 """Flights on worker processes give the same bits as flights here, in the same order."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -104,3 +106,27 @@ def test_cli_rejects_zero_workers_before_writing_anything(tmp_path):
     out = tmp_path / "never"
     assert main(["experiment", "tic-toc", "--out", str(out), "--workers", "0"]) == 2
     assert not out.exists()
+
+
+def test_demonstrations_on_workers_equal_the_serial_loop(two_workers):
+    """Each demonstration is a pure function of its seed and index: flown on the workers
+    (``map_fn``) they are the serial loop's logs, bit for bit, in order; ``record`` and
+    ``progress`` still run here, once per demonstration."""
+    from aerobat.pilot.demonstrate import demonstrations, intended_for
+
+    intent = intended_for("hover")
+    here = demonstrations(intent, 3, 7)
+    seen = []
+    on_workers = demonstrations(intent, 3, 7, map_fn=parallel.map_ordered,
+                                progress=lambda i, n: seen.append((i, n)),
+                                record=lambda lg: dataclasses.replace(
+                                    lg, info={**lg.info, "recorded": True}))
+    assert seen == [(1, 3), (2, 3), (3, 3)]
+    assert [lg.info["demo_index"] for lg in on_workers] == [0, 1, 2]
+    assert all(lg.info["recorded"] for lg in on_workers)
+    for a, b in zip(here, on_workers, strict=True):
+        np.testing.assert_array_equal(a.t, b.t)
+        np.testing.assert_array_equal(a.x, b.x)
+        np.testing.assert_array_equal(a.u, b.u)
+        np.testing.assert_array_equal(a.extras["x_true"], b.extras["x_true"])
+    assert not np.array_equal(here[0].x, here[1].x)  # (different seeds: can fail)
