@@ -327,8 +327,8 @@ def run_maneuver(name: str, model, *, n_demos: int = 5, seeds=(0, 1, 2, 3, 4),
     if sum(_completed(lg) for lg in attempts) < n_demos:
         # the pilot crashed some: more attempts (prefix-stable seeding), keep n completed
         say(f"{name}: the pilot crashed some demonstrations; more attempts")
-        attempts = demonstrations(intended, 3 * n_demos, demo_seed,
-                                  map_fn=parallel.map_ordered)
+        attempts = attempts + demonstrations(intended, 3 * n_demos, demo_seed,
+                                             map_fn=parallel.map_ordered, start=n_demos)
     idx = [k for k, lg in enumerate(attempts) if _completed(lg)]
     if len(idx) >= n_demos:
         demos = [attempts[k] for k in idx[:n_demos]]

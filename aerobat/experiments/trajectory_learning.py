@@ -77,7 +77,7 @@ def _demos(intended, n: int, seed: int, say) -> tuple[list, int]:
     att = demonstrations(intended, n, seed, map_fn=map_ordered)
     if sum(_completed(lg) for lg in att) < n:
         say(f"{MANEUVER}: the pilot crashed some demonstrations; more attempts")
-        att = demonstrations(intended, 3 * n, seed, map_fn=map_ordered)
+        att = att + demonstrations(intended, 3 * n, seed, map_fn=map_ordered, start=n)
     idx = [k for k, lg in enumerate(att) if _completed(lg)][:n]
     if len(idx) < 2:
         raise ValueError(f"{MANEUVER}: only {len(idx)} completed demonstrations; "

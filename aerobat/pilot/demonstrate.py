@@ -286,7 +286,7 @@ def demonstrations(maneuver: str | IntendedTrajectory, n: int = 5, seed: int = 0
                    config: DemoConfig | None = None, *,
                    record: Recorder | None = None,
                    progress: Progress | None = None,
-                   map_fn: Callable | None = None) -> list[FlightLog]:
+                   map_fn: Callable | None = None, start: int = 0) -> list[FlightLog]:
     """``n`` demonstrations of ``maneuver`` (a library name, see :func:`intended_for`, or an
     :class:`IntendedTrajectory`) flown by the synthetic expert, seeded from ``seed``.
 
@@ -299,6 +299,9 @@ def demonstrations(maneuver: str | IntendedTrajectory, n: int = 5, seed: int = 0
     :func:`aerobat.experiments.parallel.map_ordered`) flies them: each demonstration is a
     pure function of ``(maneuver, config, seed, i)``, so any map in order gives the same
     logs as the serial loop (then ``progress`` is called once the map returns).
+    ``start``: fly demonstrations ``start .. n-1`` only (the seeding is prefix-stable, so
+    they are those of a call with any larger ``n``; e.g. more attempts after a first
+    ``n``); ``progress(i + 1 - start, n - start)``.
     """
     config = config or DemoConfig()
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
@@ -309,24 +312,28 @@ def demonstrations(maneuver: str | IntendedTrajectory, n: int = 5, seed: int = 0
                          f"{type(maneuver).__name__}")
     name = maneuver if isinstance(maneuver, str) else intended.maneuver
     _child_seeds(seed, 1)  # (checks seed before any flight)
+    if isinstance(start, bool) or not isinstance(start, (int, np.integer)) \
+            or not 0 <= start < n:
+        raise ValueError(f"start: expected an int in [0, {n}), got {start!r}")
+    todo = list(range(int(start), int(n)))
     if map_fn is not None:
         one = functools.partial(_demonstration, intended, config, name, int(seed), int(n))
-        logs = list(map_fn(one, list(range(n))))
+        logs = list(map_fn(one, todo))
         out = []
-        for i, log in enumerate(logs):
+        for k, log in enumerate(logs):
             out.append(record(log) if record is not None else log)
             if progress is not None:
-                progress(i + 1, n)
+                progress(k + 1, len(todo))
         return out
     world = _make_world(config, float(intended.t[-1] - intended.t[0]))
     logs = []
-    for i in range(n):
+    for k, i in enumerate(todo):
         log = _demonstration(intended, config, name, int(seed), int(n), i, world=world)
         if record is not None:
             log = record(log)
         logs.append(log)
         if progress is not None:
-            progress(i + 1, n)
+            progress(k + 1, len(todo))
     return logs
 
 

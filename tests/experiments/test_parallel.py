@@ -130,3 +130,34 @@ def test_demonstrations_on_workers_equal_the_serial_loop(two_workers):
         np.testing.assert_array_equal(a.u, b.u)
         np.testing.assert_array_equal(a.extras["x_true"], b.extras["x_true"])
     assert not np.array_equal(here[0].x, here[1].x)  # (different seeds: can fail)
+
+
+def test_more_attempts_after_crashes_fly_only_the_new_ones(model, monkeypatch):
+    """run_maneuver's path when the pilot crashed: demonstrations 1 and 3 marked crashed,
+    2 asked for; the first call flies 0-1, the second only 2-5 (``start``), and the
+    learned-from pair is attempts 0 and 2, bit for bit those of one call of 6, with one
+    crashed attempt before the second completed one."""
+    from aerobat.experiments import maneuver
+    from aerobat.pilot import demonstrate
+
+    crashed = {1, 3}
+    monkeypatch.setattr(maneuver, "_completed",
+                        lambda lg: lg.info["demo_index"] not in crashed)
+    calls = []
+    real = demonstrate.demonstrations
+
+    def counting(*args, **kwargs):
+        out = real(*args, **kwargs)
+        calls.append([lg.info["demo_index"] for lg in out])
+        return out
+
+    monkeypatch.setattr(demonstrate, "demonstrations", counting)
+    r = maneuver.run_maneuver("hover", model, n_demos=2, seeds=(), demo_seed=4,
+                              tuning_trials=0, handcoded=False, learned=False)
+    assert calls == [[0, 1], [2, 3, 4, 5]]
+    assert [lg.info["demo_index"] for lg in r.demos] == [0, 2]
+    assert r.extra["demo_attempts_crashed"] == 1
+    whole = real("hover", 6, 4)
+    for got, want in zip(r.demos, (whole[0], whole[2]), strict=True):
+        np.testing.assert_array_equal(got.x, want.x)
+        np.testing.assert_array_equal(got.u, want.u)

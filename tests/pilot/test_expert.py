@@ -159,6 +159,24 @@ def test_same_seed_identical_other_seed_different(hover_plan, hover_demos):
     assert other.u.shape != first.u.shape or not np.array_equal(other.u, first.u)
 
 
+def test_later_attempts_alone_are_the_tail_of_a_longer_call(hover_plan, hover_demos):
+    """``start=k`` flies demonstrations k .. n-1 only: with the first k of a shorter call
+    they are a call of n, bit for bit (the more-attempts path after crashes); progress
+    counts only those flown; a start outside [0, n) is refused."""
+    (first,) = Dm.demonstrations(hover_plan, 1, seed=7)
+    seen = []
+    rest = Dm.demonstrations(hover_plan, 3, seed=7, start=1,
+                             progress=lambda i, n: seen.append((i, n)))
+    assert seen == [(1, 2), (2, 2)]
+    assert [lg.info["demo_index"] for lg in [first, *rest]] == [0, 1, 2]
+    for a, b in zip(hover_demos, [first, *rest], strict=True):
+        np.testing.assert_array_equal(a.x, b.x)
+        np.testing.assert_array_equal(a.u, b.u)
+    for bad in (3, -1, 1.5, True):
+        with pytest.raises(ValueError, match="start"):
+            Dm.demonstrations(hover_plan, 3, seed=7, start=bad)
+
+
 def test_aggressive_pattern_phases_and_rotation_errors(roll_plan):
     w = aerobatic_weight(roll_plan)
     t = roll_plan.t
