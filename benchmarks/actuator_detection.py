@@ -40,6 +40,7 @@ import numpy as np
 from aerobat.campaign.conditions import load_conditions
 from aerobat.campaign.spec import load_spec, prepare_spec, save_spec
 from aerobat.experiments.autonomous import FlightConfig, fly
+from aerobat.experiments.parallel import single_threaded_blas
 from aerobat.sim.faults import CHANNEL_NAMES, SlowServo, StuckServo
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -102,7 +103,7 @@ def record_all(record, tasks: list, workers: int, t0: float) -> list:
     """``record`` over ``tasks`` on ``workers`` spawned processes, in order, with progress
     on stderr every 100 flights."""
     recs = []
-    with mp.get_context("spawn").Pool(workers) as pool:
+    with mp.get_context("spawn").Pool(workers, initializer=single_threaded_blas) as pool:
         for rec in pool.imap(record, tasks, chunksize=4):
             recs.append(rec)
             if len(recs) % 100 == 0 or len(recs) == len(tasks):
@@ -193,7 +194,7 @@ def main(argv=None) -> dict:
                for F in (StuckServo, SlowServo) for ch in range(4)
                for ts in (ONSETS[m][1:2] if a.quick else ONSETS[m]) for s in fseeds]
     tasks = [(a.prepared, *t) for t in free + faulted]
-    with mp.get_context("spawn").Pool(a.workers) as pool:
+    with mp.get_context("spawn").Pool(a.workers, initializer=single_threaded_blas) as pool:
         done = {}
         for i, (key, out) in enumerate(pool.imap_unordered(_fly_task, tasks, chunksize=1)):
             done[key] = out

@@ -53,6 +53,8 @@ def _flight(task):
 def main(argv=None) -> int:
     from actuator_detection import ONSETS, _spec
 
+    from aerobat.experiments.parallel import single_threaded_blas
+
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--prepared", default=str(ROOT / "out/campaign/prepared"))
     ap.add_argument("--workers", type=int, default=2)
@@ -62,7 +64,7 @@ def main(argv=None) -> int:
         _spec(Path(a.prepared), m)  # prepared once, before the workers need them
     tasks = [(a.prepared, m, ts, s, fb) for m in maneuvers for ts in ONSETS[m]
              for s in (0, 1) for fb in FALLBACKS]
-    with mp.get_context("spawn").Pool(a.workers) as pool:
+    with mp.get_context("spawn").Pool(a.workers, initializer=single_threaded_blas) as pool:
         flights = list(pool.imap(_flight, tasks))
     for f in flights:
         print(f"{f['maneuver']:8s} onset {f['onset_s']:5.1f} s seed {f['seed']} "
