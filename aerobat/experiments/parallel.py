@@ -19,10 +19,11 @@ until the process exits, so each worker loads the compiled kernels once (from Nu
 cache). Hand-written only as far as the standard library does not reach: choosing the
 worker count and running serially where a pool would not pay.
 
-With a pool, the parallelism is the processes': every worker, and this process while the
-pool exists, runs its BLAS / LAPACK with one thread (:func:`single_threaded_blas`, by
-threadpoolctl). OpenBLAS's threads otherwise spin on a core for about 0.1 s after a
-threaded call, taking it from the other processes (docs/experiments.md, "Processes").
+With a pool, the parallelism is the processes': every worker runs its BLAS / LAPACK with
+one thread (:func:`single_threaded_blas`, by threadpoolctl). OpenBLAS's threads otherwise
+spin on a core for about 0.1 s after a threaded call, taking it from the other processes
+(docs/experiments.md, "Processes"). This process keeps its threads: limiting it gained
+nothing measurable, and it is the caller's.
 """
 
 from __future__ import annotations
@@ -44,7 +45,6 @@ _requested: int | None = None
 _in_worker = False
 _pool: ProcessPoolExecutor | None = None
 _pool_size = 0
-_blas_limits = None  # this process's BLAS limit while its pool exists (threadpoolctl)
 
 
 def available_cpus() -> int:
@@ -106,26 +106,22 @@ def _init_worker() -> None:
 
 
 def _executor() -> ProcessPoolExecutor:
-    global _pool, _pool_size, _blas_limits
+    global _pool, _pool_size
     n = workers()
     if _pool is None or _pool_size != n:
         shutdown()
         _pool = ProcessPoolExecutor(max_workers=n, initializer=_init_worker,
                                     mp_context=multiprocessing.get_context("spawn"))
         _pool_size = n
-        _blas_limits = single_threaded_blas()
     return _pool
 
 
 def shutdown() -> None:
-    """Stop the pool's processes (a new one starts on next use) and give this process
-    its BLAS threads back."""
-    global _pool, _pool_size, _blas_limits
+    """Stop the pool's processes (a new one starts on next use)."""
+    global _pool, _pool_size
     if _pool is not None:
         _pool.shutdown(wait=True, cancel_futures=True)
-    if _blas_limits is not None:
-        _blas_limits.restore_original_limits()
-    _pool, _pool_size, _blas_limits = None, 0, None
+    _pool, _pool_size = None, 0
 
 
 atexit.register(shutdown)

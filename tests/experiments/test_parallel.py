@@ -66,12 +66,11 @@ def _blas_threads() -> list[int]:
 
 def test_pool_processes_run_single_threaded_blas(two_workers):
     """The parallelism is the processes': a worker's BLAS (NumPy's and SciPy's OpenBLAS)
-    has one thread, and so has this process while its pool exists; after shutdown it has
-    its threads back."""
+    has one thread; this process keeps its own, with the pool and after it."""
     before = _blas_threads()
     assert before  # (NumPy links a BLAS threadpoolctl sees)
     assert set(parallel.submit(_blas_threads).result()) == {1}
-    assert set(_blas_threads()) == {1}
+    assert _blas_threads() == before
     parallel.shutdown()
     assert _blas_threads() == before
 
