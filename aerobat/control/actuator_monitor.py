@@ -491,8 +491,7 @@ class ActuatorMonitor:
 
     def _lim_clear(self) -> None:
         """Empty the stick-limit test's window."""
-        self._lim_n = 0  # rows in the ring (at most its length)
-        self._lim_head = -1  # the newest row's index
+        self._lim_head = -1  # the newest row's index (-1: empty)
         self._lim_run[:] = 0
 
     def _limit_statistic(self, u: np.ndarray, r: np.ndarray, ok: bool) -> np.ndarray:
@@ -507,16 +506,16 @@ class ActuatorMonitor:
             return out
         ring = self._lim_rho
         size = ring.shape[0]
-        held = self._lim_n > 0
+        held = self._lim_head >= 0
         self._lim_head = (self._lim_head + 1) % size
         ring[self._lim_head] = rho
-        self._lim_n = min(self._lim_n + 1, size)
         for ch, n in enumerate(self._n_lim.tolist()):  # each channel over its own window
             side = float(p[ch])
             self._lim_run[ch] = (self._lim_run[ch] + 1 if held and side == self._lim_side[ch]
                                  else 1)
             self._lim_side[ch] = side
-            if self._lim_n >= n and side != 0.0 and self._lim_run[ch] >= n:
+            # (a run of n ticks since the window was emptied: n rows in the ring, n <= size)
+            if side != 0.0 and self._lim_run[ch] >= n:
                 rows = (self._lim_head - np.arange(n)) % size  # newest first
                 out[ch] = ring[rows, ch].mean()
         return out

@@ -316,22 +316,15 @@ def demonstrations(maneuver: str | IntendedTrajectory, n: int = 5, seed: int = 0
             or not 0 <= start < n:
         raise ValueError(f"start: expected an int in [0, {n}), got {start!r}")
     todo = list(range(int(start), int(n)))
-    if map_fn is not None:
-        one = functools.partial(_demonstration, intended, config, name, int(seed), int(n))
-        logs = list(map_fn(one, todo))
-        out = []
-        for k, log in enumerate(logs):
-            out.append(record(log) if record is not None else log)
-            if progress is not None:
-                progress(k + 1, len(todo))
-        return out
-    world = _make_world(config, float(intended.t[-1] - intended.t[0]))
+    one = functools.partial(_demonstration, intended, config, name, int(seed), int(n))
+    if map_fn is None:  # lazily, one world for all: progress after each flight
+        world = _make_world(config, float(intended.t[-1] - intended.t[0]))
+        flown = (one(i, world=world) for i in todo)
+    else:
+        flown = map_fn(one, todo)
     logs = []
-    for k, i in enumerate(todo):
-        log = _demonstration(intended, config, name, int(seed), int(n), i, world=world)
-        if record is not None:
-            log = record(log)
-        logs.append(log)
+    for k, log in enumerate(flown):
+        logs.append(record(log) if record is not None else log)
         if progress is not None:
             progress(k + 1, len(todo))
     return logs
