@@ -15,6 +15,8 @@ from aerobat.experiments import (
     CONTROLLER_MODELS,
     DEFAULT_CONTROLLER_MODEL,
     DEFAULT_DISTURBANCE_WALK,
+    DEFAULT_RATE_REFERENCE,
+    RATE_REFERENCES,
 )
 from aerobat.experiments.parallel import add_workers_argument
 
@@ -67,7 +69,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     parallel.set_workers(args.workers, "--workers")
     return run_demo(out_dir=Path(args.out), seed=args.seed, quick=args.quick,
                     controller_model=args.controller_model,
-                    disturbance_walk=args.disturbance_walk)
+                    disturbance_walk=args.disturbance_walk,
+                    rate_reference=args.rate_reference)
 
 
 def _cmd_log_info(args: argparse.Namespace) -> int:
@@ -117,6 +120,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--disturbance-walk", type=float, default=DEFAULT_DISTURBANCE_WALK,
                    metavar="W", help="random-walk intensity of both arms' disturbance observer "
                    f"(default {DEFAULT_DISTURBANCE_WALK:g}; 0: none)")
+    p.add_argument("--rate-reference", choices=RATE_REFERENCES, default=DEFAULT_RATE_REFERENCE,
+                   help="the stick-change penalty against the target's own stick changes "
+                   "(default) or against zero")
     add_workers_argument(p)
     p.set_defaults(func=_cmd_demo)
 

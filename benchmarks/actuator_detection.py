@@ -49,7 +49,8 @@ ONSETS = {"flips": (3.0, 4.0, 5.5), "tictoc": (3.0, 5.0, 7.0), "airshow": (10.0,
 
 def flight(spec, cond, seed, extra=(), supervisor=None):
     cfg = FlightConfig(wind=cond.wind(seed), disturbance_walk=spec.disturbance_walk,
-                       latency_compensation_s=cond.latency_compensation_s)
+                       latency_compensation_s=cond.latency_compensation_s,
+                       rate_reference=spec.rate_reference)
     r = fly(spec.target, spec.model, spec.weights, config=cfg, seed=seed,
             reference=spec.reference, hover_point=spec.hover_point, lag=spec.lag,
             world_config=cond.world_config(), faults=tuple(cond.fault_objects()) + tuple(extra),

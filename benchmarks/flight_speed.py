@@ -46,7 +46,10 @@ def worker(tree: str, prepared: str, maneuvers: list[str], flights: int) -> dict
     out = {}
     for m in maneuvers:
         spec = load_spec(Path(prepared) / f"{m}.npz")
-        cfg = FlightConfig(disturbance_walk=spec.disturbance_walk)
+        # the spec's Δu reference where the tree has one (older trees: any change)
+        rr = ({"rate_reference": spec.rate_reference} if hasattr(spec, "rate_reference")
+              else {})
+        cfg = FlightConfig(disturbance_walk=spec.disturbance_walk, **rr)
 
         def one(seed, spec=spec, cfg=cfg):
             return fly(spec.target, spec.model, spec.weights, config=cfg, seed=seed,

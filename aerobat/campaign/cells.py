@@ -82,7 +82,8 @@ def run_cell(spec: FlightSpec, condition: Condition, seed: int) -> dict:
     out["wind_mps"] = [float(v) for v in wind.steady_mps]
     try:
         cfg = FlightConfig(wind=wind, disturbance_walk=spec.disturbance_walk,
-                           latency_compensation_s=condition.latency_compensation_s)
+                           latency_compensation_s=condition.latency_compensation_s,
+                           rate_reference=spec.rate_reference)
         r = fly(spec.target, spec.model, spec.weights, config=cfg, seed=int(seed),
                 reference=spec.reference, hover_point=spec.hover_point, lag=spec.lag,
                 world_config=condition.world_config(), faults=condition.fault_objects())

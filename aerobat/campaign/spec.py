@@ -14,7 +14,9 @@ the crude controller model); ``meta`` a JSON string: ``format``, ``maneuver``, `
 ``kind``, ``model`` (:class:`CrudeModelParams` fields), ``weights``
 (:class:`RewardWeights` dict), ``lag`` (``tau_s``, ``dt``, ``r2``, ``kappa``; absent:
 zeros) or null,
-``disturbance_walk``, ``source`` (how it was prepared).
+``disturbance_walk``, ``rate_reference`` (``FlightConfig.rate_reference``; absent:
+``"zero"``, what specs prepared before the field existed were tuned with), ``source``
+(how it was prepared).
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from aerobat.control.reward import RewardWeights
+from aerobat.experiments import RATE_REFERENCES
 from aerobat.experiments.autonomous import Target
 from aerobat.io_utils import atomic_write
 from aerobat.model.crude_dynamics import CrudeModelParams
@@ -45,7 +48,8 @@ class FlightSpec:
     """A maneuver ready to fly: ``target`` (with β_t), the controller's ``model`` and
     ``weights``, its rotor-lag model ``lag`` (None: the crude model), the ``reference``
     (M, 13) flights are judged against and the ``hover_point`` (3,) m NED;
-    ``disturbance_walk`` the observer's intensity; ``source`` a one-line provenance."""
+    ``disturbance_walk`` the observer's intensity; ``rate_reference`` the Δu reference
+    (``FlightConfig.rate_reference``); ``source`` a one-line provenance."""
 
     maneuver: str
     target: Target
@@ -56,6 +60,7 @@ class FlightSpec:
     hover_point: np.ndarray
     disturbance_walk: float
     source: str = ""
+    rate_reference: str = "zero"
 
     def digest(self) -> str:
         """SHA-256 (16 hex) of the arrays and settings: a resumed campaign checks it."""
@@ -70,9 +75,12 @@ def _meta(s: FlightSpec) -> dict:
     lag = None if s.lag is None else {"tau_s": s.lag.tau_s, "dt": s.lag.dt,
                                       "r2": [float(r) for r in s.lag.r2],
                                       "kappa": [float(k) for k in s.lag.kappa]}
-    return {"format": FORMAT, "maneuver": s.maneuver, "dt": s.target.dt, "kind": s.target.kind,
+    meta = {"format": FORMAT, "maneuver": s.maneuver, "dt": s.target.dt, "kind": s.target.kind,
             "model": dataclasses.asdict(s.model), "weights": s.weights.to_dict(), "lag": lag,
             "disturbance_walk": s.disturbance_walk, "source": s.source}
+    if s.rate_reference != "zero":  # absent in older files (their digests unchanged)
+        meta["rate_reference"] = s.rate_reference
+    return meta
 
 
 def _arrays(s: FlightSpec) -> dict:
@@ -141,12 +149,16 @@ def load_spec(path: str | Path) -> FlightSpec:
         walk = float(meta["disturbance_walk"])
         if not (math.isfinite(walk) and walk >= 0):
             raise ValueError(f"disturbance_walk: {walk} must be >= 0")
+        rr = meta.get("rate_reference", "zero")
+        if rr not in RATE_REFERENCES:
+            raise ValueError(f"meta.rate_reference: {rr!r}, expected one of "
+                             f"{', '.join(RATE_REFERENCES)}")
     except KeyError as e:
         raise ValueError(f"{p}: meta: missing field {e}") from None
     except (ValueError, TypeError) as e:
         raise ValueError(f"{p}: {e}") from None
     return FlightSpec(str(meta["maneuver"]), target, model, weights, lag, ref, hp, walk,
-                      str(meta.get("source", "")))
+                      str(meta.get("source", "")), rr)
 
 
 def prepare_spec(maneuver: str, *, quick: bool = False, demo_seed: int = 0,
@@ -176,4 +188,4 @@ def prepare_spec(maneuver: str, *, quick: bool = False, demo_seed: int = 0,
     src = (f"learned from {n_demos} demonstrations (seed {demo_seed}), {trials} §5.2 "
            f"trials, controller model {cm}")
     return FlightSpec(maneuver, arm.target, arm.model, arm.weights, lag, r.reference.x,
-                      r.reference.x[0, 0:3], cfg.disturbance_walk, src)
+                      r.reference.x[0, 0:3], cfg.disturbance_walk, src, cfg.rate_reference)

@@ -214,7 +214,7 @@ def box_qp(H, g, lo, hi, x, free, m, maxiter=100):
 
 
 @njit(cache=True, inline="always")
-def _stage_cost(e, uo, t, u_prev0, uref, wx, wu, wdu, ndx, nu, use_du):
+def _stage_cost(e, uo, t, u_prev0, uref, wx, wu, wdu, rdu, ndx, nu, use_du):
     """Stage cost at step t of controls ``uo`` (T, nu) (index-based: no array views)."""
     c = 0.0
     for i in range(ndx):
@@ -223,13 +223,13 @@ def _stage_cost(e, uo, t, u_prev0, uref, wx, wu, wdu, ndx, nu, use_du):
         d = uo[t, i] - uref[t, i]
         c += wu[t, i] * d * d
         if use_du:
-            d = uo[t, i] - (u_prev0[i] if t == 0 else uo[t - 1, i])
+            d = uo[t, i] - (u_prev0[i] if t == 0 else uo[t - 1, i]) - rdu[t, i]
             c += wdu[t, i] * d * d
     return 0.5 * c
 
 
 @njit(cache=True, inline="always")
-def _fwd(ndx, nu, na, alpha, Kg, kf, xnom, unom, xo, uo, x0, p, tv, xref, uref, wx, wu, wdu,
+def _fwd(ndx, nu, na, alpha, Kg, kf, xnom, unom, xo, uo, x0, p, tv, xref, uref, wx, wu, wdu, rdu,
          u_prev0, lb, ub, use_box, use_du, e, dxv):
     T = unom.shape[0]
     nx = x0.shape[0]
@@ -250,7 +250,7 @@ def _fwd(ndx, nu, na, alpha, Kg, kf, xnom, unom, xo, uo, x0, p, tv, xref, uref, 
                 s = min(ub[t, i], max(lb[t, i], s))
             uo[t, i] = s
         _diff(xref[t], xo[t], p, e)
-        cost += _stage_cost(e, uo, t, u_prev0, uref, wx, wu, wdu, ndx, nu, use_du)
+        cost += _stage_cost(e, uo, t, u_prev0, uref, wx, wu, wdu, rdu, ndx, nu, use_du)
         _step(xo[t], uo[t], t, p, tv, xo[t + 1])
         if not math.isfinite(cost):
             return np.inf
@@ -266,7 +266,7 @@ def _fwd(ndx, nu, na, alpha, Kg, kf, xnom, unom, xo, uo, x0, p, tv, xref, uref, 
 
 
 @njit(cache=True)
-def _forward(alpha, Kg, kf, xnom, unom, xo, uo, x0, p, tv, xref, uref, wx, wu, wdu,
+def _forward(alpha, Kg, kf, xnom, unom, xo, uo, x0, p, tv, xref, uref, wx, wu, wdu, rdu,
              u_prev0, lb, ub, use_box, use_du, e, dxv):
     """Closed-loop rollout u = ū + αk + K (x ⊟ x̄, u_prev − ū_prev) from x0; returns the cost
     (constant sizes for the 12-state/4-stick/Δu case)."""
@@ -274,13 +274,13 @@ def _forward(alpha, Kg, kf, xnom, unom, xo, uo, x0, p, tv, xref, uref, wx, wu, w
     ndx = wx.shape[1]
     if ndx == 12 and nu == 4 and use_du:
         return _fwd(12, 4, 4, alpha, Kg, kf, xnom, unom, xo, uo, x0, p, tv, xref, uref, wx, wu,
-                    wdu, u_prev0, lb, ub, use_box, True, e, dxv)
+                    wdu, rdu, u_prev0, lb, ub, use_box, True, e, dxv)
     return _fwd(ndx, nu, nu if use_du else 0, alpha, Kg, kf, xnom, unom, xo, uo, x0, p, tv, xref,
-                uref, wx, wu, wdu, u_prev0, lb, ub, use_box, use_du, e, dxv)
+                uref, wx, wu, wdu, rdu, u_prev0, lb, ub, use_box, use_du, e, dxv)
 
 
 @njit(cache=True, fastmath=_FM, inline="always")
-def _der(ndx, nu, na, xs, us, p, tv, xref, uref, wx, wu, wdu, u_prev0, use_du, Af, Bf, lx, lxx,
+def _der(ndx, nu, na, xs, us, p, tv, xref, uref, wx, wu, wdu, rdu, u_prev0, use_du, Af, Bf, lx, lxx,
          lu):
     T = us.shape[0]
     e = np.empty(ndx)
@@ -311,8 +311,9 @@ def _der(ndx, nu, na, xs, us, p, tv, xref, uref, wx, wu, wdu, u_prev0, use_du, A
                 up = u_prev0[i] if t == 0 else us[t - 1, i]
                 lu[t, i] = wu[t, i] * (us[t, i] - uref[t, i])
                 if use_du:
-                    lu[t, i] += wdu[t, i] * (us[t, i] - up)
-                    lx[t, ndx + i] = -wdu[t, i] * (us[t, i] - up)
+                    d = us[t, i] - up - rdu[t, i]
+                    lu[t, i] += wdu[t, i] * d
+                    lx[t, ndx + i] = -wdu[t, i] * d
             _jac(xs[t], us[t], t, p, tv, Af[t], Bf[t])
         else:
             for i in range(na):
@@ -320,16 +321,17 @@ def _der(ndx, nu, na, xs, us, p, tv, xref, uref, wx, wu, wdu, u_prev0, use_du, A
 
 
 @njit(cache=True, fastmath=_FM)
-def _derivatives(xs, us, p, tv, xref, uref, wx, wu, wdu, u_prev0, use_du, Af, Bf, lx, lxx, lu):
+def _derivatives(xs, us, p, tv, xref, uref, wx, wu, wdu, rdu, u_prev0, use_du, Af, Bf, lx, lxx, lu):
     """Cost gradient/Gauss-Newton Hessian and dynamics Jacobians along (xs, us)
     (constant sizes for the 12-state/4-stick/Δu case)."""
     nu = us.shape[1]
     ndx = wx.shape[1]
     if ndx == 12 and nu == 4 and use_du:
-        _der(12, 4, 4, xs, us, p, tv, xref, uref, wx, wu, wdu, u_prev0, True, Af, Bf, lx, lxx, lu)
+        _der(12, 4, 4, xs, us, p, tv, xref, uref, wx, wu, wdu, rdu, u_prev0, True, Af, Bf, lx,
+             lxx, lu)
     else:
-        _der(ndx, nu, nu if use_du else 0, xs, us, p, tv, xref, uref, wx, wu, wdu, u_prev0, use_du,
-             Af, Bf, lx, lxx, lu)
+        _der(ndx, nu, nu if use_du else 0, xs, us, p, tv, xref, uref, wx, wu, wdu, rdu, u_prev0,
+             use_du, Af, Bf, lx, lxx, lu)
 
 
 @njit(cache=True, fastmath=_FM)
@@ -580,9 +582,11 @@ def _backward(Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu, second, u
 
 
 @njit(cache=True, fastmath=_FM)
-def _core(x0, xs_in, us_in, K_in, p, tv, xref, uref, wx, wu, wdu, u_prev0, lb, ub, opts,
+def _core(x0, xs_in, us_in, K_in, p, tv, xref, uref, wx, wu, wdu, rdu, u_prev0, lb, ub, opts,
           xs, us, K, k, hist, info):
     """Box-DDP / iLQR solve; see :func:`aerobat.control.ilqr.solve` for the contract.
+
+    ``rdu`` (T, nu): the Δu reference (the stage's Δu term is ``wdu (u_t − u_{t−1} − rdu_t)²``).
 
     Outputs (preallocated): xs (T+1, nx), us (T, nu), K (T, nu, n), k (T, nu),
     hist (max_iter+1,), info (N_INFO,). n = ndx (+ nu when Δu is penalised).
@@ -624,7 +628,7 @@ def _core(x0, xs_in, us_in, K_in, p, tv, xref, uref, wx, wu, wdu, u_prev0, lb, u
 
     # initial rollout: u = us_in + K_in (x - xs_in) from x0 (K_in = 0: open loop)
     zk = np.zeros((T, nu))
-    cost = _forward(0.0, K_in, zk, xs_in, us_in, xs, us, x0, p, tv, xref, uref, wx, wu, wdu,
+    cost = _forward(0.0, K_in, zk, xs_in, us_in, xs, us, x0, p, tv, xref, uref, wx, wu, wdu, rdu,
                     u_prev0, lb, ub, use_box, use_du, e, dxv)
     hist[0] = cost
     nh = 1
@@ -649,7 +653,8 @@ def _core(x0, xs_in, us_in, K_in, p, tv, xref, uref, wx, wu, wdu, u_prev0, lb, u
 
     it = 0
     while it < max_iter:
-        _derivatives(xs, us, p, tv, xref, uref, wx, wu, wdu, u_prev0, use_du, Af, Bf, lx, lxx, lu)
+        _derivatives(xs, us, p, tv, xref, uref, wx, wu, wdu, rdu, u_prev0, use_du, Af, Bf, lx,
+                     lxx, lu)
         while True:
             ok, dV1, dV2 = _backward(Af, Bf, lx, lxx, lu, xs, us, p, tv, wu, wdu, lb, ub, mu,
                                      second, use_box, use_du, k, Knew, knew)
@@ -678,7 +683,7 @@ def _core(x0, xs_in, us_in, K_in, p, tv, xref, uref, wx, wu, wdu, u_prev0, lb, u
         new_cost = np.inf
         while alpha >= min_alpha:
             new_cost = _forward(alpha, Knew, knew, xs, us, xn, un, x0, p, tv, xref, uref,
-                                wx, wu, wdu, u_prev0, lb, ub, use_box, use_du, e, dxv)
+                                wx, wu, wdu, rdu, u_prev0, lb, ub, use_box, use_du, e, dxv)
             if math.isfinite(new_cost):
                 expected = -(alpha * dV1 + alpha * alpha * dV2)
                 actual = cost - new_cost

@@ -3,13 +3,15 @@
 Stage cost at step t (0 ≤ t < T), terminal cost at T::
 
     l_t = ½ Σ_i w_state[t, i] e_t[i]² + ½ Σ_j w_input[t, j] (u_t − u*_t)[j]²
-          + ½ Σ_j w_rate[t, j] (u_t − u_{t−1})[j]²
+          + ½ Σ_j w_rate[t, j] (u_t − u_{t−1} − r_t)[j]²
     l_T = ½ Σ_i w_state[T, i] e_T[i]²
 
 with ``e_t = x_t ⊟ x*_t`` the error state (12 for the helicopter: δp m, δθ rad
 (body rotation vector of x*⁻¹ ⊗ x), δv m/s, δω rad/s) and ``u_{−1} = u_prev``
-the input applied before the horizon. The Δu term is handled by augmenting
-the solver's state with the previous input (ndx + nu error dimensions). One
+the input applied before the horizon; ``r_t = rate_ref[t]`` is the Δu reference (zero:
+penalise any stick change; the target's own u*_t − u*_{t−1}: penalise deviation from
+the desired control velocities, as §6.3 describes the paper's cost). The Δu term is
+handled by augmenting the solver's state with the previous input (ndx + nu error dimensions). One
 weight per named feature: 12 + 4 + 4 = 20 for the helicopter
 (:data:`HELI_FEATURES`); all weights are time-varying (time-first arrays).
 Derivatives (analytic, in the solver): ∇ = Jᵀ W e with J = J_r⁻¹ on the
@@ -52,7 +54,8 @@ class TrackingCost:
 
     Shapes: ``x_ref`` (T+1, nx), ``u_ref`` (T, nu), ``w_state`` (T+1, ndx),
     ``w_input`` (T, nu), ``w_rate`` (T, nu) (all zeros: no Δu term, no state
-    augmentation), ``u_prev`` (nu,). Weights must be ≥ 0.
+    augmentation), ``u_prev`` (nu,), ``rate_ref`` (T, nu) the Δu reference (None:
+    zeros). Weights must be ≥ 0.
     """
 
     x_ref: np.ndarray
@@ -61,6 +64,7 @@ class TrackingCost:
     w_input: np.ndarray
     w_rate: np.ndarray
     u_prev: np.ndarray
+    rate_ref: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         x_ref = np.ascontiguousarray(self.x_ref, dtype=float)
@@ -79,6 +83,8 @@ class TrackingCost:
             "w_input": _as(self.w_input, (T, nu), "w_input"),
             "w_rate": _as(self.w_rate, (T, nu), "w_rate"),
             "u_prev": _as(self.u_prev, (nu,), "u_prev"),
+            "rate_ref": (np.zeros((T, nu)) if self.rate_ref is None
+                         else _as(self.rate_ref, (T, nu), "rate_ref")),
         }
         for k in ("w_state", "w_input", "w_rate"):
             if np.any(fields[k] < 0):
@@ -98,10 +104,11 @@ class TrackingCost:
 
     @classmethod
     def constant(cls, x_ref, u_ref, w_state, w_input, w_rate=None, u_prev=None,
-                 w_terminal=None) -> TrackingCost:
+                 w_terminal=None, rate_ref=None) -> TrackingCost:
         """Cost with time-invariant weights: ``w_state`` (ndx,), ``w_input`` (nu,),
         ``w_rate`` (nu,) (None: zeros), ``w_terminal`` (ndx,) (None: ``w_state``);
-        ``u_prev`` (nu,) defaults to ``u_ref[0]``."""
+        ``u_prev`` (nu,) defaults to ``u_ref[0]``; ``rate_ref`` (T, nu) the Δu reference
+        (None: zeros)."""
         x_ref = np.asarray(x_ref, float)
         u_ref = np.asarray(u_ref, float)
         T, nu = u_ref.shape
@@ -113,7 +120,7 @@ class TrackingCost:
         wr = np.zeros(nu) if w_rate is None else np.asarray(w_rate, float)
         up = u_ref[0] if u_prev is None else np.asarray(u_prev, float)
         return cls(x_ref, u_ref, W, np.tile(np.asarray(w_input, float), (T, 1)),
-                   np.tile(wr, (T, 1)), up)
+                   np.tile(wr, (T, 1)), up, rate_ref)
 
     def feature_weights(self, t: int) -> dict[str, float]:
         """The 20 named weights at step ``t`` (helicopter costs only)."""
@@ -143,6 +150,6 @@ def evaluate_cost(cost: TrackingCost, xs: np.ndarray, us: np.ndarray,
     du = us - cost.u_ref
     total += 0.5 * float(np.sum(cost.w_input * du * du))
     prev = np.vstack([cost.u_prev[None], us[:-1]])
-    d = us - prev
+    d = us - prev - cost.rate_ref
     total += 0.5 * float(np.sum(cost.w_rate * d * d))
     return total

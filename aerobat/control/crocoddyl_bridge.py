@@ -44,7 +44,7 @@ _HELI_P = np.array([3.0])  # kind marker for the manifold helpers
 
 
 @njit(cache=True)
-def _node_calc(x, u, t, p, tv, xr, ur, wx, wu, wdu, xnext):
+def _node_calc(x, u, t, p, tv, xr, ur, wx, wu, wdu, rdu, xnext):
     """Stage cost and next augmented state (17,) of augmented ``x`` (17,)."""
     builtin_step(x[:13], u, t, p, tv, xnext[:13])
     for i in range(4):
@@ -57,7 +57,7 @@ def _node_calc(x, u, t, p, tv, xr, ur, wx, wu, wdu, xnext):
     for i in range(4):
         d = u[i] - ur[i]
         c += wu[i] * d * d
-        d = u[i] - x[13 + i]
+        d = u[i] - x[13 + i] - rdu[i]
         c += wdu[i] * d * d
     return 0.5 * c
 
@@ -73,7 +73,8 @@ def _node_terminal(x, p, xr, wx):
 
 
 @njit(cache=True)
-def _node_diff(x, u, t, p, tv, xr, ur, wx, wu, wdu, Fx, Fu, Lx, Lu, Lxx, Luu, Lxu, terminal):
+def _node_diff(x, u, t, p, tv, xr, ur, wx, wu, wdu, rdu, Fx, Fu, Lx, Lu, Lxx, Luu, Lxu,
+               terminal):
     e = np.empty(12)
     J = np.empty((12, 12))
     builtin_diff(xr, x[:13], p, e)
@@ -99,7 +100,7 @@ def _node_diff(x, u, t, p, tv, xr, ur, wx, wu, wdu, Fx, Fu, Lx, Lu, Lxx, Luu, Lx
     Fu[:12, :] = B
     for i in range(4):
         Fu[12 + i, i] = 1.0
-        d = u[i] - x[13 + i]
+        d = u[i] - x[13 + i] - rdu[i]
         Lx[12 + i] = -wdu[i] * d
         Lu[i] = wu[i] * (u[i] - ur[i]) + wdu[i] * d
         Lxx[12 + i, 12 + i] = wdu[i]
@@ -190,11 +191,12 @@ class HeliTrackingAction(crocoddyl.ActionModelAbstract):
     """Node ``k`` of the horizon: global target index ``window.offset + k``."""
 
     def __init__(self, state, k, dyn_params, tv, x_ref, u_ref, w_state, w_input, w_rate,
-                 window, terminal=False, u_lower=None, u_upper=None):
+                 window, terminal=False, u_lower=None, u_upper=None, rate_ref=None):
         crocoddyl.ActionModelAbstract.__init__(self, state, 4, 0)
         self.k, self.p, self.tv = k, dyn_params, tv
         self.x_ref, self.u_ref = x_ref, u_ref
         self.w_state, self.w_input, self.w_rate = w_state, w_input, w_rate
+        self.rate_ref = np.zeros_like(u_ref) if rate_ref is None else rate_ref
         self.window, self.terminal = window, terminal
         if u_lower is not None:
             self.u_lb = np.asarray(u_lower, float)
@@ -212,7 +214,8 @@ class HeliTrackingAction(crocoddyl.ActionModelAbstract):
             return
         xn = np.empty(17)
         data.cost = _node_calc(x, u, g, self.p, self.tv, self.x_ref[g], self.u_ref[g],
-                               self.w_state[g], self.w_input[g], self.w_rate[g], xn)
+                               self.w_state[g], self.w_input[g], self.w_rate[g],
+                               self.rate_ref[g], xn)
         data.xnext[:] = xn
 
     def calcDiff(self, data, x, u=None):
@@ -230,7 +233,7 @@ class HeliTrackingAction(crocoddyl.ActionModelAbstract):
                    self.u_ref[min(g, len(self.u_ref) - 1)], self.w_state[g],
                    self.w_input[min(g, len(self.u_ref) - 1)],
                    self.w_rate[min(g, len(self.u_ref) - 1)],
-                   Fx, Fu, Lx, Lu, Lxx, Luu, Lxu, term)
+                   self.rate_ref[min(g, len(self.u_ref) - 1)], Fx, Fu, Lx, Lu, Lxx, Luu, Lxu, term)
         data.Lx[:] = Lx
         data.Lxx[:, :] = Lxx
         if not term:
@@ -242,8 +245,9 @@ class HeliTrackingAction(crocoddyl.ActionModelAbstract):
 
 
 def build_problem(T, dyn_params, tv, x_ref, u_ref, w_state, w_input, w_rate, x0, u_prev,
-                  u_lower=None, u_upper=None):
-    """Crocoddyl ``ShootingProblem`` of horizon T over the (padded) long target.
+                  u_lower=None, u_upper=None, rate_ref=None):
+    """Crocoddyl ``ShootingProblem`` of horizon T over the (padded) long target
+    (``rate_ref``: the Δu reference, :class:`aerobat.control.cost.TrackingCost`).
 
     Arrays are the long target's (time-first, at least window + T + 1 rows);
     returns ``(problem, window)``; move the horizon with ``window.offset``.
@@ -251,9 +255,10 @@ def build_problem(T, dyn_params, tv, x_ref, u_ref, w_state, w_input, w_rate, x0,
     state = HeliAugmentedState()
     window = Window()
     running = [HeliTrackingAction(state, k, dyn_params, tv, x_ref, u_ref, w_state, w_input,
-                                  w_rate, window, False, u_lower, u_upper) for k in range(T)]
+                                  w_rate, window, False, u_lower, u_upper, rate_ref)
+               for k in range(T)]
     terminal = HeliTrackingAction(state, T, dyn_params, tv, x_ref, u_ref, w_state, w_input,
-                                  w_rate, window, True)
+                                  w_rate, window, True, rate_ref=rate_ref)
     xa = np.concatenate([x0, u_prev])
     problem = crocoddyl.ShootingProblem(xa, running, terminal)
     problem.nthreads = 1  # Python action models cannot run in parallel anyway (GIL)

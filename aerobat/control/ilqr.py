@@ -178,7 +178,7 @@ def solve(problem: Problem, x0: np.ndarray, us_init: np.ndarray,
     hist = np.empty(opt.max_iter + 1)
     info = np.empty(kern.N_INFO)
     args = (x0, xs0, us0, K0, d.params, d.tv, c.x_ref, c.u_ref, c.w_state, c.w_input,
-            c.w_rate, c.u_prev, lb, ub, opt.to_array(problem.boxed, use_du),
+            c.w_rate, c.rate_ref, c.u_prev, lb, ub, opt.to_array(problem.boxed, use_du),
             xs, us, K, k, hist, info)
     if d.builtin:
         kern._core(*args)

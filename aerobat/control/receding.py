@@ -7,7 +7,8 @@ Every tick (default 20 Hz) the controller
    last knot repeats the last stick and steps the model once), which is the warm start;
 3. runs ``iterations_per_tick`` (≥ 1) full iLQR/box-DDP iterations from ``x̂``
    over the next ``horizon_s`` seconds of the target (padded with its last
-   point past the end), with the previous applied stick as ``u_{−1}`` of the Δu cost;
+   point past the end), with the previous applied stick as ``u_{−1}`` of the Δu cost
+   (and the target's ``rate_ref`` as its reference, zero past the end);
 4. applies the time-varying feedback ``u = ū_j + K_j [x ⊟ x̄_j; u_prev − ū_{j−1}]``
    until the next tick (``policy`` may be called at a finer rate than the ticks).
 
@@ -134,6 +135,9 @@ class RecedingHorizonController:
         self._wx[:N] = target.w_state[:N]
         self._wu = np.ascontiguousarray(target.w_input[idx_u])
         self._wdu = np.ascontiguousarray(target.w_rate[idx_u])
+        # the Δu reference; zero over the padding (the last stick held)
+        self._rdu = np.zeros((N + T, nu))
+        self._rdu[:N] = target.rate_ref
         tv = dynamics.tv
         idx_tv = np.minimum(np.arange(N + T + 1), tv.shape[0] - 1)
         self._tv = np.ascontiguousarray(tv[idx_tv])
@@ -207,10 +211,10 @@ class RecedingHorizonController:
             if x0.shape != (self.dyn.nx,):
                 raise ValueError(f"x_est: expected shape ({self.dyn.nx},), got {x0.shape}")
             ok = _tick_kernel(x0, cold, pxs, pus, pK, s, self.dyn.params, self._tv, self._xr,
-                              self._ur, self._wx, self._wu, self._wdu, self.u_prev, self._lb,
-                              self._ub, self._opts_cold, self._opts_warm, i, T, b["xs_in"],
-                              b["us_in"], b["K_in"], out["xs"], out["us"], out["K"], b["k"],
-                              b["hist"], b["info"])
+                              self._ur, self._wx, self._wu, self._wdu, self._rdu, self.u_prev,
+                              self._lb, self._ub, self._opts_cold, self._opts_warm, i, T,
+                              b["xs_in"], b["us_in"], b["K_in"], out["xs"], out["us"], out["K"],
+                              b["k"], b["hist"], b["info"])
             reason_code = int(b["info"][kern.I_REASON])
             if not ok or reason_code in _FAIL:
                 raise FloatingPointError(REASONS[reason_code])
@@ -264,6 +268,7 @@ class RecedingHorizonController:
                              f"({self.dyn.nu},)")
         self._xr[i:] = x_ref
         self._ur[i:] = u_ref
+        self._rdu[i:] = 0.0  # constant sticks: no Δu reference
         self._tv_base[i:] = 0.0 if tv is None else np.asarray(tv, float)
         self._tv[i:] = self._tv_base[i:]
         self.replan()
@@ -371,7 +376,7 @@ def _all_finite(c, us, K):
 
 
 @njit(cache=True)
-def _tick_kernel(x0, cold, pxs, pus, pK, s, p, tv, xr, ur, wx, wu, wdu, u_prev, lb, ub,
+def _tick_kernel(x0, cold, pxs, pus, pK, s, p, tv, xr, ur, wx, wu, wdu, rdu, u_prev, lb, ub,
                  opts_cold, opts_warm, i, T, xs_in, us_in, K_in, xs, us, K, k, hist, info):
     """One tick in one compiled call: warm start, solve, finiteness check (True: usable)."""
     for v in x0:
@@ -388,7 +393,7 @@ def _tick_kernel(x0, cold, pxs, pus, pK, s, p, tv, xr, ur, wx, wu, wdu, u_prev, 
         _shift_into(pxs, pus, pK, s, p, tv[i:], xs_in, us_in, K_in)
         opts = opts_warm
     kern._core(x0, xs_in, us_in, K_in, p, tv[i:], xr[i:i + T + 1], ur[i:i + T],
-               wx[i:i + T + 1], wu[i:i + T], wdu[i:i + T], u_prev, lb, ub, opts,
+               wx[i:i + T + 1], wu[i:i + T], wdu[i:i + T], rdu[i:i + T], u_prev, lb, ub, opts,
                xs, us, K, k, hist, info)
     return _all_finite(info[kern.I_COST], us, K)
 

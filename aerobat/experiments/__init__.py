@@ -8,7 +8,8 @@ on the world (:mod:`aerobat.sim`) and judge it against the pilot's ground truth
 import math
 
 __all__ = ["CONTROLLER_MODELS", "DEFAULT_CONTROLLER_MODEL", "DEFAULT_DISTURBANCE_WALK",
-           "check_controller_model", "check_disturbance_walk"]
+           "DEFAULT_RATE_REFERENCE", "RATE_REFERENCES", "check_controller_model",
+           "check_disturbance_walk", "check_rate_reference"]
 
 CONTROLLER_MODELS = ("rotor-lag", "crude", "rotor-lag-thrust")
 """What the controller plans with (both arms alike): ``"rotor-lag"`` the crude model plus
@@ -40,6 +41,27 @@ DEFAULT_DISTURBANCE_WALK = 1.0
 the learned arm's mean RMS position error over the library (``vs-expert``) among 0, 0.25,
 0.5, 1 and 2: 0.844, 0.804, 0.810, 0.799, 0.829 m (``benchmarks/disturbance_observer.py``;
 the criterion does not look at the baseline); docs/experiments.md, "Findings"."""
+
+
+RATE_REFERENCES = ("target", "zero")
+"""What the cost's Δu term measures the stick changes against (both arms alike):
+``"target"`` the deviation from the target's own stick changes,
+(u_t − u_{t−1}) − (u*_t − u*_{t−1}): "the desired control velocities" of §6.3;
+``"zero"`` any change, u_t − u_{t−1}. The hand-coded target's sticks are constant, so
+its arm flies the same either way."""
+
+DEFAULT_RATE_REFERENCE = "target"
+"""The paper's (§6.3). Against ``"zero"`` (the default before 2026-12-18) it flies the
+snap roll and the knife edge, which were not flown, and halves the tic-toc's attitude
+error to its target (docs/experiments.md, "The desired control velocities")."""
+
+
+def check_rate_reference(kind: str) -> str:
+    """``kind`` if it is one of :data:`RATE_REFERENCES`, else a one-line ValueError."""
+    if kind not in RATE_REFERENCES:
+        raise ValueError(f"--rate-reference: {kind!r} unknown; expected one of "
+                         f"{', '.join(RATE_REFERENCES)}")
+    return kind
 
 
 def check_disturbance_walk(walk: float) -> float:

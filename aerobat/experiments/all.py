@@ -31,7 +31,11 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from aerobat.experiments import DEFAULT_CONTROLLER_MODEL, DEFAULT_DISTURBANCE_WALK
+from aerobat.experiments import (
+    DEFAULT_CONTROLLER_MODEL,
+    DEFAULT_DISTURBANCE_WALK,
+    DEFAULT_RATE_REFERENCE,
+)
 from aerobat.experiments.results import ORDER, write_results
 
 __all__ = ["REPO", "cmd_all", "results_target", "run_all"]
@@ -58,7 +62,8 @@ def results_target(out: str | Path, quick: bool, results: str | Path | None = No
 
 def _reusable(d: Path, quick: bool, seed: int, controller_model: str,
               disturbance_walk: float = DEFAULT_DISTURBANCE_WALK,
-              demos: int | None = None) -> bool:
+              demos: int | None = None,
+              rate_reference: str = DEFAULT_RATE_REFERENCE) -> bool:
     f = d / "metrics.json"
     if not f.exists():
         return False
@@ -72,14 +77,16 @@ def _reusable(d: Path, quick: bool, seed: int, controller_model: str,
     if not isinstance(m.get("settings", {}), dict):
         raise ValueError(f"{f}: field 'settings': expected a JSON object")
     if m.get("experiment") == "trajectory-learning":  # flies nothing
-        cm, td = controller_model, disturbance_walk
-    else:  # metrics written before a setting existed flew the crude model, no observer
+        cm, td, rr = controller_model, disturbance_walk, rate_reference
+    else:  # metrics written before a setting existed flew the crude model, no observer,
+        # and penalised any stick change
         st = m.get("settings") or {}
         cm, td = st.get("controller_model", "crude"), st.get("disturbance_walk", 0.0)
+        rr = st.get("rate_reference", "zero")
     want = demos if demos is not None else (None if quick else 5)
     nd = (m.get("settings") or {}).get("n_demos", None if quick else 5)  # older: the default
     return bool(m.get("quick")) == bool(quick) and m.get("seed") == seed and \
-        cm == controller_model and td == disturbance_walk and \
+        cm == controller_model and td == disturbance_walk and rr == rate_reference and \
         (want is None or nd == want)
 
 
@@ -88,6 +95,7 @@ def run_all(out: str | Path, *, quick: bool = False, seed: int = 0, names=ORDER,
             controller_model: str = DEFAULT_CONTROLLER_MODEL,
             disturbance_walk: float = DEFAULT_DISTURBANCE_WALK,
             demos: int | None = None,
+            rate_reference: str = DEFAULT_RATE_REFERENCE,
             progress: Callable[[str], None] | None = None,
             on_experiment: Callable[[str, int, int], None] | None = None,
             **kwargs) -> Path:
@@ -108,13 +116,14 @@ def run_all(out: str | Path, *, quick: bool = False, seed: int = 0, names=ORDER,
         if on_experiment:
             on_experiment(n, i, len(names))
         d = outd / n
-        if resume and _reusable(d, quick, seed, controller_model, disturbance_walk, demos):
+        if resume and _reusable(d, quick, seed, controller_model, disturbance_walk, demos,
+                                rate_reference):
             say(f"{n}: kept {d / 'metrics.json'} (--resume)")
             continue
         say(f"{n}: running into {d}")
         run_experiment(n, d, quick=quick, seed=seed, controller_model=controller_model,
-                       disturbance_walk=disturbance_walk, demos=demos, progress=say,
-                       **kwargs)
+                       disturbance_walk=disturbance_walk, demos=demos,
+                       rate_reference=rate_reference, progress=say, **kwargs)
         ran.append(n)
     # a run with another number of demonstrations is not the record of docs/results.md
     path, figs = results_target(outd, quick, results,
@@ -130,6 +139,8 @@ def run_all(out: str | Path, *, quick: bool = False, seed: int = 0, names=ORDER,
            + (f" --disturbance-walk {disturbance_walk:g}"
               if disturbance_walk != DEFAULT_DISTURBANCE_WALK else "")
            + (f" --demos {demos}" if demos is not None else "")
+           + (f" --rate-reference {rate_reference}"
+              if rate_reference != DEFAULT_RATE_REFERENCE else "")
            + (f" --results {results}" if results is not None else ""))
     cm = {"rotor-lag": "the crude model plus a first-order rotor state per axis "
                        "(docs/model.md, \"Rotor lag\")",
@@ -139,6 +150,9 @@ def run_all(out: str | Path, *, quick: bool = False, seed: int = 0, names=ORDER,
                                                    "the paper's crude model alone")
     obs = ("no disturbance observer" if disturbance_walk == 0 else
            f"and a disturbance observer (W = {disturbance_walk:g}; docs/control.md)")
+    rr = ("the stick-change penalty measured against the target's own stick changes "
+          "(§6.3's \"desired control velocities\"; constant for the hand-coded target)"
+          if rate_reference == "target" else "the stick-change penalty on any change")
     header = [
         "# Results: the claims of §6", "",
         f"Generated by `{cmd}` ({now}; {time.perf_counter() - t0:.0f} s for "
@@ -149,7 +163,8 @@ def run_all(out: str | Path, *, quick: bool = False, seed: int = 0, names=ORDER,
         "says which commit produced each). Definitions of the metrics: docs/experiments.md; "
         "the verdict criteria: `aerobat/experiments/results.py`. Wind 1.1 m/s with 0.3 m/s "
         f"rms turbulence, the onboard EKF; both arms plan with {cm}, with the learned "
-        f"target's β_t (the hand-coded target has none), {obs}; autonomous errors are to "
+        f"target's β_t (the hand-coded target has none), {obs}, {rr}; autonomous errors "
+        "are to "
         "the pilot's intended "
         "trajectory at equal time index, the demonstrations' after the pilot's own time "
         "warp. `+dirty` in the code column: files under aerobat/ differed from that commit "
@@ -214,7 +229,8 @@ def cmd_all(args: argparse.Namespace) -> int:
         path = run_all(args.out, quick=args.quick, seed=args.seed, resume=args.resume,
                        results=args.results, controller_model=args.controller_model,
                        disturbance_walk=args.disturbance_walk, demos=args.demos,
-                       progress=say, on_experiment=on_exp)
+                       rate_reference=args.rate_reference, progress=say,
+                       on_experiment=on_exp)
         prog.update(task, completed=len(ORDER))
     con.print(f"claims table: {path}")
     return 0

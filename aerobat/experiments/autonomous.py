@@ -52,7 +52,11 @@ from aerobat.control import RecedingHorizonConfig, RecedingHorizonController, cr
 from aerobat.control.observer import DisturbanceObserver
 from aerobat.control.reward import RewardWeights, tracking_cost
 from aerobat.control.supervisor import FlightSupervisor, SupervisorConfig
-from aerobat.experiments import DEFAULT_DISTURBANCE_WALK
+from aerobat.experiments import (
+    DEFAULT_DISTURBANCE_WALK,
+    DEFAULT_RATE_REFERENCE,
+    RATE_REFERENCES,
+)
 from aerobat.geometry import quat_from_euler, quat_to_euler
 from aerobat.logs import FlightLog
 from aerobat.model.crude_dynamics import BIAS_DIM, CrudeModelParams
@@ -63,12 +67,14 @@ from aerobat.sim.wind import WindConfig
 from aerobat.sim.world import World, WorldConfig
 
 __all__ = ["FLIGHT_WIND", "FlightConfig", "FlightResult", "Target", "attitude_errors",
-           "controller_reference", "extend_past_end", "fly", "planning_problem"]
+           "controller_reference", "extend_past_end", "fly", "planning_problem",
+           "target_rate_reference"]
 
 FLIGHT_WIND = WindConfig(steady_mps=DEFAULT_WIND_MPS, turbulence=DEFAULT_TURBULENCE,
                          altitude_m=DEFAULT_WIND_ALTITUDE_M)
 """Default weather of autonomous flights: the demonstrations' (1.1 m/s breeze, 0.3 m/s
 rms Dryden turbulence), so that controller and pilot fly in the same conditions."""
+
 
 
 @dataclass(frozen=True, eq=False)
@@ -166,22 +172,31 @@ def controller_reference(target: Target, lag=None) -> tuple[np.ndarray, np.ndarr
 
 
 def planning_problem(plan: Target, model: CrudeModelParams, weights: RewardWeights,
-                     lag=None, u_prev: np.ndarray | None = None):
+                     lag=None, u_prev: np.ndarray | None = None, rate_reference: str = "zero"):
     """(dynamics, tracking cost) the controller plans ``plan`` with: the crude model with
     β_t, or with ``lag`` the rotor-lag model on :func:`controller_reference`'s 19-state
-    reference (its filters not penalised); ``u_prev`` (4,) the Δu reference of the first
-    step (default ``plan.u[0]``)."""
+    reference (its filters not penalised); ``u_prev`` (4,) the stick before the first step
+    (default ``plan.u[0]``); ``rate_reference`` what the Δu term penalises the change of
+    the sticks against (:data:`aerobat.experiments.RATE_REFERENCES`)."""
     up = plan.u[0] if u_prev is None else u_prev
     xr, biases = controller_reference(plan, lag)
+    rr = target_rate_reference(plan) if rate_reference == "target" else None
     if lag is None:
+        c = tracking_cost(xr, plan.u, weights, u_prev=up)
         return (crude_helicopter(model, dt=plan.dt, biases=biases),
-                tracking_cost(xr, plan.u, weights, u_prev=up))
+                c if rr is None else dataclasses.replace(c, rate_ref=rr))
     from aerobat.control import TrackingCost, lagged_helicopter
 
     ws = np.concatenate([weights.state, np.zeros(6)])  # the filters are not penalised
     return (lagged_helicopter(model, lag, dt=plan.dt, biases=biases),
             TrackingCost.constant(xr, plan.u, ws, weights.input, weights.rate, u_prev=up,
-                                  w_terminal=weights.terminal_factor * ws))
+                                  w_terminal=weights.terminal_factor * ws, rate_ref=rr))
+
+
+def target_rate_reference(plan: Target) -> np.ndarray:
+    """The target's own stick changes (N, 4): u*_t − u*_{t−1} per control period, zero
+    at the first step (the Δu reference of ``rate_reference="target"``)."""
+    return np.diff(plan.u, axis=0, prepend=plan.u[:1])
 
 
 def extend_past_end(target: Target, steps: int) -> Target:
@@ -225,6 +240,8 @@ class FlightConfig:
     disturbance observer (:mod:`aerobat.control.observer`: the model's one-step
     prediction errors filtered into an acceleration the planner adds to β_t over its
     horizon; offset-free tracking), 0 for none (receding horizon only);
+    ``rate_reference``: the Δu term's reference
+    (:data:`aerobat.experiments.RATE_REFERENCES`);
     ``latency_compensation_s``: the estimate's transport delay the controller knows of
     (s, measured on the link; 0 = none): each estimate it reads is carried forward by that
     time through the sticks it sent since, with its own model (:func:`predict_through`),
@@ -245,8 +262,12 @@ class FlightConfig:
     past_end: str = "cruise"
     disturbance_walk: float = DEFAULT_DISTURBANCE_WALK
     latency_compensation_s: float = 0.0
+    rate_reference: str = DEFAULT_RATE_REFERENCE
 
     def __post_init__(self) -> None:
+        if self.rate_reference not in RATE_REFERENCES:
+            raise ValueError(f"FlightConfig.rate_reference: {self.rate_reference!r}, expected "
+                             f"one of {', '.join(RATE_REFERENCES)}")
         if not (math.isfinite(self.latency_compensation_s)
                 and 0 <= self.latency_compensation_s <= 1.0):
             raise ValueError(f"FlightConfig.latency_compensation_s: "
@@ -465,7 +486,8 @@ def fly(target: Target, model: CrudeModelParams, weights: RewardWeights, *,
     # what the planner tracks: the target, continued past its end (FlightConfig.past_end)
     plan = (extend_past_end(target, n_tail + int(round(cfg.horizon_s * cfg.rate_hz)))
             if cfg.past_end == "cruise" else target)
-    dyn, cost = planning_problem(plan, model, weights, lag, u_prev=target.u[0])
+    dyn, cost = planning_problem(plan, model, weights, lag, u_prev=target.u[0],
+                                 rate_reference=cfg.rate_reference)
     zf = vf = None  # the rotor-lag model's filter states (set on the first tick)
     rh = cfg.receding()
     if not cfg.replan:  # the earlier controller: one solve over the whole target (+ tail)

@@ -41,8 +41,11 @@ from aerobat.experiments import (
     CONTROLLER_MODELS,
     DEFAULT_CONTROLLER_MODEL,
     DEFAULT_DISTURBANCE_WALK,
+    DEFAULT_RATE_REFERENCE,
+    RATE_REFERENCES,
     check_controller_model,
     check_disturbance_walk,
+    check_rate_reference,
 )
 from aerobat.experiments.parallel import add_workers_argument
 from aerobat.io_utils import atomic_write_json, atomic_write_text
@@ -221,6 +224,7 @@ def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int
                    controller_model: str = DEFAULT_CONTROLLER_MODEL,
                    disturbance_walk: float = DEFAULT_DISTURBANCE_WALK,
                    demos: int | None = None,
+                   rate_reference: str = DEFAULT_RATE_REFERENCE,
                    progress: Callable[[str], None] | None = None) -> dict:
     """Run experiment ``name`` into ``out`` (module docstring); returns the metrics dict.
 
@@ -233,6 +237,7 @@ def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int
     :data:`aerobat.experiments.CONTROLLER_MODELS`. ``disturbance_walk``: both arms'
     disturbance observer (``FlightConfig.disturbance_walk``; 0 none). ``demos``: the
     pilot's demonstrations per maneuver (default 5, ``quick`` 2; at least 2).
+    ``rate_reference``: both arms' Δu reference (``FlightConfig.rate_reference``).
     """
     from aerobat.experiments import figures as F
     from aerobat.experiments import parallel
@@ -245,6 +250,7 @@ def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int
         raise ValueError(f"experiment: {name!r} unknown; available: {', '.join(EXPERIMENTS)}")
     check_controller_model(controller_model)
     walk_d = check_disturbance_walk(disturbance_walk)
+    check_rate_reference(rate_reference)
     st = _settings(quick, seed, demos)
     if name in ("model-improvement", "airshow") and baseline_only:
         raise ValueError(f"--baseline-only: {name} needs the learned arm")
@@ -267,8 +273,9 @@ def run_experiment(name: str, out: str | Path, *, quick: bool = False, seed: int
     if model is None:
         model = crude_model(progress=say)
     lag = controller_lag(controller_model, corpus, progress=say)
-    st = {**st, "controller_model": controller_model, "disturbance_walk": walk_d}
-    cfg = FlightConfig(disturbance_walk=walk_d)
+    st = {**st, "controller_model": controller_model, "disturbance_walk": walk_d,
+          "rate_reference": rate_reference}
+    cfg = FlightConfig(disturbance_walk=walk_d, rate_reference=rate_reference)
     if lag is not None:
         st["rotor_lag"] = {"tau_s": lag.tau_s, "r2": list(lag.r2),
                            "kappa": list(lag.kappa)}
@@ -449,7 +456,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
                                baseline_only=args.baseline_only, maneuver=args.maneuver,
                                improve_mode=args.mode, controller_model=args.controller_model,
                                disturbance_walk=args.disturbance_walk, demos=args.demos,
-                               progress=say)
+                               rate_reference=args.rate_reference, progress=say)
     except TrajectoryLearningUnavailable as exc:
         raise ValueError(str(exc)) from None
     con.print(_summary_table(m))
@@ -485,13 +492,18 @@ def add_commands(subparsers) -> None:
                    "disturbance observer: the model's one-step prediction errors filtered "
                    "into an acceleration the planner adds to β_t (default "
                    f"{DEFAULT_DISTURBANCE_WALK:g}; 0: none)")
+    p.add_argument("--rate-reference", choices=RATE_REFERENCES,
+                   default=DEFAULT_RATE_REFERENCE,
+                   help="what the cost's stick-change term measures the change against: the "
+                   "target's own stick changes (default; the paper's \"desired control "
+                   "velocities\") or zero (any change)")
     p.add_argument("--demos", type=_demos_arg, default=None, metavar="N",
                    help="the pilot's demonstrations per maneuver (default 5; --quick 2; "
                    "at least 2)")
     p.add_argument("--resume", action="store_true",
                    help="all: keep the experiments whose DIR/<name>/metrics.json exists "
-                   "(same --quick, --seed, controller model, observer and --demos) instead "
-                   "of running them again")
+                   "(same --quick, --seed, controller model, observer, rate reference and "
+                   "--demos) instead of running them again")
     p.add_argument("--results", default=None,
                    help="all: where to write the claims table (default: docs/results.md of "
                    "this checkout for a full run with --out inside it, else DIR/results.md)")

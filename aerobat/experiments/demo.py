@@ -22,8 +22,10 @@ from pathlib import Path
 from aerobat.experiments import (
     DEFAULT_CONTROLLER_MODEL,
     DEFAULT_DISTURBANCE_WALK,
+    DEFAULT_RATE_REFERENCE,
     check_controller_model,
     check_disturbance_walk,
+    check_rate_reference,
 )
 from aerobat.io_utils import atomic_write_json, atomic_write_text
 
@@ -40,7 +42,8 @@ def _outcome(crashed, not_flown) -> str:
 
 def run_demo(out_dir: Path | str, seed: int = 0, quick: bool = False, console=None,
              controller_model: str = DEFAULT_CONTROLLER_MODEL,
-             disturbance_walk: float = DEFAULT_DISTURBANCE_WALK) -> int:
+             disturbance_walk: float = DEFAULT_DISTURBANCE_WALK,
+             rate_reference: str = DEFAULT_RATE_REFERENCE) -> int:
     """Run the demo (module docstring); returns the exit status (0: both arms flew,
     the learned one without failure)."""
     from rich.table import Table
@@ -55,6 +58,7 @@ def run_demo(out_dir: Path | str, seed: int = 0, quick: bool = False, console=No
 
     check_controller_model(controller_model)
     walk_d = check_disturbance_walk(disturbance_walk)
+    check_rate_reference(rate_reference)
     con = console or make_console()
     trajectory_module()  # fail clearly before the long part if §4 is missing
     out = Path(out_dir)
@@ -74,8 +78,10 @@ def run_demo(out_dir: Path | str, seed: int = 0, quick: bool = False, console=No
         lag = controller_lag(controller_model, **corpus, progress=say)
         r = run_maneuver(MANEUVER, model, n_demos=st["n_demos"], seeds=st["seeds"],
                          demo_seed=seed, tuning_trials=st["tuning_trials"], lag=lag,
-                         config=FlightConfig(disturbance_walk=walk_d), progress=say)
-    st = {**st, "controller_model": controller_model, "disturbance_walk": walk_d}
+                         config=FlightConfig(disturbance_walk=walk_d,
+                                             rate_reference=rate_reference), progress=say)
+    st = {**st, "controller_model": controller_model, "disturbance_walk": walk_d,
+          "rate_reference": rate_reference}
     if lag is not None:
         st["rotor_lag"] = {"tau_s": lag.tau_s, "r2": list(lag.r2),
                            "kappa": list(lag.kappa)}

@@ -82,7 +82,7 @@ def test_backward_pass_equals_dense_riccati_with_box(use_du, mu):
     Af, Bf = np.empty((T, 12, 12)), np.empty((T, 12, 4))
     lx, lxx, lu = np.empty((T + 1, n)), np.empty((T + 1, 12, 12)), np.empty((T, 4))
     kern._derivatives(xs, us, d.params, d.tv, c.x_ref, c.u_ref, c.w_state, c.w_input, wdu,
-                      c.u_prev, use_du, Af, Bf, lx, lxx, lu)
+                      c.rate_ref, c.u_prev, use_du, Af, Bf, lx, lxx, lu)
     k0 = np.zeros((T, 4))
     K, k = np.empty((T, 4, n)), np.empty((T, 4))
     ok, dV1, dV2 = kern._backward(Af, Bf, lx, lxx, lu, xs, us, d.params, d.tv, c.w_input, wdu,

@@ -115,3 +115,44 @@ def test_reference_state_is_the_tracked_row_and_follows_a_retarget():
     np.testing.assert_array_equal(ctl.reference_state(7), xh)
     ctl.reference_state(7)[0] = 99.0  # (a copy)
     assert ctl.reference_state(7)[0] == 0.0
+
+
+def test_each_tick_solves_its_window_of_the_rate_reference():
+    """A cold tick at row i solves the window [i, i + T) of the whole target's cost, its
+    Δu reference included (zero over the padding past the end): the same solve as
+    :func:`ilqr.solve` on that window built by hand."""
+    import dataclasses
+
+    from aerobat.control.cost import TrackingCost
+    from aerobat.control.ilqr import solve
+    from aerobat.control.problem import Problem
+
+    cfg = RecedingHorizonConfig(rate_hz=20.0, horizon_s=1.0, iterations_per_tick=1,
+                                cold_iterations=8)
+    xr, ur = flip_reference(3.0, cfg.dt, flip_start_s=0.5, flip_duration_s=1.5)
+    N = len(ur)
+    us = np.clip(ur + 0.3 * np.sin(np.arange(N) / 2.0)[:, None] * [1.0, -0.6, 0.3, 0.8],
+                 -1.0, 1.0)
+    rr = np.diff(us, axis=0, prepend=us[:1])
+    target = dataclasses.replace(heli_tracking_cost(xr, us), rate_ref=rr)
+    dyn = crude_helicopter(dt=cfg.dt, horizon=N)
+    T = cfg.steps
+    opts = dataclasses.replace(cfg.options, max_iter=cfg.cold_iterations, min_iter=1)
+    x0 = xr[0].copy()
+    x0[:3] += [0.2, -0.1, 0.1]
+    for i in (3, N - T // 2):  # inside the target, and reaching past its end
+        ctl = RecedingHorizonController(dyn, target, cfg, -np.ones(4), np.ones(4))
+        ctl.tick(x0, index=i)
+        got = ctl._plan[1]
+        ix, iu = np.minimum(np.arange(i, i + T + 1), N), np.minimum(np.arange(i, i + T), N - 1)
+        rw = np.where((np.arange(i, i + T) < N)[:, None], rr[iu], 0.0)
+        c = TrackingCost(target.x_ref[ix], target.u_ref[iu], target.w_state[ix],
+                         target.w_input[iu], target.w_rate[iu], target.u_prev, rw)
+        want = solve(Problem(crude_helicopter(dt=cfg.dt, horizon=T), c, -np.ones(4),
+                             np.ones(4)), x0, c.u_ref, options=opts).controls
+        np.testing.assert_allclose(got, want, atol=1e-10)
+        # the reference matters: without it the same window gives other sticks
+        c0 = dataclasses.replace(c, rate_ref=None)
+        other = solve(Problem(crude_helicopter(dt=cfg.dt, horizon=T), c0, -np.ones(4),
+                              np.ones(4)), x0, c.u_ref, options=opts).controls
+        assert np.max(np.abs(other - got)) > 1e-3
