@@ -31,6 +31,28 @@ def test_spec_round_trip_and_corruption(spec, tmp_path):
         load_spec(p)
 
 
+def test_spec_keeps_its_rate_reference_and_older_files_read_as_zero(spec, tmp_path):
+    import dataclasses
+    import json
+
+    assert spec.rate_reference == "zero"  # the fixture is built without it
+    t = dataclasses.replace(spec, rate_reference="target")
+    s = load_spec(save_spec(t, tmp_path / "t.npz"))
+    assert s.rate_reference == "target" and s.digest() == t.digest() != spec.digest()
+    # a file written before the field existed (no meta key) keeps its digest and is "zero"
+    s0 = load_spec(save_spec(spec, tmp_path / "z.npz"))
+    with np.load(tmp_path / "z.npz") as z:
+        assert "rate_reference" not in json.loads(str(z["meta"]))
+    assert s0.rate_reference == "zero" and s0.digest() == spec.digest()
+    with np.load(tmp_path / "t.npz") as z:
+        data = {k: z[k] for k in z.files}
+    meta = json.loads(str(data["meta"]))
+    data["meta"] = np.array(json.dumps({**meta, "rate_reference": "velocity"}))
+    np.savez(tmp_path / "bad.npz", **data)
+    with pytest.raises(ValueError, match="bad.npz: meta.rate_reference"):
+        load_spec(tmp_path / "bad.npz")
+
+
 def test_spec_keeps_the_rotor_models_collective_scaling(spec, tmp_path):
     import dataclasses
 

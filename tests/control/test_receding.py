@@ -156,3 +156,32 @@ def test_each_tick_solves_its_window_of_the_rate_reference():
         other = solve(Problem(crude_helicopter(dt=cfg.dt, horizon=T), c0, -np.ones(4),
                               np.ones(4)), x0, c.u_ref, options=opts).controls
         assert np.max(np.abs(other - got)) > 1e-3
+
+
+def test_on_an_exact_model_the_rate_reference_flies_the_targets_own_sticks():
+    """Plant = planning model, a target that is the model's rollout of swinging sticks,
+    started on it: with the target's stick changes as the Δu reference every term of the
+    cost is zero at u*, and the loop flies u* exactly; penalising any change holds the
+    sticks back (the error the paper's "desired control velocities" avoid)."""
+    import dataclasses
+
+    from aerobat.model.crude_dynamics import crude_rollout
+
+    cfg = RecedingHorizonConfig(rate_hz=20.0, horizon_s=1.0, iterations_per_tick=1)
+    params = CrudeModelParams()
+    N = 50
+    xh, uh = flip_reference(N * cfg.dt, cfg.dt, flip_start_s=10.0, flip_duration_s=1.0)
+    us = uh + 0.1 * np.sin(np.arange(N) * cfg.dt * 2 * np.pi)[:, None] * [1.0, -0.5, 0.3, 0.4]
+    xr = crude_rollout(xh[0], us, params, cfg.dt, np.zeros((N, 6)))
+    rr = np.diff(us, axis=0, prepend=us[:1])
+    dyn = crude_helicopter(params, dt=cfg.dt, horizon=N)
+    flown = {}
+    for name, ref in (("target", rr), ("zero", None)):
+        cost = dataclasses.replace(heli_tracking_cost(xr, us), rate_ref=ref)
+        ctl = RecedingHorizonController(dyn, cost, cfg, -np.ones(4), np.ones(4))
+        plant = CrudePlant(params, np.zeros(6), substeps=1)
+        # (until the horizon reaches the held last point past the target's end)
+        xs, flown[name], _, _ = run_closed_loop(ctl, plant, N - cfg.steps, x0=xr[0])
+    n = N - cfg.steps
+    np.testing.assert_allclose(flown["target"], us[:n], atol=1e-9)
+    assert np.max(np.abs(flown["zero"] - us[:n])) > 1e-2

@@ -57,6 +57,7 @@ def test_quick_experiment_writes_sane_metrics(tmp_path, model, name, maneuvers, 
         assert np.isfinite(mm["rms_att_autonomous_rad"])
         # the default disturbance observer ran and its estimate stayed within its bounds
         assert m["settings"]["disturbance_walk"] == 1.0
+        assert m["settings"]["rate_reference"] == "target"
         for arm in ("autonomous", "handcoded"):
             assert 0 <= mm[f"disturbance_rms_{arm}_mps2"] <= 4.0
             assert 0 <= mm[f"disturbance_rms_{arm}_radps2"] <= 10.0
@@ -268,6 +269,22 @@ def test_bad_disturbance_walk_is_refused(tmp_path, capsys):
         from aerobat.experiments.autonomous import FlightConfig
 
         FlightConfig(disturbance_walk=-1.0)
+
+
+def test_bad_rate_reference_is_refused(tmp_path, capsys):
+    from aerobat.cli import main
+    from aerobat.experiments.autonomous import FlightConfig
+
+    for cmd in (["experiment", "tic-toc", "--out", str(tmp_path)], ["demo", "--out",
+                                                                     str(tmp_path)]):
+        with pytest.raises(SystemExit) as exc:
+            main([*cmd, "--rate-reference", "velocity"])
+        assert exc.value.code == 2 and "--rate-reference" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="rate-reference"):
+        run_experiment("tic-toc", tmp_path, quick=True, rate_reference="velocity")
+    assert not (tmp_path / "metrics.json").exists()
+    with pytest.raises(ValueError, match="FlightConfig.rate_reference"):
+        FlightConfig(rate_reference="Target")
 
 
 def test_bad_number_of_demonstrations_is_refused(tmp_path, capsys):

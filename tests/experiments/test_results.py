@@ -144,8 +144,8 @@ def test_resume_keeps_only_runs_of_the_same_controller_model(tmp_path):
     old = write("old", "tic-toc", {"n_demos": 5})
     lag = write("lag", "tic-toc", {"controller_model": "rotor-lag"})
     tl = write("tl", "trajectory-learning", {"n_demos": 5})
-    def ok(d, quick, seed, cm):  # these runs predate the observer: none
-        return _reusable(d, quick, seed, cm, 0.0)
+    def ok(d, quick, seed, cm):  # these runs predate the observer and the Δu reference
+        return _reusable(d, quick, seed, cm, 0.0, rate_reference="zero")
 
     assert ok(old, False, 0, "crude") and not ok(old, False, 0, "rotor-lag")
     assert ok(lag, False, 0, "rotor-lag") and not ok(lag, False, 0, "crude")
@@ -166,13 +166,13 @@ def test_resume_keeps_only_runs_of_the_same_disturbance_observer(tmp_path):
     (d / "metrics.json").write_text(json.dumps(
         {"experiment": "tic-toc", "quick": False, "seed": 0,
          "settings": {"controller_model": "rotor-lag"}}))
-    assert _reusable(d, False, 0, "rotor-lag", 0.0)
-    assert not _reusable(d, False, 0, "rotor-lag", 0.25)
+    assert _reusable(d, False, 0, "rotor-lag", 0.0, rate_reference="zero")
+    assert not _reusable(d, False, 0, "rotor-lag", 0.25, rate_reference="zero")
     (d / "metrics.json").write_text(json.dumps(
         {"experiment": "tic-toc", "quick": False, "seed": 0,
          "settings": {"controller_model": "rotor-lag", "disturbance_walk": 0.25}}))
-    assert _reusable(d, False, 0, "rotor-lag", 0.25)
-    assert not _reusable(d, False, 0, "rotor-lag", 0.0)
+    assert _reusable(d, False, 0, "rotor-lag", 0.25, rate_reference="zero")
+    assert not _reusable(d, False, 0, "rotor-lag", 0.0, rate_reference="zero")
 
 
 def test_resume_keeps_only_runs_of_the_same_number_of_demonstrations(tmp_path):
@@ -189,7 +189,7 @@ def test_resume_keeps_only_runs_of_the_same_number_of_demonstrations(tmp_path):
         (d / "metrics.json").write_text(json.dumps(
             {"experiment": "tic-toc", "quick": False, "seed": 0,
              "settings": {"controller_model": "rotor-lag", "disturbance_walk": 1.0,
-                          **settings}}))
+                          "rate_reference": "target", **settings}}))
 
     write({"n_demos": 5})
     assert _reusable(d, False, 0, "rotor-lag", 1.0)
@@ -201,6 +201,32 @@ def test_resume_keeps_only_runs_of_the_same_number_of_demonstrations(tmp_path):
     write({})
     assert _reusable(d, False, 0, "rotor-lag", 1.0)
     assert not _reusable(d, False, 0, "rotor-lag", 1.0, 3)
+
+
+def test_resume_keeps_only_runs_of_the_same_rate_reference(tmp_path):
+    """``--resume``: a run made with another Δu reference is run again; a file without the
+    setting was flown before it existed, penalising any stick change ("zero")."""
+    import json
+
+    from aerobat.experiments.all import _reusable
+
+    d = tmp_path / "run"
+    d.mkdir()
+
+    def write(settings, experiment="tic-toc"):
+        (d / "metrics.json").write_text(json.dumps(
+            {"experiment": experiment, "quick": False, "seed": 0,
+             "settings": {"controller_model": "rotor-lag", "disturbance_walk": 1.0,
+                          **settings}}))
+
+    write({"rate_reference": "target"})
+    assert _reusable(d, False, 0, "rotor-lag", 1.0)  # the default: "target"
+    assert not _reusable(d, False, 0, "rotor-lag", 1.0, rate_reference="zero")
+    write({})
+    assert not _reusable(d, False, 0, "rotor-lag", 1.0)
+    assert _reusable(d, False, 0, "rotor-lag", 1.0, rate_reference="zero")
+    write({}, experiment="trajectory-learning")  # flies nothing: any reference will do
+    assert _reusable(d, False, 0, "rotor-lag", 1.0)
 
 
 def test_airshow_improvement_verdict_reads_the_series_without_the_observer():
