@@ -13,6 +13,11 @@ handcoded_not_flown, coll_learned, coll_handcoded}, "tictoc": [{seed, att_to_tar
 pos_m, not_flown}], "vs_expert": {mean_pos_m, mean_att_to_target_rad, beat_both,
 not_flown}}}``. The learned arm's library-wide mean position error is the criterion
 that chose the default (it does not look at the baseline). Quoted in docs/experiments.md.
+
+Runs in one process: the factor is set on this process's module, which pool workers
+(``--workers`` > 1) would import afresh, flying the default instead (the case for
+runs of this script between c09fb2c and 2026-12-18, whose flips-rolls and vs-expert
+rows were thus the default's).
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ import json
 import numpy as np
 
 import aerobat.experiments.maneuver as MM
+from aerobat.experiments import parallel
 from aerobat.experiments.cli import run_experiment
 
 
@@ -60,6 +66,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     res = {}
     default = MM.DU_FACTOR
+    parallel.set_workers(1)  # the patched factor must be the one every flight sees
     try:
         for f in args.factors:
             MM.DU_FACTOR = f

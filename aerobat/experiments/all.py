@@ -170,39 +170,50 @@ def run_all(out: str | Path, *, quick: bool = False, seed: int = 0, names=ORDER,
         "warp. `+dirty` in the code column: files under aerobat/ differed from that commit "
         "when the experiment started (work of others in the shared checkout, uncommitted "
         f"then). The experiments' own time: {own:.0f} s.", ""]
-    if controller_model == DEFAULT_CONTROLLER_MODEL:
+    if (controller_model == DEFAULT_CONTROLLER_MODEL
+            and rate_reference == DEFAULT_RATE_REFERENCE):
         header += ["**The table is one demonstration seed (0).** Over five (`python "
-                   "benchmarks/demo_seeds.py`, measured 2026-12-18 at c09fb2c: `--seed` 0-4, "
+                   "benchmarks/demo_seeds.py`, measured 2026-12-18 at 0e79060: `--seed` 0-4, "
                    "each a new set of five demonstrations flown on world seeds S to S+4): "
-                   "flips hand-coded / learned median 1.79× (1.16-1.95×; 2× on none), the "
-                   "learned flips' collective lower on 1 of 5; rolls median 2.72× "
-                   "(1.59-2.78×; 2× on 4 of 5), collective lower on 4 of 5; the learned "
-                   "tic-toc flown on 3 of 5, the hand-coded one on 5 of 5 (0.47-0.51 rad to "
-                   "its target); below every demonstration: flips and rolls on 5 of 5, the "
-                   "tic-toc on 4 of 5. Seed 0 is the flips' best (docs/experiments.md, "
-                   "\"Over five demonstration seeds\"). More demonstrations do not help: "
-                   "with 20 per seed the flips' median is 0.96×, because this pilot's "
-                   "position error is mostly common to his demonstrations "
-                   "(`python benchmarks/demo_seeds.py --demos 20`; docs/experiments.md, "
-                   "\"How many demonstrations\").", ""]
-        header += ["Sensitivity (measured 2026-12-18 with the pilot's smooth sticks): the "
-                   "flips' and rolls' comparison with the hand-coded baseline hardly depends "
-                   "on the §5.2 stick-change factor both arms share (flips learned / "
-                   "hand-coded 0.17 / 0.30 m at x1, 0.16 / 0.30 m at x3, 0.16 / 0.30 m at "
-                   "x10; `python benchmarks/du_sensitivity.py --factors 1 3`). The "
-                   "disturbance observer both arms share helps both (without it: flips "
-                   "0.27 m learned / 0.46 m hand-coded, rolls 0.39 / 0.62 m; `python "
-                   "benchmarks/disturbance_observer.py --walks 0`). Before 17b9ce9 the "
-                   "hand-coded arm planned with angular biases computed from its own "
-                   "infeasible target, which made it fail (docs/experiments.md, \"Findings "
-                   "of the latest runs (17b9ce9)\").", ""]
+                   "flips hand-coded / learned median 1.71× (1.17-1.96×; 2× on none), the "
+                   "learned flips' collective lower on 0 of 5; rolls median 2.69× "
+                   "(1.54-2.92×; 2× on 4 of 5), collective lower on 2 of 5; the learned "
+                   "tic-toc flown on 4 of 5, the hand-coded one on 5 of 5 (0.47-0.51 rad to "
+                   "its target); below every demonstration: flips, rolls and the tic-toc on "
+                   "5 of 5. Seed 0 is the flips' best (docs/experiments.md, \"Over five "
+                   "demonstration seeds\"). More demonstrations do not help: with 20 per "
+                   "seed the flips' median was 0.96× (at b0f6300, before the stick-change "
+                   "reference), because this pilot's position error is mostly common to his "
+                   "demonstrations (`python benchmarks/demo_seeds.py --demos 20`; "
+                   "docs/experiments.md, \"How many demonstrations\").", ""]
+        header += ["The stick-change penalty measures each change against the target's "
+                   "own (§6.3's \"desired control velocities\") since 0e79060; penalising "
+                   "any change, as before (`--rate-reference zero`), the same runs give yes "
+                   "10, partly 5, no 2: the snap roll and the knife edge not flown, the "
+                   "tic-toc 0.45 rad from its target instead of 0.23, the rolls' collective "
+                   "0.500 instead of 0.504 (docs/experiments.md, \"The desired control "
+                   "velocities\").", ""]
+        header += ["Sensitivity (measured 2026-12-18 at 0e79060): the flips' and rolls' "
+                   "comparison with the hand-coded baseline hardly depends on the §5.2 stick-"
+                   "change factor both arms share (flips learned / hand-coded 0.17 / 0.30 m at "
+                   "x1 and x3, 0.16 / 0.30 m at x10; rolls 0.15 / 0.35, 0.14 / 0.36 and 0.14 / "
+                   "0.40 m), and the default x10 gives the learned arm's best library-wide mean "
+                   "(0.861, 0.845, 0.837 m; `python benchmarks/du_sensitivity.py --factors 1 3 "
+                   "10`, which before 2026-12-18 flew its flips-rolls and vs-expert on pool "
+                   "workers that kept the default factor). The disturbance observer both arms "
+                   "share helps both (without it: flips 0.26 m learned / 0.46 m hand-coded, "
+                   "rolls 0.38 / 0.62 m; `python benchmarks/disturbance_observer.py --walks 0`)."
+                   " Before 17b9ce9 the hand-coded arm planned with angular biases computed from"
+                   " its own infeasible target, which made it fail (docs/experiments.md, "
+                   "\"Findings of the latest runs (17b9ce9)\").", ""]
         header += ["The same claims with the paper's crude model as the controller's model "
                    "(`--controller-model crude`): [results-crude.md](results-crude.md); and "
                    "with the paper's controller itself, the crude model and no disturbance "
                    "observer (`--controller-model crude --disturbance-walk 0`): "
                    "[results-paper.md](results-paper.md).", ""]
     else:
-        header += ["The default, with the crude model plus a rotor state per axis: "
+        header += ["The default, with the crude model plus a rotor state per axis and the "
+                   "stick-change penalty against the target's own changes: "
                    "[results.md](results.md).", ""]
     return write_results(outd, path, figures_dir=figs, header=header)
 

@@ -422,11 +422,13 @@ def render(M: dict, fig_link: Callable[[str, str], str | None], *, header: list[
     if counts["partly"] or counts["no"]:
         lines += ["Why the rows marked partly or no are so, as measured: docs/experiments.md, "
                   "\"Missing / doubtful\" (the flips' learned target and this world's "
-                  "hand-coded flip; the hand-coded tic-toc, which flies), \"A pilot with "
-                  "still hands\" (what the pilot's smooth sticks changed: the rolls' "
-                  "collective, the knife edge, the stall turn's closer demonstrations) and "
-                  "\"Why 3 of 15 maneuvers stay above their best demonstration\" (measured "
-                  "with the earlier pilot); Fig. 4c's β_z "
+                  "hand-coded flip; the hand-coded tic-toc, which flies), \"The desired "
+                  "control velocities\" (the learned arm spends its target's collective; "
+                  "the airshow's first flight starts closer, so its rounds gain less in per "
+                  "cent), \"A pilot with still hands\" (what the pilot's smooth sticks "
+                  "changed: the rolls' collective, the knife edge, the stall turn's closer "
+                  "demonstrations) and \"Why 3 of 15 maneuvers stay above their best "
+                  "demonstration\" (measured with the earlier pilot); Fig. 4c's β_z "
                   "range is this world's misfit of the crude model (docs/experiments.md, "
                   "\"Findings of the latest runs (3286f62)\").", ""]
     lines += ["## Runs", "", "| experiment | quick | seed | settings | seconds | code |",
