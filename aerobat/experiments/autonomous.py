@@ -76,7 +76,6 @@ FLIGHT_WIND = WindConfig(steady_mps=DEFAULT_WIND_MPS, turbulence=DEFAULT_TURBULE
 rms Dryden turbulence), so that controller and pilot fly in the same conditions."""
 
 
-
 @dataclass(frozen=True, eq=False)
 class Target:
     """What the controller tracks, at its own period ``dt`` s.
