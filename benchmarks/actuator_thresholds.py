@@ -18,7 +18,8 @@ and replays two tests for a grid of settings:
 * the **slow** regression of a cyclic (exponentially weighted least squares of r on the
   slowed-servo stick error, SciPy ``lfilter`` for the weighted sums) with the R² gate,
   the common-mode gate on the other cyclic's θ and θ ≤ ``slow_max``, held ``hold_s``
-  (the longitudinal cyclic: gate x R² grid; the lateral: its R² gate, at the default gate);
+  (the longitudinal cyclic: gate x R² grid; the lateral: lower bound x R² grid, at the
+  default gate);
 * the **slow** regression of the collective (no common-mode gate, as the monitor), its R²
   gate and lower-bound threshold; and the default with a second, *strong* band armed too
   (a larger lower bound with a lower R² gate).
@@ -57,7 +58,8 @@ LIMIT_LOSSES = (1.0, 1.1, 1.2)
 CYCLIC_LIMIT_LOSSES = (0.6, 0.8, 1.0, 1.2, 1.4)
 SLOW_GATES = (math.inf, 0.4, 0.25)
 SLOW_R2 = (0.85, 0.7, 0.6)
-SLOW0_R2 = (0.85, 0.7, 0.6, 0.5)
+SLOW0_R2 = (0.9, 0.85, 0.8, 0.7, 0.6)
+SLOW0_LOSS = (0.4, 0.8, 1.0)
 SLOW3_R2 = (0.9, 0.85, 0.8, 0.75)
 SLOW3_LOSS = (0.4, 0.6)
 SLOW3_STRONG_LOSS = (0.6, 0.7, 0.8)
@@ -291,10 +293,11 @@ def main(argv=None) -> dict:
             (gate, r2) == (cfg.slow_other_max[1], cfg.slow_r2[1]),
             lambda k, t, rho, st, t0, gate=gate, r2=r2: first_slow(
                 t, st, 1, r2, gate, t0=t0, thmax=cfg.slow_max))
-    for r2 in SLOW0_R2:
-        add({"test": "slow 0", "gate": cfg.slow_other_max[0], "r2": r2}, r2 == cfg.slow_r2[0],
-            lambda k, t, rho, st, t0, r2=r2: first_slow(
-                t, st, 0, r2, cfg.slow_other_max[0], loss=cfg.slow_loss[0], t0=t0,
+    for loss, r2 in itertools.product(SLOW0_LOSS, SLOW0_R2):
+        add({"test": "slow 0", "gate": cfg.slow_other_max[0], "loss": loss, "r2": r2},
+            (loss, r2) == (cfg.slow_loss[0], cfg.slow_r2[0]),
+            lambda k, t, rho, st, t0, loss=loss, r2=r2: first_slow(
+                t, st, 0, r2, cfg.slow_other_max[0], loss=loss, t0=t0,
                 thmax=cfg.slow_max))
     for loss, r2 in itertools.product(SLOW3_LOSS, SLOW3_R2):
         add({"test": "slow 3", "loss": loss, "r2": r2},
@@ -333,6 +336,8 @@ def main(argv=None) -> dict:
         else:
             setting = f"other cyclic θ < {row['gate']:g}, R² ≥ {row['r2']:g}"
             ch = 0 if row["test"] == "slow 0" else 1
+            if "loss" in row:
+                setting = f"lower bound > {row['loss']:g}, " + setting
         f = row["found"]
         cells = " · ".join(
             f"{kind} " + " / ".join(f"{f.get(f'{kind} {ch} {m}', 0)}/{n_fault[(kind, ch, m)]}"

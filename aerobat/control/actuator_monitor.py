@@ -167,7 +167,10 @@ class ActuatorConfig:
     """Thresholds of :class:`ActuatorMonitor` (module docstring).
 
     Per channel (lateral, longitudinal, tail, collective): ``stuck_loss`` / ``slow_loss``,
-    the lower bound of θ above which a hypothesis is armed (inf: not tested);
+    the lower bound of θ above which a hypothesis is armed (inf: not tested; the lateral
+    slow test's is 1.0: a controller that follows its target's stick changes shows the
+    healthy servo's lag at θ 0.7-0.9 in most airshows, slowed lateral servos give lower
+    bounds 1.01-1.80; docs/control.md, "The slowed lateral cyclic's bound");
     ``stuck_r2`` / ``slow_r2``, the least fraction of the residual's variance the
     hypothesis must explain. ``window_s`` s: the regressions' forgetting window;
     ``hold_s`` s: how long a hypothesis must stay armed; ``slow_other_max``: the slow
@@ -206,7 +209,7 @@ class ActuatorConfig:
 
     stuck_loss: tuple = (0.55, 0.55, math.inf, 0.7)
     stuck_r2: tuple = (0.6, 0.6, 0.0, 0.9)
-    slow_loss: tuple = (0.4, 0.4, 0.4, 0.4)
+    slow_loss: tuple = (1.0, 0.4, 0.4, 0.4)
     slow_r2: tuple = (0.7, 0.6, 0.9, 0.85)
     slow_other_max: tuple = (0.25, 0.25, math.inf, math.inf)
     slow_max: float = 3.0
