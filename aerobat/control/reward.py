@@ -126,12 +126,14 @@ class RewardWeights:
 
 
 def tracking_cost(x_ref: np.ndarray, u_ref: np.ndarray, weights: RewardWeights,
-                  u_prev: np.ndarray | None = None) -> TrackingCost:
+                  u_prev: np.ndarray | None = None,
+                  rate_ref: np.ndarray | None = None) -> TrackingCost:
     """Constant-weight helicopter :class:`TrackingCost` for ``x_ref`` (N+1, 13),
-    ``u_ref`` (N, 4)."""
+    ``u_ref`` (N, 4), with the Δu reference ``rate_ref`` (N, 4) (None: zeros)."""
     return TrackingCost.constant(x_ref, u_ref, weights.state, weights.input, weights.rate,
                                  u_prev=u_prev,
-                                 w_terminal=weights.terminal_factor * weights.state)
+                                 w_terminal=weights.terminal_factor * weights.state,
+                                 rate_ref=rate_ref)
 
 
 def feature_values(x: np.ndarray, u: np.ndarray, x_ref: np.ndarray, u_ref: np.ndarray,

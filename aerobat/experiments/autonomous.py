@@ -171,19 +171,22 @@ def controller_reference(target: Target, lag=None) -> tuple[np.ndarray, np.ndarr
 
 
 def planning_problem(plan: Target, model: CrudeModelParams, weights: RewardWeights,
-                     lag=None, u_prev: np.ndarray | None = None, rate_reference: str = "zero"):
+                     lag=None, u_prev: np.ndarray | None = None,
+                     rate_reference: str = DEFAULT_RATE_REFERENCE):
     """(dynamics, tracking cost) the controller plans ``plan`` with: the crude model with
     β_t, or with ``lag`` the rotor-lag model on :func:`controller_reference`'s 19-state
     reference (its filters not penalised); ``u_prev`` (4,) the stick before the first step
     (default ``plan.u[0]``); ``rate_reference`` what the Δu term penalises the change of
     the sticks against (:data:`aerobat.experiments.RATE_REFERENCES`)."""
+    if rate_reference not in RATE_REFERENCES:
+        raise ValueError(f"rate_reference: {rate_reference!r}, expected one of "
+                         f"{', '.join(RATE_REFERENCES)}")
     up = plan.u[0] if u_prev is None else u_prev
     xr, biases = controller_reference(plan, lag)
     rr = target_rate_reference(plan) if rate_reference == "target" else None
     if lag is None:
-        c = tracking_cost(xr, plan.u, weights, u_prev=up)
         return (crude_helicopter(model, dt=plan.dt, biases=biases),
-                c if rr is None else dataclasses.replace(c, rate_ref=rr))
+                tracking_cost(xr, plan.u, weights, u_prev=up, rate_ref=rr))
     from aerobat.control import TrackingCost, lagged_helicopter
 
     ws = np.concatenate([weights.state, np.zeros(6)])  # the filters are not penalised

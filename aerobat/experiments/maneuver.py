@@ -153,6 +153,20 @@ def _completed(lg) -> bool:
         lg.info.get("status", "OK") == "OK"
 
 
+def demonstration_attempts(intended, n: int, seed: int, name: str, say) -> list:
+    """The pilot's attempts at ``intended`` seeded from ``seed``: ``n``, and when he
+    crashed some, attempts ``n .. 3n-1`` too (prefix-stable seeding: the tail of one call
+    of 3n). Each is a pure function of its seed, so they are flown on the workers."""
+    from aerobat.pilot.demonstrate import demonstrations
+
+    att = demonstrations(intended, n, seed, map_fn=parallel.map_ordered)
+    if sum(_completed(lg) for lg in att) < n:
+        say(f"{name}: the pilot crashed some demonstrations; more attempts")
+        att = att + demonstrations(intended, 3 * n, seed, map_fn=parallel.map_ordered,
+                                   start=n)
+    return att
+
+
 def _rms_to(x: np.ndarray, ref: np.ndarray) -> float:
     """RMS position distance (m) of states ``x`` to ``ref`` at equal index (common part)."""
     n = min(x.shape[0], ref.shape[0])
@@ -313,7 +327,7 @@ def run_maneuver(name: str, model, *, n_demos: int = 5, seeds=(0, 1, 2, 3, 4),
     (the corpus fit) or :class:`CrudeModelParams`; ``lag`` a
     :class:`~aerobat.model.rotor_lag.RotorLagModel` both arms plan with (None: the
     crude model); ``progress(message)`` is called at each stage."""
-    from aerobat.pilot.demonstrate import demonstrations, intended_for
+    from aerobat.pilot.demonstrate import intended_for
 
     say = progress or (lambda s: None)
     cfg = config or FlightConfig()
@@ -322,13 +336,7 @@ def run_maneuver(name: str, model, *, n_demos: int = 5, seeds=(0, 1, 2, 3, 4),
     ref = intended_target(intended)
     hover_point = ref.x[0, 0:3]
     say(f"{name}: {n_demos} demonstrations")
-    # (each demonstration is a pure function of its seed: flown on the workers)
-    attempts = demonstrations(intended, n_demos, demo_seed, map_fn=parallel.map_ordered)
-    if sum(_completed(lg) for lg in attempts) < n_demos:
-        # the pilot crashed some: more attempts (prefix-stable seeding), keep n completed
-        say(f"{name}: the pilot crashed some demonstrations; more attempts")
-        attempts = attempts + demonstrations(intended, 3 * n_demos, demo_seed,
-                                             map_fn=parallel.map_ordered, start=n_demos)
+    attempts = demonstration_attempts(intended, n_demos, demo_seed, name, say)
     idx = [k for k, lg in enumerate(attempts) if _completed(lg)]
     if len(idx) >= n_demos:
         demos = [attempts[k] for k in idx[:n_demos]]

@@ -63,21 +63,12 @@ ALTITUDE_PROBLEM_M = 3.0
 FIGURES = ("loop_side.png", "loop_top.png", "loop_bias_own_time.png", "loop_bias_aligned.png")
 
 
-def _completed(lg) -> bool:
-    return bool(lg.info.get("truth", {}).get("completed", True)) and \
-        lg.info.get("status", "OK") == "OK"
-
-
 def _demos(intended, n: int, seed: int, say) -> tuple[list, int]:
     """The first ``n`` completed demonstrations (more attempts if the pilot crashed)."""
-    from aerobat.experiments.parallel import map_ordered
-    from aerobat.pilot.demonstrate import demonstrations
+    from aerobat.experiments.maneuver import _completed, demonstration_attempts
 
     say(f"{MANEUVER}: {n} demonstrations (seed {seed})")
-    att = demonstrations(intended, n, seed, map_fn=map_ordered)
-    if sum(_completed(lg) for lg in att) < n:
-        say(f"{MANEUVER}: the pilot crashed some demonstrations; more attempts")
-        att = att + demonstrations(intended, 3 * n, seed, map_fn=map_ordered, start=n)
+    att = demonstration_attempts(intended, n, seed, MANEUVER, say)
     idx = [k for k, lg in enumerate(att) if _completed(lg)][:n]
     if len(idx) < 2:
         raise ValueError(f"{MANEUVER}: only {len(idx)} completed demonstrations; "

@@ -3,6 +3,7 @@ changes ("target", §6.3's desired control velocities) or zero. A 3 s hover at 2
 the tests' hand-calibrated crude model."""
 
 import numpy as np
+import pytest
 
 from aerobat.experiments.autonomous import (
     FlightConfig,
@@ -30,8 +31,12 @@ def test_the_reference_is_the_targets_stick_change_per_period(model, weights):
     np.testing.assert_allclose(r[1:], tgt.u[1:] - tgt.u[:-1], rtol=0, atol=0)
     _, cost = planning_problem(tgt, model, weights, rate_reference="target")
     np.testing.assert_array_equal(cost.rate_ref, r)
-    _, cost0 = planning_problem(tgt, model, weights)  # the function's default: zero
+    _, cost0 = planning_problem(tgt, model, weights, rate_reference="zero")
     np.testing.assert_array_equal(cost0.rate_ref, 0.0)
+    _, cost_d = planning_problem(tgt, model, weights)  # the flights' default: "target"
+    np.testing.assert_array_equal(cost_d.rate_ref, r)
+    with pytest.raises(ValueError, match="rate_reference"):
+        planning_problem(tgt, model, weights, rate_reference="velocity")
 
 
 def test_constant_target_sticks_fly_the_same_with_either_reference(model, weights):
