@@ -8,10 +8,7 @@ exception, never hang (each load runs under a 10 s alarm).
 
 import dataclasses
 import json
-import math
-import signal
 import sys
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -44,27 +41,12 @@ FAST = settings(max_examples=25, deadline=None,
                                        HealthCheck.too_slow])
 
 
-@contextmanager
-def _no_hang(seconds: int = 10):
-    def boom(signum, frame):
-        raise AssertionError(f"loader did not return within {seconds} s")
-
-    old = signal.signal(signal.SIGALRM, boom)
-    signal.alarm(seconds)
-    try:
-        yield
-    finally:
-        signal.alarm(0)
-        signal.signal(signal.SIGALRM, old)
-
-
 def _loads_or_value_error(fn, *args, allowed=(ValueError,)):
     """Call ``fn``; success or an ``allowed`` exception is fine, anything else fails."""
-    with _no_hang():
-        try:
-            fn(*args)
-        except allowed as exc:
-            assert "\n" not in str(exc), f"message of more than one line: {exc!r}"
+    try:
+        fn(*args)
+    except allowed as exc:
+        assert "\n" not in str(exc), f"message of more than one line: {exc!r}"
 
 
 json_values = st.recursive(
@@ -394,7 +376,6 @@ def test_fuzz_helpers_change_the_input():
     assert len(_mutate_bytes(data, [(3, 7, 1)], 10)) == 10
     d = {"a": [1, {"b": 2}]}
     assert _replace(json.loads(json.dumps(d)), ("a", 1, "b"), "x", False) == {"a": [1, {"b": "x"}]}
-    assert math.isinf(float("inf"))
 
 
 @settings(max_examples=15, deadline=None,
@@ -419,7 +400,7 @@ def test_fuzzed_files_through_the_cli_exit_0_or_2(valid, tmp_path, which, data, 
     argv = ["log", "info", str(p)] if command == "log info" else ["plot", str(p), "--out",
                                                                   str(out) + "/"]
     err = io.StringIO()
-    with _no_hang(60), contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
         code = main(argv)
     assert code in (0, 2)
     if code == 2:

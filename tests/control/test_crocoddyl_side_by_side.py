@@ -25,7 +25,13 @@ def test_same_optimum_as_crocoddyl(boxed, rate_ref):
         c = dataclasses.replace(c, u_ref=us, rate_ref=np.diff(np.vstack([us[:1], us]), axis=0))
         ur = us
     dyn = crude_helicopter(dt=dt, horizon=T)
-    lo, hi = (-np.ones(4), np.ones(4)) if boxed else (None, None)
+    # a box that binds (a ±1 box does not, on this flip): about 70 % of each stick's
+    # range in the unboxed optimum of the plain problem
+    lo, hi = ((np.array([-0.0076, -0.70, -0.0104, 0.155]), np.array([0.0366, 0.548, 0.0064,
+                                                                     0.314]))
+              if boxed else (None, None))
+    if boxed:
+        ur = np.clip(ur, lo, hi)
     x0 = xr[0].copy()
     x0[:3] += [0.3, -0.2, 0.1]
     ours = solve(Problem(dyn, c, lo, hi), x0, ur,
@@ -42,6 +48,9 @@ def test_same_optimum_as_crocoddyl(boxed, rate_ref):
     assert evaluate_cost(c, ours.states, ours.controls, helicopter=True) == pytest.approx(
         ours.cost, rel=1e-10)
     np.testing.assert_allclose(np.array(s.us), ours.controls, atol=1e-5)
+    if boxed:
+        on = np.isclose(ours.controls, lo, atol=1e-9) | np.isclose(ours.controls, hi, atol=1e-9)
+        assert 0.1 < np.mean(on) < 0.9, np.mean(on)  # the box binds
     # the manifold maps of the bridge are the conventions module's
     st = cb.HeliAugmentedState()
     d = np.random.default_rng(0).normal(size=16)

@@ -64,7 +64,7 @@ def test_pendulum_swing_up_matches_direct_shooting(umax, second_order):
     # (b) direct shooting from several starts does not beat it (the known optimum)
     rng = np.random.default_rng(0)
     best = np.inf
-    for _ in range(0 if second_order else 3):
+    for _ in range(3):
         u0 = rng.uniform(-2, 2, size=T_P)
         r = scipy.optimize.minimize(lambda u: _shooting_cost(prob, u), u0, method="L-BFGS-B",
                                     bounds=bounds, options={"maxiter": 3000, "ftol": 1e-14})
@@ -76,10 +76,16 @@ def test_pendulum_swing_up_matches_direct_shooting(umax, second_order):
         assert np.all(np.abs(res.controls) <= umax)
 
 
+# a box around 70 % of each stick's range in the unboxed optimum (lateral, longitudinal,
+# tail, collective): about a quarter of the sticks end on a bound (a ±1 box never binds)
+TIGHT_LO = np.array([-0.0076, -0.70, -0.0104, 0.155])
+TIGHT_HI = np.array([0.0366, 0.548, 0.0064, 0.314])
+
+
 def _flip_problem(T=30, dt=0.05, boxed=True):
     xr, ur = flip_reference(T * dt, dt, flip_start_s=0.2, flip_duration_s=1.2)
     c = heli_tracking_cost(xr, ur)
-    lo, hi = (-np.ones(4), np.ones(4)) if boxed else (None, None)
+    lo, hi = (TIGHT_LO, TIGHT_HI) if boxed else (None, None)
     return Problem(crude_helicopter(dt=dt, horizon=T), c, lo, hi), xr
 
 
@@ -88,7 +94,8 @@ def test_helicopter_flip_cost_monotone_and_stationary(boxed):
     prob, xr = _flip_problem(boxed=boxed)
     x0 = xr[0].copy()
     x0[:3] += [0.3, -0.2, 0.1]
-    res = solve(prob, x0, prob.cost.u_ref)
+    u0 = prob.cost.u_ref if not boxed else np.clip(prob.cost.u_ref, TIGHT_LO, TIGHT_HI)
+    res = solve(prob, x0, u0)
     assert res.converged, res.reason
     h = res.cost_history
     assert np.all(np.diff(h) <= 0.0)
@@ -97,22 +104,38 @@ def test_helicopter_flip_cost_monotone_and_stationary(boxed):
         res.cost, rel=1e-12)
     # the states are the rollout of the controls
     np.testing.assert_allclose(prob.dynamics.rollout(x0, res.controls), res.states, atol=1e-12)
-    # first-order optimality by finite differences of the shooting cost (free sticks only)
-    rng = np.random.default_rng(1)
 
+    # first-order (KKT) optimality by central finite differences of the shooting cost, at
+    # every stick: zero gradient where free, pointing out of the box where on a bound
     def J(us):
         return evaluate_cost(prob.cost, prob.dynamics.rollout(x0, us), us, helicopter=True)
 
-    for _ in range(8):
-        t, j = rng.integers(0, prob.horizon), rng.integers(0, 4)
-        if abs(abs(res.controls[t, j]) - 1.0) < 1e-9:
-            continue
-        h_ = 1e-6
-        up, um = res.controls.copy(), res.controls.copy()
-        up[t, j] += h_
-        um[t, j] -= h_
-        g = (J(up) - J(um)) / (2 * h_)
-        assert abs(g) < 1e-4 * (1 + res.cost)
+    U = res.controls
+    G = np.zeros_like(U)
+    for t in range(U.shape[0]):
+        for j in range(4):
+            up, um = U.copy(), U.copy()
+            up[t, j] += 1e-6
+            um[t, j] -= 1e-6
+            G[t, j] = (J(up) - J(um)) / 2e-6
+    tol = 1e-5 * (1 + res.cost)  # measured: free |g| at most 1e-3, median 3e-6 (cost 298)
+    if boxed:
+        at_lo, at_hi = np.isclose(U, TIGHT_LO, atol=1e-9), np.isclose(U, TIGHT_HI, atol=1e-9)
+        assert 0.1 < np.mean(at_lo | at_hi) < 0.9  # the box binds
+        assert np.all(U >= TIGHT_LO - 1e-12) and np.all(U <= TIGHT_HI + 1e-12)
+        assert np.all(G[at_lo] > -tol) and np.all(G[at_hi] < tol)  # no descent into the box
+        free = ~(at_lo | at_hi)
+    else:
+        free = np.ones(U.shape, bool)
+    assert np.abs(G[free]).max() < tol, np.abs(G[free]).max()
+    # an independent optimiser (SciPy's L-BFGS-B, the same box) started at our solution
+    # finds nothing better
+    bounds = None if not boxed else [(lo, hi) for _ in range(U.shape[0])
+                                     for lo, hi in zip(TIGHT_LO, TIGHT_HI, strict=True)]
+    pol = scipy.optimize.minimize(lambda u: J(u.reshape(-1, 4)), U.ravel(), method="L-BFGS-B",
+                                  bounds=bounds, options={"ftol": 1e-15, "gtol": 1e-10,
+                                                          "maxiter": 300})
+    assert pol.fun >= res.cost * (1 - 1e-8)
 
 
 @settings(max_examples=25, deadline=None)

@@ -3,19 +3,18 @@
 
 import json
 
-import pytest
-
 from aerobat.cli import main
 
 
 def test_demo_quick_runs_the_pipeline(tmp_path, monkeypatch, capsys):
-    pytest.importorskip("aerobat.trajectory.em")
     monkeypatch.setenv("AEROBAT_CACHE", str(tmp_path / "cache"))
     out = tmp_path / "demo"
     rc = main(["demo", "--quick", "--out", str(out)])
     m = json.loads((out / "metrics.json").read_text())
     f = m["maneuvers"]["flips"]
-    assert rc == (1 if f["crashed"] else 0)
+    # the learned flips fly (exit 0), closer to the intent than either demonstration
+    assert rc == 0 and f["crashed"] is False
+    assert 0 < f["rms_pos_autonomous_m"] < min(f["rms_pos_demos_m"]), f
     for k in ("rms_pos_autonomous_m", "rms_pos_handcoded_m", "rms_pos_demos_m",
               "mean_abs_collective_autonomous", "mean_abs_collective_handcoded",
               "handcoded_crashed", "crashed", "rms_att_autonomous_rad", "rms_att_handcoded_rad"):

@@ -52,8 +52,9 @@ def test_quick_experiment_writes_sane_metrics(tmp_path, model, name, maneuvers, 
         assert isinstance(mm["crashed"], bool) and isinstance(mm["handcoded_crashed"], bool)
         assert (tmp_path / f"{man}.png").stat().st_size > 1000
         # the known-feasible target flies (with the tests' hand-calibrated crude model):
-        # no failure, within a few metres of the intent
-        assert mm["crashed"] is False and mm["rms_pos_autonomous_m"] < 10.0
+        # no failure, and closer to the intent than either demonstration
+        assert mm["crashed"] is False
+        assert mm["rms_pos_autonomous_m"] < min(mm["rms_pos_demos_m"]), mm["rms_pos_autonomous_m"]
         assert np.isfinite(mm["rms_att_autonomous_rad"])
         # the default disturbance observer ran and its estimate stayed within its bounds
         assert m["settings"]["disturbance_walk"] == 1.0
@@ -153,8 +154,10 @@ def test_quick_airshow_flies_and_improves(tmp_path, model):
     assert m["settings"]["controller_model"] == "rotor-lag"
     mm = m["maneuvers"]["airshow"]
     assert "rms_pos_handcoded_m" not in mm  # there is no hand-coded airshow
-    # the tests' hand-calibrated model is no corpus fit: the flight may fail, the keys not
-    assert isinstance(mm["crashed"], bool) and 0 <= mm["rms_pos_autonomous_m"] < 1e3
+    # the intent as target, flown with the rotor-lag model: completed, and closer to the
+    # intent than either demonstration
+    assert mm["crashed"] is False
+    assert mm["rms_pos_autonomous_m"] < min(mm["rms_pos_demos_m"]), mm["rms_pos_autonomous_m"]
     assert len(mm["status_autonomous"]) == 1
     assert len(mm["rms_pos_demos_m"]) == 2 and all(0 < v < 50 for v in mm["rms_pos_demos_m"])
     for key in ("rms_pos_by_round_m", "rms_pos_to_target_by_round_m"):
@@ -169,6 +172,10 @@ def test_quick_airshow_flies_and_improves(tmp_path, model):
     assert len(r0) == 2 and all(0 <= v < 1e3 for v in r0)
     assert len(mm["rms_pos_by_round_no_observer_m"]) == 2
     assert r0[0] != mm["rms_pos_to_target_by_round_m"][0]  # really flown otherwise
+    # the round improves on the first flight, with the observer and without it
+    assert mm["rms_pos_to_target_by_round_m"][1] < mm["rms_pos_to_target_by_round_m"][0]
+    assert r0[1] < r0[0], r0
+    assert mm["crashed_by_round"] == [False, False]
     assert "without the disturbance observer" in (tmp_path / "report.md").read_text()
     assert (tmp_path / "rounds.png").exists() and (tmp_path / "airshow.png").exists()
 
@@ -239,8 +246,11 @@ def test_quick_experiment_with_the_rotor_lag_model(tmp_path, model):
     assert m["settings"]["controller_model"] == "rotor-lag"
     lag = m["settings"]["rotor_lag"]
     assert lag["tau_s"] == 0.03 and len(lag["r2"]) == 3 and all(r <= 1 for r in lag["r2"])
-    for mm in m["maneuvers"].values():
-        assert isinstance(mm["crashed"], bool) and 0 <= mm["rms_pos_autonomous_m"] < 50
+    for man, mm in m["maneuvers"].items():
+        # the default controller model flies the known-feasible target: completed, and
+        # closer to the intent than either demonstration
+        assert mm["crashed"] is False, man
+        assert mm["rms_pos_autonomous_m"] < min(mm["rms_pos_demos_m"]), (man, mm)
         assert 0 <= mm["rms_pos_handcoded_m"] < 50
 
 
@@ -313,6 +323,8 @@ def test_quick_experiment_with_the_thrust_scaled_rotor_model(tmp_path, model):
     k = m["settings"]["rotor_lag"]["kappa"]
     assert m["settings"]["controller_model"] == "rotor-lag-thrust"
     assert len(k) == 3 and all(abs(v) <= 0.9 for v in k) and any(v != 0 for v in k)
-    for mm in m["maneuvers"].values():
-        assert 0 <= mm["rms_pos_autonomous_m"] < 1e3 and 0 <= mm["rms_pos_handcoded_m"] < 1e3
+    for man, mm in m["maneuvers"].items():
+        assert mm["crashed"] is False, man
+        assert mm["rms_pos_autonomous_m"] < min(mm["rms_pos_demos_m"]), (man, mm)
+        assert 0 <= mm["rms_pos_handcoded_m"] < 1e3
     assert "scaled by 1 + κ u4" in (tmp_path / "report.md").read_text()

@@ -150,7 +150,11 @@ def test_stuck_collective_is_suspected_and_the_target_becomes_a_hover(model, wei
     k = int(round(sus[0].t / 0.05))
     p = r.log.x[int(round(sus[0].t / 0.01)), 0:3]  # the estimate at detection
     assert f"({p[0]:.1f}, {p[1]:.1f}, {p[2]:.1f})" in rec[0].message
-    assert r.status in ("completed", "aborted", "crashed") and k <= r.u.shape[0]
+    # flown on to the end of the target (the default would abort at sus.t + 0.05 s), held
+    # near the announced hover point with the collective pinned at full pitch (x_true at
+    # the control ticks; measured: at most 0.64 m from it)
+    assert r.status == "completed" and r.end_time_s == pytest.approx(4.0) and k < 80
+    assert np.linalg.norm(r.x_true[k:, 0:3] - p, axis=1).max() < 1.5
 
 
 def test_by_default_a_stuck_collective_aborts_with_cause(model, weights, calm):

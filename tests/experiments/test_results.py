@@ -14,8 +14,6 @@ import pytest
 
 from aerobat.experiments.results import CLAIMS, claims, load_metrics, write_results
 
-pytest.importorskip("aerobat.trajectory.em")
-
 TL_KEYS = ("rms_pos_learned_m", "rms_pos_demos_m", "rms_pos_demos_true_warp_m",
            "rms_pos_learned_no_plane_prior_m", "plane_learned_with_prior_m",
            "plane_learned_no_prior_m", "plane_demos_m", "alignment_error_samples",

@@ -1,6 +1,8 @@
 """learn-model and evaluate-model; the learned model against the baseline on the world."""
 
 import argparse
+import hashlib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -34,8 +36,12 @@ def test_learn_and_evaluate_model_commands(tmp_path, capsys):
     assert "C_4" in text and "held-out simulated errors" in text and "baseline" in text
     m = load_model(out)
     assert m.fit_info["options"]["criterion"] == "lagged"
-    assert [d["file"].endswith(f"flight{i}.npz") for i, d in enumerate(m.fit_info["data"])]
-    assert all(len(d["sha256"]) == 64 for d in m.fit_info["data"])
+    data = m.fit_info["data"]
+    assert len(data) == 2
+    assert all(d["file"].endswith(f"flight{i}.npz") for i, d in enumerate(data))
+    # the recorded digests are the files' own (hashlib on the bytes, not the CLI's helper)
+    assert [d["sha256"] for d in data] == [hashlib.sha256(Path(f).read_bytes()).hexdigest()
+                                           for f in files]
     png = tmp_path / "pred.png"
     assert _run(["evaluate-model", str(out), files[0], "--plot", str(png)]) == 0
     text = capsys.readouterr().out

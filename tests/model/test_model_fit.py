@@ -26,6 +26,7 @@ from aerobat.model.fit import (
     fit_model,
     refit,
     trajectory_weights,
+    windows,
 )
 from aerobat.model.io import ModelFileError, load_model, model_to_dict, save_model
 
@@ -221,8 +222,25 @@ def test_lagged_criterion_stays_at_the_truth_and_does_not_increase_error():
     # lagged refit must stay near the generating coefficients (at dt = 0.05 it would
     # rightly move to the coefficients that compensate the Euler step's error)
     lag = fit_model(log, FitOptions(criterion="lagged", dt=0.01, lagged_horizon_s=0.3))
-    hist = lag.diagnostics["lagged"]["history"]
-    assert min(h["objective"] for h in hist) <= hist[0]["objective"]
+    # the multi-step errors the criterion minimises, recomputed by stepping each model
+    # through the same 0.3 s windows one step at a time (not the fit's batched simulator):
+    # the lagged coefficients must predict better than the one-step ones they start from
+    # (measured: velocity 0.74x, rate 0.48x the one-step errors; 2.0 = no change)
+    x0s, us, xo, _ = windows(log, 0.01, 30, 0.1)
+
+    def multi_step_mse(model):
+        ev = ew = 0.0
+        for x0, u, obs in zip(x0s, us, xo, strict=True):
+            x = x0
+            for h in range(u.shape[0]):
+                x = model.step(x, u[h], dt=0.01)
+                ev += np.sum((x[7:10] - obs[h + 1, 7:10]) ** 2)
+                ew += np.sum((x[10:13] - obs[h + 1, 10:13]) ** 2)
+        return ev, ew
+
+    v1, w1 = multi_step_mse(one.model)
+    vl, wl = multi_step_mse(lag.model)
+    assert vl / v1 + wl / w1 < 1.8, (vl / v1, wl / w1)
     truth = BodyAccelModel.from_crude_params(TRUE).theta
     mask = one.model.features.mask()
     rel = np.abs(lag.model.theta - truth)[mask] / np.maximum(np.abs(truth[mask]), 0.2)
