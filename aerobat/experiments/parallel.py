@@ -22,8 +22,10 @@ worker count and running serially where a pool would not pay.
 With a pool, the parallelism is the processes': every worker runs its BLAS / LAPACK with
 one thread (:func:`single_threaded_blas`, by threadpoolctl). OpenBLAS's threads otherwise
 spin on a core for about 0.1 s after a threaded call, taking it from the other processes
-(docs/experiments.md, "Processes"). This process keeps its threads: limiting it gained
-nothing measurable, and it is the caller's.
+(docs/experiments.md, "Processes"). The command line limits its own process the same
+way (:func:`aerobat.cli.main`), so that a run gives the same bits on one process as on
+several: a threaded OpenBLAS product sums in another order (the pilot's demonstrations
+then differ from the workers' by 1e-14). A library caller's process keeps its threads.
 """
 
 from __future__ import annotations

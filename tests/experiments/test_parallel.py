@@ -18,8 +18,13 @@ def hover_target(model, seconds: float, dt: float = 0.05) -> Target:
 
 @pytest.fixture
 def two_workers():
+    """Two workers, and this process's BLAS on one thread as theirs (as the command line
+    runs): a threaded OpenBLAS product sums in another order (the demonstrations then
+    differ from the workers' by 1e-14)."""
     parallel.set_workers(2)
+    limiter = parallel.single_threaded_blas()
     yield
+    limiter.restore_original_limits()
     parallel.set_workers(None)
     parallel.shutdown()
 
