@@ -8,6 +8,7 @@ in user input exit with status 2 and a one-line message naming the problem.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -34,10 +35,18 @@ def _add_wind_args(p: argparse.ArgumentParser) -> None:
 
 
 def _cmd_sim_hover(args: argparse.Namespace) -> int:
+    from aerobat.io_utils import check_output_file
+    from aerobat.pilot.cli import check_weather
     from aerobat.sim.showcase import fly_hover, print_hover_report
 
-    if args.seconds <= 0:
+    if not (args.seconds > 0 and math.isfinite(args.seconds)):
         raise UserError(f"--seconds: must be positive, got {args.seconds}")
+    check_weather(args.wind, args.turbulence)
+    if args.seed < 0:
+        raise UserError(f"--seed: expected an int >= 0, got {args.seed}")
+    for opt, path in (("--log", args.log), ("--plot", args.plot)):
+        if path:
+            check_output_file(path, opt)
     result = fly_hover(seconds=args.seconds, wind=tuple(args.wind),
                        turbulence=args.turbulence, seed=args.seed,
                        estimate_noise=not args.perfect_state)
@@ -58,6 +67,9 @@ def _cmd_sim_hover(args: argparse.Namespace) -> int:
 def _cmd_sim_trim(args: argparse.Namespace) -> int:
     from aerobat.sim.showcase import print_trim_table
 
+    bad = [v for v in args.speeds if not (math.isfinite(v) and v >= 0)]
+    if bad:
+        raise UserError(f"--speeds: expected finite speeds >= 0 m/s, got {bad[0]:g}")
     print_trim_table(speeds=args.speeds)
     return 0
 
@@ -67,6 +79,11 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     from aerobat.experiments.demo import run_demo
 
     parallel.set_workers(args.workers, "--workers")
+    from aerobat.io_utils import check_output_folder
+
+    check_output_folder(args.out, "--out")  # before any work
+    if args.seed < 0:
+        raise UserError(f"--seed: expected an int >= 0, got {args.seed}")
     return run_demo(out_dir=Path(args.out), seed=args.seed, quick=args.quick,
                     controller_model=args.controller_model,
                     disturbance_walk=args.disturbance_walk,
@@ -84,8 +101,10 @@ def _cmd_log_info(args: argparse.Namespace) -> int:
 
 
 def _cmd_log_csv(args: argparse.Namespace) -> int:
+    from aerobat.io_utils import check_output_file
     from aerobat.logs import load, to_csv
 
+    check_output_file(args.out, "OUT", inputs=[args.file])
     to_csv(load(args.file), args.out)
     print(f"CSV written to {args.out}")
     return 0
@@ -192,17 +211,33 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from aerobat.experiments.parallel import single_threaded_blas
+
+    limiter = single_threaded_blas()  # the workers' BLAS: the same bits on 1 or N processes
     try:
         return int(args.func(args) or 0)
-    except (UserError, ValueError, FileNotFoundError) as exc:
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        print(f"aerobat: error: {msg}", file=sys.stderr)
-        return 2
     except BrokenPipeError:  # e.g. `aerobat maneuvers | head`: the reader left
         import os
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except OSError as exc:  # permission denied, a folder where a file should be, disk full
+        if exc.filename is not None and exc.strerror:
+            msg = f"{exc.filename}: {exc.strerror}"
+        else:
+            msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"aerobat: error: {msg}", file=sys.stderr)
+        return 2
+    except (UserError, ValueError) as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"aerobat: error: {msg}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print("aerobat: error: out of memory (is a size option far too large?)",
+              file=sys.stderr)
+        return 2
+    finally:
+        limiter.restore_original_limits()
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -17,6 +17,7 @@ Typical uses::
 
 from __future__ import annotations
 
+import errno
 import functools
 import json
 import os
@@ -25,7 +26,8 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import IO, Any
 
-__all__ = ["atomic_write", "atomic_write_json", "atomic_write_text", "guarded_from_dict"]
+__all__ = ["atomic_write", "atomic_write_json", "atomic_write_text", "check_output_file",
+           "check_output_folder", "guarded_from_dict"]
 
 _CONTENT_ERRORS = (TypeError, AttributeError, KeyError, IndexError, OverflowError)
 
@@ -62,6 +64,12 @@ def atomic_write(
     """
     dest = Path(path)
     directory = dest.parent if str(dest.parent) else Path(".")
+    if dest.is_dir():
+        raise IsADirectoryError(errno.EISDIR, "is a folder, expected a file", str(dest))
+    if not directory.is_dir():
+        raise FileNotFoundError(errno.ENOENT, f"its folder {str(directory)!r} does not exist"
+                                if not directory.exists() else
+                                f"{str(directory)!r} is not a folder", str(dest))
     fd, tmp_name = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=directory)
     tmp = Path(tmp_name)
     try:
@@ -105,6 +113,45 @@ def atomic_write_json(path: str | os.PathLike, obj: Any, *, indent: int | None =
     """
     content = json.dumps(obj, indent=indent, allow_nan=False) + "\n"
     return atomic_write_text(path, content)
+
+
+def check_output_file(path: str | os.PathLike, option: str, inputs=()) -> None:
+    """Fail before any work (ValueError, one line naming ``option`` and ``path``) if
+    ``path`` cannot be written as a file: it is a folder, its folder is missing or not
+    writable, or it is one of the ``inputs`` (which writing would overwrite)."""
+    dest = Path(path)
+    directory = dest.parent if str(dest.parent) else Path(".")
+    if dest.is_dir():
+        raise ValueError(f"{option}: {str(dest)!r} is a folder, expected a file")
+    if not directory.is_dir():
+        raise ValueError(f"{option}: the folder {str(directory)!r} of {str(dest)!r} "
+                         + ("is not a folder" if directory.exists() else "does not exist"))
+    if not os.access(directory, os.W_OK | os.X_OK):
+        raise ValueError(f"{option}: the folder {str(directory)!r} is not writable")
+    if dest.exists() and not os.access(dest, os.W_OK):
+        raise ValueError(f"{option}: {str(dest)!r} is not writable")
+    for src in inputs:
+        if Path(src).exists() and dest.exists() and os.path.samefile(src, dest):
+            raise ValueError(f"{option}: {str(dest)!r} is also an input; writing it would "
+                             "overwrite it")
+
+
+def check_output_folder(path: str | os.PathLike, option: str) -> None:
+    """Fail before any work (ValueError, one line naming ``option`` and ``path``) if
+    ``path`` cannot be used as an output folder: it is a file, or it (or, if it does not
+    exist yet, its nearest existing parent) is not a writable folder."""
+    d = Path(path)
+    if d.exists() and not d.is_dir():
+        raise ValueError(f"{option}: {str(d)!r} is a file, expected a folder")
+    probe = d
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        raise ValueError(f"{option}: {str(probe)!r} (in {str(d)!r}) is a file, not a folder")
+    if probe.exists() and not os.access(probe, os.W_OK | os.X_OK):
+        raise ValueError(f"{option}: the folder {str(probe)!r} is not writable")
 
 
 def guarded_from_dict(what: str) -> Callable:

@@ -357,6 +357,12 @@ CASES: tuple[Case, ...] = (
     Case("log_ekf_mag.npz", "flight log", "info['ekf'] mag_ned a number, not 3",
          lambda v, d: _meta(v[L], d / "log_ekf_mag.npz", "metadata",
                             lambda m: m["info"]["ekf"].update(mag_ned=5)), _estimate),
+    Case("log_capture_future.npz", "flight log", "camera fixes captured after they arrived",
+         lambda v, d: _npz(v[L], d / "log_capture_future.npz", **{
+             "extra.vision.t_capture_s": lambda a: a + 100.0}), _estimate),
+    Case("log_mag_zero.npz", "flight log", "magnetometer directions all zero",
+         lambda v, d: _npz(v[L], d / "log_mag_zero.npz", **{
+             "extra.imu.mag_unit": lambda a: 0.0 * a}), _estimate),
     Case("demo_maneuver.npz", "flight log", "unknown maneuver name in the logs",
          lambda v, d: _maneuver_logs(v, d / "demo_maneuver.npz"), _learn_traj_prior),
     # models
@@ -389,6 +395,10 @@ CASES: tuple[Case, ...] = (
     Case("model_feature_set.json", "model", "feature_set is a list", lambda v, d: _json_edit(
         v[M], d / "model_feature_set.json", lambda m: m.update(feature_set=["paper"])),
         _evaluate),
+    Case("model_negative_std.json", "model", "a noise standard deviation of -1",
+         lambda v, d: _json_edit(v[M], d / "model_negative_std.json",
+                                 lambda m: m["noise_std"]["ax"].update(value=-1.0)),
+         _learn_traj_model),
     Case("model_dir.json", "model", "a directory where the file is expected",
          lambda v, d: _dir(d / "model_dir.json"), _evaluate),
     Case("model_missing.json", "model", "file does not exist",

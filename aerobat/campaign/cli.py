@@ -41,9 +41,11 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
 
     from aerobat.campaign.conditions import load_conditions
     from aerobat.campaign.run import run_campaign
+    from aerobat.io_utils import check_output_folder
     from aerobat.sim.showcase import make_console
 
     conds = load_conditions(args.conditions)  # before anything runs: bad input fails fast
+    check_output_folder(args.out, "--out")
     if args.only:
         missing = sorted(set(args.only) - {c.name for c in conds})
         if missing:

@@ -78,10 +78,24 @@ def run_campaign(maneuvers: Sequence[str], conditions: Sequence[Condition], seed
     names = [c.name for c in conditions]
     if len(set(names)) != len(names) or not names:
         raise ValueError("--conditions: need at least one condition, with distinct names")
+    from aerobat.campaign.executors import EXECUTORS
+
+    if executor not in EXECUTORS:  # before any work or any file
+        raise ValueError(f"--executor: {executor!r} unknown; expected one of "
+                         f"{', '.join(EXECUTORS)}")
+    if workers is not None and not (isinstance(workers, int) and workers >= 1):
+        raise ValueError(f"--workers: {workers!r} must be >= 1")
     store = Store(out)
     if store.manifest_path.exists() and not resume:
         raise ValueError(f"{store.manifest_path}: a campaign is already there; --resume it "
                          "or choose another --out")
+    if store.manifest_path.exists():
+        store.read_manifest()  # a corrupt manifest fails here, before preparing anything
+    elif store.root.is_dir() and any(p for p in store.root.iterdir()  # a campaign's own
+                                     if not p.name.startswith(".")    # folders are fine:
+                                     and p.name not in ("prepared", "cells")):  # interrupted
+        raise ValueError(f"--out: {str(store.root)!r} holds other files and no "
+                         "campaign.json; choose an empty or new folder")
     t0 = time.perf_counter()
     from aerobat.experiments.cli import _code_version
 

@@ -112,6 +112,16 @@ def _check_raw_streams(log, name: str) -> None:
         raise _field(name, "imu.t", "need at least two IMU samples")
     if np.any(log.extras["vision.var_m2"] <= 0.0):
         raise _field(name, "vision.var_m2", "variances must be > 0")
+    late = log.extras["vision.t_capture_s"] - log.extras["vision.t"]
+    if late.size and np.max(late) > 1e-9:
+        k = int(np.argmax(late))
+        raise _field(name, "vision.t_capture_s", f"fix {k} was captured {late[k]:.3g} s "
+                     "after it arrived (capture times must not follow vision.t)")
+    norm = np.linalg.norm(log.extras["imu.mag_unit"], axis=1)
+    off = np.flatnonzero(~((norm > 0.5) & (norm < 1.5)))
+    if off.size:
+        raise _field(name, "imu.mag_unit", f"norm {norm[off[0]]:.3g} at sample {off[0]}; "
+                     "expected the unit field direction (norm 1, not µT or gauss)")
 
 
 def reestimate(log, *, x: str = "smoother", init: str = "log", name: str = "log"):
@@ -197,11 +207,11 @@ def _rms_table(log) -> list[str]:
 
 def cmd_estimate(args: argparse.Namespace) -> int:
     """``estimate``: re-run filter and smoother on LOG's raw sensors, write LOG2 atomically."""
+    from aerobat.io_utils import check_output_file
     from aerobat.logs import load, save
 
     out = Path(args.out)
-    if not out.parent.exists():
-        raise FileNotFoundError(f"{args.out}: directory {str(out.parent)!r} does not exist")
+    check_output_file(out, "--out", inputs=[args.log])
     log = load(args.log)
     new, est = reestimate(log, x=args.x, init=args.init, name=str(args.log))
     save(new, out)

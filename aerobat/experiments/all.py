@@ -76,6 +76,14 @@ def _reusable(d: Path, quick: bool, seed: int, controller_model: str,
         raise ValueError(f"{f}: expected a JSON object, got {type(m).__name__}")
     if not isinstance(m.get("settings", {}), dict):
         raise ValueError(f"{f}: field 'settings': expected a JSON object")
+    if m.get("experiment") != d.name:  # checked before any experiment runs
+        raise ValueError(f"{f}: field 'experiment' is {m.get('experiment')!r}, expected "
+                         f"{d.name!r} (remove it to run that experiment again)")
+    mans = m.get("maneuvers")
+    if not (isinstance(mans, dict) and mans and all(isinstance(v, dict)
+                                                    for v in mans.values())):
+        raise ValueError(f"{f}: field 'maneuvers': expected an object of the maneuvers' "
+                         "metrics (remove it to run that experiment again)")
     if m.get("experiment") == "trajectory-learning":  # flies nothing
         cm, td, rr = controller_model, disturbance_walk, rate_reference
     else:  # metrics written before a setting existed flew the crude model, no observer,

@@ -45,11 +45,12 @@ def coefficient_table(model) -> str:
     return "\n".join(lines)
 
 
-def _check_out_dir(path: str, option: str) -> None:
-    """Fail before any work if the output file's folder does not exist."""
-    d = os.path.dirname(os.fspath(path)) or "."
-    if not os.path.isdir(d):
-        raise FileNotFoundError(f"{option}: folder {d!r} of {path!r} does not exist")
+def _check_out_dir(path: str, option: str, inputs=()) -> None:
+    """Fail before any work if the output file cannot be written (its folder missing or
+    read-only, a folder in its place) or is one of the ``inputs``."""
+    from aerobat.io_utils import check_output_file
+
+    check_output_file(path, option, inputs)
 
 
 def _load_logs(paths):
@@ -81,10 +82,12 @@ def cmd_learn_model(args: argparse.Namespace) -> int:
         raise ValueError(f"--holdout-fraction: {args.holdout_fraction} must be in [0, 1)")
     if not args.new_weight > 0:
         raise ValueError(f"--new-weight: {args.new_weight} must be > 0")
-    _check_out_dir(args.out, "--out")
     opts = FitOptions(features=args.features, dt=args.dt, criterion=args.criterion,
                       states=args.states, window_s=args.window)
     paths = list(args.logs) + list(args.add or [])
+    _check_out_dir(args.out, "--out", inputs=paths + list(args.heldout or []))
+    if not os.fspath(args.out).endswith(".json"):
+        raise ValueError(f"--out: {args.out!r} must end in .json (a model file)")
     logs = _load_logs(paths)
     for path, lg in zip(paths, logs, strict=True):  # before any split: name the file itself
         check_log(lg, path, model_dt=opts.dt,
@@ -130,13 +133,18 @@ def cmd_evaluate_model(args: argparse.Namespace) -> int:
     if not (np.isfinite(args.plot_horizon) and args.plot_horizon > 0):
         raise ValueError(f"--plot-horizon: {args.plot_horizon} s must be positive")
     if args.plot:
-        _check_out_dir(args.plot, "--plot")
+        _check_out_dir(args.plot, "--plot", inputs=[args.model, *args.logs])
     model = load_model(args.model)
     logs = _load_logs(args.logs)
     horizons = tuple(args.horizons)
     if any(not (h > 0 and np.isfinite(h)) for h in horizons):
         raise ValueError(f"--horizons: {horizons} must be positive")
     rep = evaluate(model, logs, names=args.logs, horizons=horizons, states=args.states)
+    empty = [h for h in horizons if not rep.n_windows.get(f"{h:g}s")]
+    if empty:  # a table of NaN would read as a result
+        longest = max(lg.duration for lg in logs)
+        raise ValueError(f"--horizons: no window of {empty[0]:g} s fits in the logs "
+                         f"(longest {longest:.3g} s) at the model's step {model.dt:g} s")
     print(f"{args.model}: {model.name}, dt {model.dt:g} s, on {len(logs)} log(s)")
     print(format_table([rep]))
     acc = acceleration_errors(model, logs, names=args.logs, states=args.states)

@@ -149,6 +149,9 @@ def _model_from_dict(d: dict) -> BodyAccelModel:
         if d["noise_std"][eq]["unit"] != EQUATION_UNITS[i]:
             raise ModelFileError(f"noise_std.{eq}.unit: expected {EQUATION_UNITS[i]!r}")
         noise[i] = _num(d["noise_std"][eq]["value"], f"noise_std.{eq}.value")
+        if noise[i] < 0:
+            raise ModelFileError(f"noise_std.{eq}.value: a standard deviation cannot be "
+                                 f"negative, got {noise[i]:g}")
     if not isinstance(d["fit"], dict):
         raise ModelFileError("fit: expected a JSON object")
     try:

@@ -29,6 +29,7 @@ import pathlib
 
 import numpy as np
 
+from aerobat.io_utils import check_output_folder
 from aerobat.pilot import DEFAULT_TURBULENCE, DEFAULT_WIND_ALTITUDE_M, DEFAULT_WIND_MPS
 
 __all__ = ["add_commands", "cmd_demonstrate", "cmd_corpus", "valid_rates"]
@@ -47,13 +48,32 @@ def _rate(value: float) -> float:
     return float(value)
 
 
+MAX_WIND_MPS = 20.0
+"""Largest steady wind speed the command line accepts, m/s (the campaign conditions' bound;
+beyond it the X-Cell's model and its pilot are outside their envelope)."""
+
+MAX_TURBULENCE_MPS = 10.0
+"""Largest Dryden turbulence sigma the command line accepts, m/s (the conditions' bound)."""
+
+
+def check_weather(wind, turbulence) -> None:
+    """``--wind`` (3,) m/s NED and ``--turbulence`` sigma m/s: finite and within the bounds
+    above, else ValueError (one line naming the option)."""
+    w = np.asarray(wind, float)
+    if w.shape != (3,) or not np.all(np.isfinite(w)):
+        raise ValueError(f"--wind: expected three finite numbers (m/s N E D), got {wind}")
+    if np.linalg.norm(w) > MAX_WIND_MPS:
+        raise ValueError(f"--wind: {np.linalg.norm(w):.3g} m/s is above the "
+                         f"{MAX_WIND_MPS:g} m/s this helicopter can be flown in")
+    if not (np.isfinite(turbulence) and 0 <= turbulence <= MAX_TURBULENCE_MPS):
+        raise ValueError(f"--turbulence: must be a sigma in [0, {MAX_TURBULENCE_MPS:g}] m/s, "
+                         f"got {turbulence}")
+
+
 def _wind(args):
     from aerobat.sim.wind import WindConfig
 
-    if not np.all(np.isfinite(args.wind)):
-        raise ValueError(f"--wind: expected three finite numbers (m/s N E D), got {args.wind}")
-    if not (np.isfinite(args.turbulence) and args.turbulence >= 0):
-        raise ValueError(f"--turbulence: must be a finite sigma >= 0 m/s, got {args.turbulence}")
+    check_weather(args.wind, args.turbulence)
     return WindConfig(steady_mps=tuple(float(v) for v in args.wind),
                       turbulence=float(args.turbulence), altitude_m=DEFAULT_WIND_ALTITUDE_M)
 
@@ -128,6 +148,7 @@ def cmd_demonstrate(args: argparse.Namespace) -> int:
     config = DemoConfig(wind=_wind(args), rate_hz=_rate(args.rate), estimator=args.estimator,
                         x_stream=args.x_stream)
     seed = _seed(args.seed)
+    check_output_folder(args.out, "--out")  # before flying
     intended = _intended(name)
     with _progress(f"demonstrations of {name}", args.n) as update:
         logs = demonstrations(intended, args.n, seed, config, progress=update)
@@ -149,6 +170,7 @@ def cmd_corpus(args: argparse.Namespace) -> int:
         raise ValueError(f"--minutes: must be a positive number of minutes, got {args.minutes}")
     config = CorpusConfig(wind=_wind(args), rate_hz=_rate(args.rate), segment_s=args.segment_s)
     seed = _seed(args.seed)
+    check_output_folder(args.out, "--out")  # before flying
     n = len(segment_schedule(args.minutes, config))
     with _progress(f"corpus, {args.minutes:g} min", n) as update:
         logs = corpus(args.minutes, seed, config, progress=update)

@@ -116,7 +116,14 @@ def trim_rows(speeds=(5.0, 10.0, 14.5)) -> list[dict]:
 
     rows = []
     cases = [("hover", trim_hover()), ("inverted", trim_hover(inverted=True))]
-    cases += [(f"fwd {v:g} m/s", trim_forward(v)) for v in speeds]
+    from aerobat.sim.trim import TrimError
+
+    for v in speeds:
+        try:
+            cases.append((f"fwd {v:g} m/s", trim_forward(v)))
+        except TrimError as exc:  # one line naming the speed asked for
+            raise ValueError(f"--speeds: no forward-flight trim at {v:g} m/s "
+                             f"({str(exc).split(': ')[-1]})") from None
     for name, tr in cases:
         d = tr.diagnostics
         rows.append({

@@ -58,9 +58,9 @@ def cmd_learn_trajectory(args: argparse.Namespace) -> int:
     out = os.fspath(args.out)
     if not out.endswith(".npz"):
         raise ValueError(f"--out: {out!r} must end in .npz")
-    outdir = os.path.dirname(out) or "."
-    if not os.path.isdir(outdir):
-        raise FileNotFoundError(f"--out: directory {outdir!r} does not exist")
+    from aerobat.io_utils import check_output_file
+
+    check_output_file(out, "--out", inputs=[*args.demos, args.model])
     if len(args.demos) < 2:
         raise ValueError(f"DEMOS: need at least 2 demonstrations, got {len(args.demos)}")
     model = load_model(args.model)

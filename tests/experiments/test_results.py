@@ -133,10 +133,11 @@ def test_resume_keeps_only_runs_of_the_same_controller_model(tmp_path):
     from aerobat.experiments.all import _reusable
 
     def write(name, exp, settings):
-        d = tmp_path / name
-        d.mkdir()
+        d = tmp_path / name / exp  # an experiment's folder is named after it
+        d.mkdir(parents=True)
         (d / "metrics.json").write_text(json.dumps(
-            {"experiment": exp, "quick": False, "seed": 0, "settings": settings}))
+            {"experiment": exp, "quick": False, "seed": 0, "settings": settings,
+             "maneuvers": {"x": {}}}))
         return d
 
     old = write("old", "tic-toc", {"n_demos": 5})
@@ -159,15 +160,15 @@ def test_resume_keeps_only_runs_of_the_same_disturbance_observer(tmp_path):
 
     from aerobat.experiments.all import _reusable
 
-    d = tmp_path / "old"
+    d = tmp_path / "tic-toc"
     d.mkdir()
     (d / "metrics.json").write_text(json.dumps(
-        {"experiment": "tic-toc", "quick": False, "seed": 0,
+        {"experiment": "tic-toc", "quick": False, "seed": 0, "maneuvers": {"tictoc": {}},
          "settings": {"controller_model": "rotor-lag"}}))
     assert _reusable(d, False, 0, "rotor-lag", 0.0, rate_reference="zero")
     assert not _reusable(d, False, 0, "rotor-lag", 0.25, rate_reference="zero")
     (d / "metrics.json").write_text(json.dumps(
-        {"experiment": "tic-toc", "quick": False, "seed": 0,
+        {"experiment": "tic-toc", "quick": False, "seed": 0, "maneuvers": {"tictoc": {}},
          "settings": {"controller_model": "rotor-lag", "disturbance_walk": 0.25}}))
     assert _reusable(d, False, 0, "rotor-lag", 0.25, rate_reference="zero")
     assert not _reusable(d, False, 0, "rotor-lag", 0.0, rate_reference="zero")
@@ -180,12 +181,12 @@ def test_resume_keeps_only_runs_of_the_same_number_of_demonstrations(tmp_path):
 
     from aerobat.experiments.all import _reusable
 
-    d = tmp_path / "run"
+    d = tmp_path / "tic-toc"
     d.mkdir()
 
     def write(settings):
         (d / "metrics.json").write_text(json.dumps(
-            {"experiment": "tic-toc", "quick": False, "seed": 0,
+            {"experiment": "tic-toc", "quick": False, "seed": 0, "maneuvers": {"tictoc": {}},
              "settings": {"controller_model": "rotor-lag", "disturbance_walk": 1.0,
                           "rate_reference": "target", **settings}}))
 
@@ -208,12 +209,13 @@ def test_resume_keeps_only_runs_of_the_same_rate_reference(tmp_path):
 
     from aerobat.experiments.all import _reusable
 
-    d = tmp_path / "run"
-    d.mkdir()
+    d = tmp_path / "tic-toc"  # an experiment's folder is named after it
 
     def write(settings, experiment="tic-toc"):
+        d = tmp_path / experiment
+        d.mkdir(exist_ok=True)
         (d / "metrics.json").write_text(json.dumps(
-            {"experiment": experiment, "quick": False, "seed": 0,
+            {"experiment": experiment, "quick": False, "seed": 0, "maneuvers": {"x": {}},
              "settings": {"controller_model": "rotor-lag", "disturbance_walk": 1.0,
                           **settings}}))
 
@@ -224,7 +226,27 @@ def test_resume_keeps_only_runs_of_the_same_rate_reference(tmp_path):
     assert not _reusable(d, False, 0, "rotor-lag", 1.0)
     assert _reusable(d, False, 0, "rotor-lag", 1.0, rate_reference="zero")
     write({}, experiment="trajectory-learning")  # flies nothing: any reference will do
-    assert _reusable(d, False, 0, "rotor-lag", 1.0)
+    assert _reusable(tmp_path / "trajectory-learning", False, 0, "rotor-lag", 1.0)
+
+
+def test_resume_refuses_a_kept_file_of_another_experiment_or_without_metrics(tmp_path):
+    """``--resume`` checks a kept metrics.json before any experiment runs: one line naming
+    the file and the field (not a KeyError after the other experiments have run)."""
+    import json
+
+    from aerobat.experiments.all import _reusable
+
+    d = tmp_path / "tic-toc"
+    d.mkdir()
+    base = {"experiment": "tic-toc", "quick": False, "seed": 0, "settings": {}}
+    (d / "metrics.json").write_text(json.dumps({**base, "experiment": "airshow",
+                                                "maneuvers": {"x": {}}}))
+    with pytest.raises(ValueError, match="metrics.json: field 'experiment'"):
+        _reusable(d, False, 0, "crude", 0.0, rate_reference="zero")
+    for mans in ({}, [], {"tictoc": 3}):
+        (d / "metrics.json").write_text(json.dumps({**base, "maneuvers": mans}))
+        with pytest.raises(ValueError, match="metrics.json: field 'maneuvers'"):
+            _reusable(d, False, 0, "crude", 0.0, rate_reference="zero")
 
 
 def test_airshow_improvement_verdict_reads_the_series_without_the_observer():

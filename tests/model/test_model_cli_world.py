@@ -77,3 +77,13 @@ def test_learned_model_beats_baseline_on_held_out_aerobatic_world_flight():
     r_b = evaluate(base, hl, horizons=(1.0,))
     assert r_m.rms["1s"]["position_m"] < r_b.rms["1s"]["position_m"]
     assert r_m.rms["1s"]["attitude_rad"] < r_b.rms["1s"]["attitude_rad"]
+
+
+def test_evaluate_model_refuses_horizons_no_log_can_hold(tmp_path):
+    """A horizon longer than every log gives no window: refused, not a table of NaN."""
+    f = tmp_path / "flight.npz"
+    save(synthetic_log(20, duration=5.0), f)
+    out = tmp_path / "model.json"
+    assert _run(["learn-model", str(f), "--out", str(out)]) == 0
+    with pytest.raises(ValueError, match="--horizons: no window of 100 s"):
+        _run(["evaluate-model", str(out), str(f), "--horizons", "1", "100"])
