@@ -125,3 +125,14 @@ def test_a_campaign_checks_its_options_and_folder_first(tmp_path, capsys):
     (bad / "campaign.json").write_text("{not json")
     _refused(capsys, [*base, "--resume", "--out", bad], "campaign.json")
     assert sorted(p.name for p in bad.iterdir()) == ["campaign.json"]
+
+
+def test_sizes_that_would_exhaust_the_memory_are_refused(tmp_path, capsys, log_file):
+    _refused(capsys, ["plot", log_file, "--out", tmp_path / "p.png", "--dpi", "100000"],
+             "--dpi")
+    _refused(capsys, ["plot", log_file, "--out", tmp_path / "p.png", "--dpi", "0"], "--dpi")
+    _refused(capsys, ["corpus", "--minutes", "0.2", "--segment-s", "1e9", "--out",
+                      tmp_path / "c"], "--segment-s")
+    _refused(capsys, ["corpus", "--minutes", "0.2", "--segment-s", "1e-3", "--out",
+                      tmp_path / "c"], "--segment-s")
+    assert list(tmp_path.iterdir()) == []

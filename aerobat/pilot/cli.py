@@ -168,6 +168,8 @@ def cmd_corpus(args: argparse.Namespace) -> int:
 
     if not (np.isfinite(args.minutes) and args.minutes > 0):
         raise ValueError(f"--minutes: must be a positive number of minutes, got {args.minutes}")
+    if not (np.isfinite(args.segment_s) and 1.0 <= args.segment_s <= 600.0):
+        raise ValueError(f"--segment-s: {args.segment_s} s must be in [1, 600]")
     config = CorpusConfig(wind=_wind(args), rate_hz=_rate(args.rate), segment_s=args.segment_s)
     seed = _seed(args.seed)
     check_output_folder(args.out, "--out")  # before flying

@@ -129,7 +129,8 @@ class LearnOptions:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < (1 if name == "max_iter"
                                                                       else 0):
-                raise ValueError(f"LearnOptions.{name}: must be a non-negative int, got {v!r}")
+                lo = 1 if name == "max_iter" else 0
+                raise ValueError(f"LearnOptions.{name}: must be an int >= {lo}, got {v!r}")
         if isinstance(self.change_tol, bool) or not (
                 isinstance(self.change_tol, int | float) and 0 <= self.change_tol < 0.5):
             raise ValueError(f"LearnOptions.change_tol: {self.change_tol!r} must be in [0, 0.5)")

@@ -133,6 +133,8 @@ def cmd_plot(args: argparse.Namespace) -> int:
     p = Path(args.path)
     if not p.exists():
         raise FileNotFoundError(f"{p}: no such file or folder")
+    if not 10 <= args.dpi <= 1200:  # a huge figure would exhaust the memory
+        raise ValueError(f"--dpi: {args.dpi} must be in [10, 1200]")
     if args.out is not None:  # fail on a bad destination before drawing anything
         output_paths(p, "x", 1, args.out)
     kind, figs = figures_for(p)
