@@ -113,6 +113,11 @@ def test_a_campaign_checks_its_options_and_folder_first(tmp_path, capsys):
     base = ["campaign", "--maneuvers", "hover", "--seeds", "1", "--conditions", "robustness",
             "--only", "calm", "--quick"]
     _refused(capsys, [*base, "--workers", "0", "--out", tmp_path / "c"], "--workers")
+    # an unreachable Ray head is found before preparing (Ray would retry for minutes)
+    _refused(capsys, [*base, "--executor", "ray", "--address", "127.0.0.1:1", "--out",
+                      tmp_path / "c"], "Ray")
+    _refused(capsys, [*base, "--executor", "ray", "--address", "nohost", "--out",
+                      tmp_path / "c"], "--address")
     assert not (tmp_path / "c").exists()
     foreign = tmp_path / "f"
     foreign.mkdir()

@@ -101,7 +101,13 @@ def _ray(cells, spec_paths, conditions, workers, address) -> Iterator[dict]:
     if not ray.is_initialized():
         kw = ({"address": address} if address else
               {"num_cpus": workers, "include_dashboard": False})
-        ray.init(log_to_driver=False, configure_logging=False, **kw)
+        try:
+            ray.init(log_to_driver=False, configure_logging=False, **kw)
+        except Exception as exc:  # Ray's own errors: one line naming the option
+            where = f"--address {address!r}" if address else "--executor ray"
+            first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+            raise ValueError(f"{where}: cannot start or reach Ray ({type(exc).__name__}: "
+                             f"{first[:200]})") from None
         started = True
     try:
         specs = {m: ray.put(load_spec(p)) for m, p in spec_paths.items()}

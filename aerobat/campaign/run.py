@@ -43,6 +43,25 @@ def _specs(store: Store, maneuvers, specs, resume: bool, prep: dict, say) -> dic
     return out
 
 
+def _check_reachable(address: str, timeout_s: float = 3.0) -> None:
+    """A Ray ``--address`` of the form ``[ray://]host:port`` must accept a TCP connection
+    (else ValueError, one line) before anything is prepared: Ray itself retries an
+    unreachable head for minutes. ``auto`` and ``local`` are left to Ray."""
+    import socket
+
+    if address in ("auto", "local"):
+        return
+    hostport = address.split("://", 1)[-1]
+    host, _, port = hostport.rpartition(":")
+    if not host or not port.isdigit():
+        raise ValueError(f"--address: {address!r} is not host:port (or auto)")
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout_s).close()
+    except OSError as exc:
+        raise ValueError(f"--address: no Ray head answers at {address!r} "
+                         f"({exc.strerror or type(exc).__name__})") from None
+
+
 def run_campaign(maneuvers: Sequence[str], conditions: Sequence[Condition], seeds: int,
                  out: str | Path, *, first_seed: int = 0, executor: str = "local",
                  workers: int | None = None,
@@ -85,6 +104,13 @@ def run_campaign(maneuvers: Sequence[str], conditions: Sequence[Condition], seed
                          f"{', '.join(EXECUTORS)}")
     if workers is not None and not (isinstance(workers, int) and workers >= 1):
         raise ValueError(f"--workers: {workers!r} must be >= 1")
+    if executor == "ray":
+        import importlib.util
+
+        if importlib.util.find_spec("ray") is None:
+            raise ValueError("--executor ray: Ray is not installed; pip install -e \".[ray]\"")
+        if address:
+            _check_reachable(address)
     store = Store(out)
     if store.manifest_path.exists() and not resume:
         raise ValueError(f"{store.manifest_path}: a campaign is already there; --resume it "
