@@ -395,6 +395,10 @@ CASES: tuple[Case, ...] = (
     Case("model_feature_set.json", "model", "feature_set is a list", lambda v, d: _json_edit(
         v[M], d / "model_feature_set.json", lambda m: m.update(feature_set=["paper"])),
         _evaluate),
+    Case("model_huge_coef.json", "model", "a coefficient of 1e200 (finite, not physical)",
+         lambda v, d: _json_edit(v[M], d / "model_huge_coef.json",
+                                 lambda m: m["coefficients"][2].update(value=1e200)),
+         _learn_traj_model),
     Case("model_negative_std.json", "model", "a noise standard deviation of -1",
          lambda v, d: _json_edit(v[M], d / "model_negative_std.json",
                                  lambda m: m["noise_std"]["ax"].update(value=-1.0)),

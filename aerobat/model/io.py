@@ -64,6 +64,12 @@ def model_to_dict(model: BodyAccelModel) -> dict:
     }
 
 
+MAX_COEFFICIENT = 1e6
+"""Largest |coefficient| a model file may hold (SI units; a fit of this world's flights
+is below 100): a larger one is a corrupt or mistyped file, and it would reach the
+trajectory learner as a failing factorisation naming nothing."""
+
+
 def _num(v, what: str) -> float:
     try:
         ok = not isinstance(v, bool) and isinstance(v, int | float) and math.isfinite(float(v))
@@ -134,6 +140,10 @@ def _model_from_dict(d: dict) -> BodyAccelModel:
         if c["paper_name"] != PAPER_NAMES.get((c["equation"], c["term"]), ""):
             raise ModelFileError(f"{what}: paper_name {c['paper_name']!r} does not match")
         theta[i, j] = _num(c["value"], f"{what}.value")
+        if abs(theta[i, j]) > MAX_COEFFICIENT:
+            raise ModelFileError(f"{what}.value: {theta[i, j]:.3g} for {c['equation']}."
+                                 f"{c['term']} is beyond any physical helicopter "
+                                 f"(|value| <= {MAX_COEFFICIENT:g} in SI units)")
         s = _num(c["std_error"], f"{what}.std_error")
         if s < 0:
             raise ModelFileError(f"{what}.std_error: {s} is negative")
