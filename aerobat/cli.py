@@ -36,14 +36,13 @@ def _add_wind_args(p: argparse.ArgumentParser) -> None:
 
 def _cmd_sim_hover(args: argparse.Namespace) -> int:
     from aerobat.io_utils import check_output_file
-    from aerobat.pilot.cli import check_weather
+    from aerobat.pilot.cli import check_seed, check_weather
     from aerobat.sim.showcase import fly_hover, print_hover_report
 
     if not (args.seconds > 0 and math.isfinite(args.seconds)):
         raise UserError(f"--seconds: must be positive, got {args.seconds}")
     check_weather(args.wind, args.turbulence)
-    if args.seed < 0:
-        raise UserError(f"--seed: expected an int >= 0, got {args.seed}")
+    check_seed(args.seed)
     for opt, path in (("--log", args.log), ("--plot", args.plot)):
         if path:
             check_output_file(path, opt)
@@ -80,10 +79,10 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
     parallel.set_workers(args.workers, "--workers")
     from aerobat.io_utils import check_output_folder
+    from aerobat.pilot.cli import check_seed
 
     check_output_folder(args.out, "--out")  # before any work
-    if args.seed < 0:
-        raise UserError(f"--seed: expected an int >= 0, got {args.seed}")
+    check_seed(args.seed)
     return run_demo(out_dir=Path(args.out), seed=args.seed, quick=args.quick,
                     controller_model=args.controller_model,
                     disturbance_walk=args.disturbance_walk,
@@ -221,15 +220,12 @@ def main(argv: list[str] | None = None) -> int:
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
-    except OSError as exc:  # permission denied, a folder where a file should be, disk full
-        if exc.filename is not None and exc.strerror:
+    except (OSError, UserError, ValueError) as exc:  # OSError: permission denied, a
+        # folder where a file should be, a full disk: its path and reason
+        if isinstance(exc, OSError) and exc.filename is not None and exc.strerror:
             msg = f"{exc.filename}: {exc.strerror}"
         else:
             msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        print(f"aerobat: error: {msg}", file=sys.stderr)
-        return 2
-    except (UserError, ValueError) as exc:
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         print(f"aerobat: error: {msg}", file=sys.stderr)
         return 2
     except MemoryError:

@@ -125,17 +125,24 @@ def _ray(cells, spec_paths, conditions, workers, address) -> Iterator[dict]:
             ray.shutdown()
 
 
+def check_executor(executor: str, workers: int | None) -> None:
+    """``--executor`` one of :data:`EXECUTORS` and ``--workers`` None or an int >= 1, else
+    ValueError (one line naming the option)."""
+    if executor not in EXECUTORS:
+        raise ValueError(f"--executor: {executor!r} unknown; expected one of "
+                         f"{', '.join(EXECUTORS)}")
+    if workers is not None and (isinstance(workers, bool) or int(workers) != workers
+                                or workers < 1):
+        raise ValueError(f"--workers: {workers!r} must be >= 1")
+
+
 def run_cells(cells: Sequence[Cell], spec_paths: dict[str, Path | str],
               conditions: Sequence[Condition], *, executor: str = "local",
               workers: int | None = None, address: str | None = None) -> Iterator[dict]:
     """Run ``cells`` and yield each result as it finishes (module docstring).
     ``spec_paths``: maneuver → prepared spec file; ``conditions`` by name."""
-    if executor not in EXECUTORS:
-        raise ValueError(f"--executor: {executor!r} unknown; expected one of "
-                         f"{', '.join(EXECUTORS)}")
+    check_executor(executor, workers)
     w = default_workers() if workers is None else int(workers)
-    if w < 1:
-        raise ValueError(f"--workers: {workers!r} must be >= 1")
     paths = {m: str(p) for m, p in spec_paths.items()}
     cond_dicts = [c.to_dict() for c in conditions]
     if executor == "ray":

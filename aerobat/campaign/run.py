@@ -97,13 +97,9 @@ def run_campaign(maneuvers: Sequence[str], conditions: Sequence[Condition], seed
     names = [c.name for c in conditions]
     if len(set(names)) != len(names) or not names:
         raise ValueError("--conditions: need at least one condition, with distinct names")
-    from aerobat.campaign.executors import EXECUTORS
+    from aerobat.campaign.executors import check_executor
 
-    if executor not in EXECUTORS:  # before any work or any file
-        raise ValueError(f"--executor: {executor!r} unknown; expected one of "
-                         f"{', '.join(EXECUTORS)}")
-    if workers is not None and not (isinstance(workers, int) and workers >= 1):
-        raise ValueError(f"--workers: {workers!r} must be >= 1")
+    check_executor(executor, workers)  # before any work or any file
     if executor == "ray":
         import importlib.util
 

@@ -439,12 +439,12 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
 
     parallel.set_workers(args.workers, "--workers")
     from aerobat.io_utils import check_output_file, check_output_folder
+    from aerobat.pilot.cli import check_seed
 
     check_output_folder(args.out, "--out")  # before any work
     if getattr(args, "results", None):
         check_output_file(args.results, "--results")
-    if args.seed < 0:
-        raise ValueError(f"--seed: expected an int >= 0, got {args.seed}")
+    check_seed(args.seed)
     if args.name == "all":
         from aerobat.experiments.all import cmd_all
 

@@ -21,6 +21,8 @@ import os
 
 import numpy as np
 
+from aerobat.io_utils import check_output_file
+
 __all__ = ["add_commands", "cmd_evaluate_model", "cmd_learn_model", "coefficient_table"]
 
 
@@ -43,14 +45,6 @@ def coefficient_table(model) -> str:
         f"{eq} {v:.3g}" for eq, v in zip(("ax", "ay", "az", "wx", "wy", "wz"),
                                          model.noise_std, strict=True)))
     return "\n".join(lines)
-
-
-def _check_out_dir(path: str, option: str, inputs=()) -> None:
-    """Fail before any work if the output file cannot be written (its folder missing or
-    read-only, a folder in its place) or is one of the ``inputs``."""
-    from aerobat.io_utils import check_output_file
-
-    check_output_file(path, option, inputs)
 
 
 def _load_logs(paths):
@@ -85,7 +79,7 @@ def cmd_learn_model(args: argparse.Namespace) -> int:
     opts = FitOptions(features=args.features, dt=args.dt, criterion=args.criterion,
                       states=args.states, window_s=args.window)
     paths = list(args.logs) + list(args.add or [])
-    _check_out_dir(args.out, "--out", inputs=paths + list(args.heldout or []))
+    check_output_file(args.out, "--out", inputs=paths + list(args.heldout or []))
     if not os.fspath(args.out).endswith(".json"):
         raise ValueError(f"--out: {args.out!r} must end in .json (a model file)")
     logs = _load_logs(paths)
@@ -133,7 +127,7 @@ def cmd_evaluate_model(args: argparse.Namespace) -> int:
     if not (np.isfinite(args.plot_horizon) and args.plot_horizon > 0):
         raise ValueError(f"--plot-horizon: {args.plot_horizon} s must be positive")
     if args.plot:
-        _check_out_dir(args.plot, "--plot", inputs=[args.model, *args.logs])
+        check_output_file(args.plot, "--plot", inputs=[args.model, *args.logs])
     model = load_model(args.model)
     logs = _load_logs(args.logs)
     horizons = tuple(args.horizons)

@@ -78,7 +78,8 @@ def _wind(args):
                       turbulence=float(args.turbulence), altitude_m=DEFAULT_WIND_ALTITUDE_M)
 
 
-def _seed(value: int) -> int:
+def check_seed(value: int) -> int:
+    """``--seed``: an int >= 0, else ValueError (one line naming the option)."""
     if value < 0:
         raise ValueError(f"--seed: expected an int >= 0, got {value}")
     return int(value)
@@ -147,7 +148,7 @@ def cmd_demonstrate(args: argparse.Namespace) -> int:
         raise ValueError(f"--x-stream: {args.x_stream!r}; valid: {', '.join(X_STREAMS)}")
     config = DemoConfig(wind=_wind(args), rate_hz=_rate(args.rate), estimator=args.estimator,
                         x_stream=args.x_stream)
-    seed = _seed(args.seed)
+    seed = check_seed(args.seed)
     check_output_folder(args.out, "--out")  # before flying
     intended = _intended(name)
     with _progress(f"demonstrations of {name}", args.n) as update:
@@ -171,7 +172,7 @@ def cmd_corpus(args: argparse.Namespace) -> int:
     if not (np.isfinite(args.segment_s) and 1.0 <= args.segment_s <= 600.0):
         raise ValueError(f"--segment-s: {args.segment_s} s must be in [1, 600]")
     config = CorpusConfig(wind=_wind(args), rate_hz=_rate(args.rate), segment_s=args.segment_s)
-    seed = _seed(args.seed)
+    seed = check_seed(args.seed)
     check_output_folder(args.out, "--out")  # before flying
     n = len(segment_schedule(args.minutes, config))
     with _progress(f"corpus, {args.minutes:g} min", n) as update:

@@ -126,10 +126,8 @@ class LearnOptions:
         if not 1.0 <= self.hidden_factor <= 3.0:
             raise ValueError(f"LearnOptions.hidden_factor: {self.hidden_factor} must be in [1, 3]")
         for name in ("max_iter", "min_iter", "warmup_passes", "drift_passes"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < (1 if name == "max_iter"
-                                                                      else 0):
-                lo = 1 if name == "max_iter" else 0
+            v, lo = getattr(self, name), (1 if name == "max_iter" else 0)
+            if isinstance(v, bool) or not isinstance(v, int) or v < lo:
                 raise ValueError(f"LearnOptions.{name}: must be an int >= {lo}, got {v!r}")
         if isinstance(self.change_tol, bool) or not (
                 isinstance(self.change_tol, int | float) and 0 <= self.change_tol < 0.5):
